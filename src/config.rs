@@ -1,0 +1,707 @@
+//! Configuration: TOML → raw structs (serde, unknown keys refused) → validated SI parameters.
+//!
+//! Every dimensional value is a string with its unit (`"200 lbf/in"`); see
+//! [`crate::units`]. Brush and rail properties given at `[collector]` / `[rails]`
+//! apply to both sides; `[collector.upper]`, `[rails.lower]`, … override one side.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::integrator::IntegrationParameters;
+use crate::model::{
+    BrushArrangement, BrushParams, CollectorInitial, MAX_MODES, ModelParams, RailInitial,
+    RailParams,
+};
+use crate::units::{G, Kind, parse_quantity};
+
+/// A configuration problem, naming the file, the key and the value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    /// The file (or `<overrides>`).
+    pub file: PathBuf,
+    /// Dotted key path, empty for whole-file problems.
+    pub key: String,
+    /// The offending value as written, empty if none.
+    pub value: String,
+    /// What is wrong.
+    pub problem: String,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: ", self.file.display())?;
+        if !self.key.is_empty() {
+            write!(f, "`{}`", self.key)?;
+            if !self.value.is_empty() {
+                write!(f, " = {}", self.value)?;
+            }
+            write!(f, ": ")?;
+        }
+        write!(f, "{}", self.problem)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBrush {
+    spring_rate: Option<toml::Value>,
+    damping_ratio: Option<f64>,
+    damping: Option<toml::Value>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCollector {
+    mass: Option<toml::Value>,
+    weight: Option<toml::Value>,
+    weight_fraction_on_rails: Option<f64>,
+    brushes: Option<String>,
+    preload: Option<toml::Value>,
+    brush_mass: Option<toml::Value>,
+    vehicle_damping: Option<toml::Value>,
+    initial: Option<toml::Value>,
+    spring_rate: Option<toml::Value>,
+    damping_ratio: Option<f64>,
+    damping: Option<toml::Value>,
+    #[serde(default)]
+    upper: RawBrush,
+    #[serde(default)]
+    lower: RawBrush,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRail {
+    natural_frequency: Option<toml::Value>,
+    mass_per_length: Option<toml::Value>,
+    damping_ratio: Option<f64>,
+    initial_modes: Option<Vec<toml::Value>>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRails {
+    span: Option<toml::Value>,
+    modes: Option<i64>,
+    gravity: Option<bool>,
+    initial: Option<String>,
+    natural_frequency: Option<toml::Value>,
+    mass_per_length: Option<toml::Value>,
+    damping_ratio: Option<f64>,
+    #[serde(default)]
+    upper: RawRail,
+    #[serde(default)]
+    lower: RawRail,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModel {
+    convective_term: Option<bool>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawIntegrator {
+    step: Option<toml::Value>,
+    substeps: Option<i64>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRun {
+    speed: Option<toml::Value>,
+    profile: Option<String>,
+    duration: Option<toml::Value>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSweep {
+    from: Option<toml::Value>,
+    to: Option<toml::Value>,
+    step: Option<toml::Value>,
+    duration: Option<toml::Value>,
+    window: Option<toml::Value>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawConfig {
+    description: Option<String>,
+    #[serde(default)]
+    collector: RawCollector,
+    #[serde(default)]
+    rails: RawRails,
+    #[serde(default)]
+    model: RawModel,
+    #[serde(default)]
+    integrator: RawIntegrator,
+    #[serde(default)]
+    run: RawRun,
+    #[serde(default)]
+    sweep: RawSweep,
+}
+
+/// Where a single simulation's speed comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SpeedSource {
+    /// A constant speed, m/s.
+    Constant(f64),
+    /// A speed profile file (time, speed), relative to the config file's folder.
+    Profile(PathBuf),
+}
+
+/// Settings of a single `simulate` run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunParams {
+    /// The speed source.
+    pub speed: SpeedSource,
+    /// Simulated duration, s; `None` means the profile's length.
+    pub duration: Option<f64>,
+}
+
+/// Settings of a speed sweep (figs 9–11).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SweepParams {
+    /// Lowest speed, m/s.
+    pub from: f64,
+    /// Highest speed, m/s.
+    pub to: f64,
+    /// Speed increment, m/s.
+    pub step: f64,
+    /// Simulated time per speed, s.
+    pub duration: f64,
+    /// Final window over which amplitudes are measured, s.
+    pub window: f64,
+}
+
+impl SweepParams {
+    /// The speed grid, from `from` to `to` inclusive.
+    pub fn speeds(&self) -> Vec<f64> {
+        let n = ((self.to - self.from) / self.step + 1e-9).floor() as usize + 1;
+        (0..n).map(|k| self.from + k as f64 * self.step).collect()
+    }
+}
+
+/// A validated configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// The file it came from.
+    pub source: PathBuf,
+    /// Free text from the file.
+    pub description: String,
+    /// Physical model.
+    pub model: ModelParams,
+    /// Step sizes.
+    pub integration: IntegrationParameters,
+    /// Single run settings.
+    pub run: RunParams,
+    /// Sweep settings.
+    pub sweep: SweepParams,
+}
+
+/// Builds errors that carry the file name.
+struct Ctx<'a> {
+    file: &'a Path,
+}
+
+impl Ctx<'_> {
+    fn err(&self, key: &str, value: impl fmt::Display, problem: impl Into<String>) -> ConfigError {
+        ConfigError {
+            file: self.file.to_path_buf(),
+            key: key.to_string(),
+            value: value.to_string(),
+            problem: problem.into(),
+        }
+    }
+
+    fn quantity(&self, key: &str, value: &toml::Value, kind: Kind) -> Result<f64, ConfigError> {
+        match value {
+            toml::Value::String(s) => {
+                parse_quantity(s, kind).map_err(|e| self.err(key, value, e.to_string()))
+            }
+            toml::Value::Integer(_) | toml::Value::Float(_) => Err(self.err(
+                key,
+                value,
+                format!(
+                    "missing unit: write {} as a string with its unit, e.g. \"{} …\"",
+                    kind.describe(),
+                    value
+                ),
+            )),
+            _ => Err(self.err(
+                key,
+                value,
+                format!("expected {} as a string like \"1 m\"", kind.describe()),
+            )),
+        }
+    }
+
+    fn opt_quantity(
+        &self,
+        key: &str,
+        value: &Option<toml::Value>,
+        kind: Kind,
+    ) -> Result<Option<f64>, ConfigError> {
+        value
+            .as_ref()
+            .map(|v| self.quantity(key, v, kind))
+            .transpose()
+    }
+
+    fn required(
+        &self,
+        key: &str,
+        value: &Option<toml::Value>,
+        kind: Kind,
+    ) -> Result<f64, ConfigError> {
+        self.opt_quantity(key, value, kind)?
+            .ok_or_else(|| self.err(key, "", format!("missing: give {}", kind.describe())))
+    }
+
+    fn positive(&self, key: &str, raw: &Option<toml::Value>, v: f64) -> Result<f64, ConfigError> {
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(key, show(raw), "must be greater than zero"))
+        }
+    }
+
+    fn non_negative(
+        &self,
+        key: &str,
+        raw: &Option<toml::Value>,
+        v: f64,
+    ) -> Result<f64, ConfigError> {
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(key, show(raw), "must not be negative"))
+        }
+    }
+
+    fn ratio(&self, key: &str, v: f64, max: f64) -> Result<f64, ConfigError> {
+        if v.is_finite() && (0.0..=max).contains(&v) {
+            Ok(v)
+        } else {
+            Err(self.err(
+                key,
+                v,
+                format!("damping ratio out of range: must be within 0..={max}"),
+            ))
+        }
+    }
+}
+
+fn show(raw: &Option<toml::Value>) -> String {
+    raw.as_ref().map(|v| v.to_string()).unwrap_or_default()
+}
+
+/// Largest collector-brush damping ratio accepted (well overdamped).
+pub const MAX_BRUSH_DAMPING_RATIO: f64 = 10.0;
+/// Largest rail modal damping ratio accepted (critical).
+pub const MAX_RAIL_DAMPING_RATIO: f64 = 1.0;
+
+impl Config {
+    /// Read, parse and validate a configuration file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        Config::load_with_overrides(path, &[])
+    }
+
+    /// As [`Config::load`], with `key=value` overrides applied before validation.
+    pub fn load_with_overrides(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: path.to_path_buf(),
+            key: String::new(),
+            value: String::new(),
+            problem: format!("cannot read: {e}"),
+        })?;
+        Config::parse_with_overrides(&text, path, overrides)
+    }
+
+    /// Parse and validate TOML text; `path` names it in errors and anchors relative paths.
+    pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
+        Config::parse_with_overrides(text, path, &[])
+    }
+
+    /// Parse, apply `key=value` overrides (dotted keys, TOML values or bare strings), validate.
+    pub fn parse_with_overrides(
+        text: &str,
+        path: &Path,
+        overrides: &[String],
+    ) -> Result<Config, ConfigError> {
+        let ctx = Ctx { file: path };
+        let mut table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| ctx.err("", "", e.to_string().trim().to_string()))?;
+        for o in overrides {
+            apply_override(&mut table, o).map_err(|p| ConfigError {
+                file: PathBuf::from("<--set>"),
+                key: o.clone(),
+                value: String::new(),
+                problem: p,
+            })?;
+        }
+        let raw: RawConfig = table
+            .try_into()
+            .map_err(|e: toml::de::Error| ctx.err("", "", e.to_string().trim().to_string()))?;
+        validate(raw, &ctx)
+    }
+}
+
+/// Set a dotted key in a TOML table from `key=value`.
+fn apply_override(table: &mut toml::Table, text: &str) -> Result<(), String> {
+    let (key, value) = text
+        .split_once('=')
+        .ok_or_else(|| "expected KEY=VALUE".to_string())?;
+    let value_text = value.trim();
+    let value: toml::Value = format!("v = {value_text}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value_text.to_string()));
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    let mut cur = table;
+    for part in &parts[..parts.len() - 1] {
+        let entry = cur
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = entry
+            .as_table_mut()
+            .ok_or_else(|| format!("`{part}` is not a table"))?;
+    }
+    cur.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
+    let c = &raw.collector;
+    let collector_mass = match (&c.mass, &c.weight) {
+        (Some(_), Some(_)) => {
+            return Err(ctx.err(
+                "collector.weight",
+                show(&c.weight),
+                "give either `mass` or `weight`, not both",
+            ));
+        }
+        (Some(_), None) => {
+            let m = ctx.required("collector.mass", &c.mass, Kind::Mass)?;
+            ctx.positive("collector.mass", &c.mass, m)?
+        }
+        (None, Some(_)) => {
+            let w = ctx.required("collector.weight", &c.weight, Kind::Force)?;
+            ctx.positive("collector.weight", &c.weight, w)? / G
+        }
+        (None, None) => {
+            return Err(ctx.err("collector.mass", "", "missing: give `mass` or `weight`"));
+        }
+    };
+    let alpha = c.weight_fraction_on_rails.unwrap_or(0.0);
+    if !(0.0..=1.0).contains(&alpha) {
+        return Err(ctx.err(
+            "collector.weight_fraction_on_rails",
+            alpha,
+            "must be within 0..=1",
+        ));
+    }
+    let arrangement = match c.brushes.as_deref().unwrap_or("dual-facing") {
+        "dual-facing" => BrushArrangement::DualFacing,
+        "single-sided" => BrushArrangement::SingleSided,
+        other => {
+            return Err(ctx.err(
+                "collector.brushes",
+                format!("\"{other}\""),
+                "expected \"dual-facing\" or \"single-sided\"",
+            ));
+        }
+    };
+    let preload = ctx
+        .opt_quantity("collector.preload", &c.preload, Kind::Force)?
+        .unwrap_or(0.0);
+    ctx.non_negative("collector.preload", &c.preload, preload)?;
+    let brush_mass = ctx
+        .opt_quantity("collector.brush_mass", &c.brush_mass, Kind::Mass)?
+        .unwrap_or(0.0);
+    ctx.non_negative("collector.brush_mass", &c.brush_mass, brush_mass)?;
+    let vehicle_damping = ctx
+        .opt_quantity(
+            "collector.vehicle_damping",
+            &c.vehicle_damping,
+            Kind::DampingCoefficient,
+        )?
+        .unwrap_or(0.0);
+    ctx.non_negative(
+        "collector.vehicle_damping",
+        &c.vehicle_damping,
+        vehicle_damping,
+    )?;
+    let collector_initial = match &c.initial {
+        None => CollectorInitial::Static,
+        Some(toml::Value::String(s)) if s == "static" => CollectorInitial::Static,
+        Some(v) => CollectorInitial::Displacement(
+            ctx.quantity("collector.initial", v, Kind::Length)
+                .map_err(|mut e| {
+                    e.problem = format!("expected \"static\" or a displacement: {}", e.problem);
+                    e
+                })?,
+        ),
+    };
+
+    let mut brushes = [BrushParams {
+        spring_rate: 0.0,
+        damping: 0.0,
+    }; 2];
+    for (i, (side, b)) in [("upper", &c.upper), ("lower", &c.lower)]
+        .into_iter()
+        .enumerate()
+    {
+        let (k_key, k_raw) = match &b.spring_rate {
+            Some(_) => (format!("collector.{side}.spring_rate"), &b.spring_rate),
+            None => ("collector.spring_rate".to_string(), &c.spring_rate),
+        };
+        let k = ctx.required(&k_key, k_raw, Kind::Stiffness)?;
+        let k = ctx.positive(&k_key, k_raw, k)?;
+        let (ratio, coef, key) = if b.damping_ratio.is_some() || b.damping.is_some() {
+            (b.damping_ratio, &b.damping, format!("collector.{side}"))
+        } else {
+            (c.damping_ratio, &c.damping, "collector".to_string())
+        };
+        let damping = match (ratio, coef) {
+            (Some(_), Some(_)) => {
+                return Err(ctx.err(
+                    &format!("{key}.damping"),
+                    show(coef),
+                    "give either `damping_ratio` or `damping`, not both",
+                ));
+            }
+            (Some(xi), None) => {
+                let xi = ctx.ratio(&format!("{key}.damping_ratio"), xi, MAX_BRUSH_DAMPING_RATIO)?;
+                2.0 * xi * (k * collector_mass).sqrt()
+            }
+            (None, Some(_)) => {
+                let dk = format!("{key}.damping");
+                let d = ctx.required(&dk, coef, Kind::DampingCoefficient)?;
+                ctx.non_negative(&dk, coef, d)?
+            }
+            (None, None) => 0.0,
+        };
+        brushes[i] = BrushParams {
+            spring_rate: k,
+            damping,
+        };
+    }
+
+    let r = &raw.rails;
+    let span = ctx.required("rails.span", &r.span, Kind::Length)?;
+    let span = ctx.positive("rails.span", &r.span, span)?;
+    let modes = r.modes.unwrap_or(1);
+    if !(1..=MAX_MODES as i64).contains(&modes) {
+        return Err(ctx.err(
+            "rails.modes",
+            modes,
+            format!("must be within 1..={MAX_MODES}"),
+        ));
+    }
+    let modes = modes as usize;
+    let mut rails = [RailParams {
+        omega1: 0.0,
+        mass_per_length: 0.0,
+        damping_ratio: 0.0,
+    }; 2];
+    let mut given = [Vec::new(), Vec::new()];
+    for (i, (side, s)) in [("upper", &r.upper), ("lower", &r.lower)]
+        .into_iter()
+        .enumerate()
+    {
+        let pick = |own: &Option<toml::Value>, shared: &Option<toml::Value>, name: &str| match own {
+            Some(_) => (format!("rails.{side}.{name}"), own.clone()),
+            None => (format!("rails.{name}"), shared.clone()),
+        };
+        let (wk, wr) = pick(
+            &s.natural_frequency,
+            &r.natural_frequency,
+            "natural_frequency",
+        );
+        let omega1 = ctx.required(&wk, &wr, Kind::AngularFrequency)?;
+        let omega1 = ctx.positive(&wk, &wr, omega1)?;
+        let (mk, mr) = pick(&s.mass_per_length, &r.mass_per_length, "mass_per_length");
+        let rho_a = ctx.required(&mk, &mr, Kind::MassPerLength)?;
+        let rho_a = ctx.positive(&mk, &mr, rho_a)?;
+        let (xk, xi) = match s.damping_ratio {
+            Some(x) => (format!("rails.{side}.damping_ratio"), x),
+            None => (
+                "rails.damping_ratio".to_string(),
+                r.damping_ratio.unwrap_or(0.0),
+            ),
+        };
+        let xi = ctx.ratio(&xk, xi, MAX_RAIL_DAMPING_RATIO)?;
+        rails[i] = RailParams {
+            omega1,
+            mass_per_length: rho_a,
+            damping_ratio: xi,
+        };
+        if let Some(list) = &s.initial_modes {
+            let key = format!("rails.{side}.initial_modes");
+            if list.len() > modes {
+                return Err(ctx.err(
+                    &key,
+                    list.len(),
+                    format!("more amplitudes than rails.modes = {modes}"),
+                ));
+            }
+            for (n, v) in list.iter().enumerate() {
+                given[i].push(ctx.quantity(&format!("{key}[{n}]"), v, Kind::Length)?);
+            }
+        }
+    }
+    let has_given = r.upper.initial_modes.is_some() || r.lower.initial_modes.is_some();
+    let rail_initial = match (r.initial.as_deref().unwrap_or("sag"), has_given) {
+        ("sag", false) => RailInitial::StaticSag,
+        ("flat", false) => RailInitial::Flat,
+        ("given", _) => RailInitial::Given(given),
+        (other @ ("sag" | "flat"), true) => {
+            return Err(ctx.err(
+                "rails.initial",
+                format!("\"{other}\""),
+                "initial_modes are given: set rails.initial = \"given\"",
+            ));
+        }
+        (other, _) => {
+            return Err(ctx.err(
+                "rails.initial",
+                format!("\"{other}\""),
+                "expected \"sag\", \"flat\" or \"given\"",
+            ));
+        }
+    };
+
+    let i = &raw.integrator;
+    let dt = ctx
+        .opt_quantity("integrator.step", &i.step, Kind::Time)?
+        .unwrap_or(1e-4);
+    let dt = ctx.positive("integrator.step", &i.step, dt)?;
+    let substeps = i.substeps.unwrap_or(1);
+    if !(1..=1000).contains(&substeps) {
+        return Err(ctx.err("integrator.substeps", substeps, "must be within 1..=1000"));
+    }
+    let integration = IntegrationParameters {
+        dt,
+        substeps: substeps as u32,
+    };
+
+    let model = ModelParams {
+        collector_mass,
+        weight_fraction: alpha,
+        preload,
+        arrangement,
+        brush_mass,
+        vehicle_damping,
+        brushes,
+        rails,
+        span,
+        modes,
+        rail_gravity: r.gravity.unwrap_or(true),
+        rail_initial,
+        collector_initial,
+        convective_term: raw.model.convective_term.unwrap_or(false),
+    };
+
+    let margin = crate::analysis::rk4_stability_margin(&model, integration.h());
+    if margin < 1.0 {
+        return Err(ctx.err(
+            "integrator.step",
+            show(&i.step),
+            format!(
+                "RK4 step {:.4} ms is unstable for this model (stability margin {:.2}); \
+                 the largest stable step is about {:.4} ms: lower `integrator.step` or raise `integrator.substeps`",
+                integration.h() * 1e3,
+                margin,
+                integration.h() * margin * 1e3
+            ),
+        ));
+    }
+
+    let run = &raw.run;
+    let speed = match (&run.speed, &run.profile) {
+        (Some(_), Some(_)) => {
+            return Err(ctx.err(
+                "run.profile",
+                "",
+                "give either `speed` or `profile`, not both",
+            ));
+        }
+        (_, Some(p)) => {
+            let base = ctx.file.parent().unwrap_or(Path::new("."));
+            SpeedSource::Profile(base.join(p))
+        }
+        (s, None) => {
+            let v = ctx
+                .opt_quantity("run.speed", s, Kind::Speed)?
+                .unwrap_or(300.0 * crate::units::MPH);
+            SpeedSource::Constant(ctx.non_negative("run.speed", s, v)?)
+        }
+    };
+    let duration = ctx.opt_quantity("run.duration", &run.duration, Kind::Time)?;
+    if let Some(d) = duration {
+        ctx.positive("run.duration", &run.duration, d)?;
+    }
+    let run = RunParams { speed, duration };
+
+    let s = &raw.sweep;
+    let mph = crate::units::MPH;
+    let sweep = SweepParams {
+        from: ctx
+            .opt_quantity("sweep.from", &s.from, Kind::Speed)?
+            .unwrap_or(5.0 * mph),
+        to: ctx
+            .opt_quantity("sweep.to", &s.to, Kind::Speed)?
+            .unwrap_or(300.0 * mph),
+        step: ctx
+            .opt_quantity("sweep.step", &s.step, Kind::Speed)?
+            .unwrap_or(0.5 * mph),
+        duration: ctx
+            .opt_quantity("sweep.duration", &s.duration, Kind::Time)?
+            .unwrap_or(10.0),
+        window: ctx
+            .opt_quantity("sweep.window", &s.window, Kind::Time)?
+            .unwrap_or(2.0),
+    };
+    validate_sweep(&sweep).map_err(|(key, problem)| ctx.err(key, "", problem))?;
+
+    Ok(Config {
+        source: ctx.file.to_path_buf(),
+        description: raw.description.unwrap_or_default(),
+        model,
+        integration,
+        run,
+        sweep,
+    })
+}
+
+/// Check a sweep's grid and windows (values already finite); the error names the key.
+pub fn validate_sweep(s: &SweepParams) -> Result<(), (&'static str, String)> {
+    if s.from <= 0.0 {
+        return Err(("sweep.from", "must be greater than zero".into()));
+    }
+    if s.to < s.from {
+        return Err(("sweep.to", "must not be below sweep.from".into()));
+    }
+    if s.step <= 0.0 {
+        return Err(("sweep.step", "must be greater than zero".into()));
+    }
+    if s.duration <= 0.0 {
+        return Err(("sweep.duration", "must be greater than zero".into()));
+    }
+    if s.window <= 0.0 || s.window > s.duration {
+        return Err((
+            "sweep.window",
+            "must be greater than zero and at most sweep.duration".into(),
+        ));
+    }
+    Ok(())
+}

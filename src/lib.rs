@@ -1,0 +1,19 @@
+//! collector-hil: a hardware-in-the-loop plant emulator for power-rail current
+//! collectors, built on the collector–rail model of the 1972 report
+//! "Simulation of power collection dynamics for simply supported power rail".
+//!
+//! Layers, each depending only on those above it in this list:
+//! [`units`] and [`config`] (parse → validate → SI), [`integrator`] and [`model`]
+//! (pure physics), [`analysis`] (the report's closed-form results), and the
+//! offline drivers [`simulate`], [`study`] with [`plot`] output.
+
+pub mod analysis;
+pub mod config;
+pub mod integrator;
+pub mod model;
+pub mod plot;
+pub mod profile;
+pub mod simulate;
+pub mod stats;
+pub mod study;
+pub mod units;

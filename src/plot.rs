@@ -1,0 +1,291 @@
+//! Minimal SVG line charts (no font or image dependencies): series, log or linear y,
+//! shaded x bands for predicted resonances.
+
+use std::fmt::Write as _;
+
+/// One line on a chart.
+pub struct Series {
+    /// Legend text.
+    pub name: String,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+    /// Draw markers instead of a line.
+    pub markers: bool,
+}
+
+/// A shaded vertical band, e.g. a predicted resonant speed range.
+pub struct Band {
+    /// Legend text.
+    pub name: String,
+    /// x range.
+    pub from: f64,
+    /// x range.
+    pub to: f64,
+}
+
+/// A chart description.
+pub struct Chart {
+    /// Title line.
+    pub title: String,
+    /// x axis label.
+    pub x_label: String,
+    /// y axis label.
+    pub y_label: String,
+    /// Logarithmic y axis.
+    pub log_y: bool,
+    /// Lines.
+    pub series: Vec<Series>,
+    /// Shaded x bands.
+    pub bands: Vec<Band>,
+}
+
+const COLORS: [&str; 6] = [
+    "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b",
+];
+const W: f64 = 900.0;
+const H: f64 = 520.0;
+const L: f64 = 80.0;
+const R: f64 = 20.0;
+const T: f64 = 50.0;
+const B: f64 = 60.0;
+
+fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let span = (hi - lo).max(1e-300);
+    let raw = span / 6.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| span / s <= 7.0)
+        .unwrap_or(10.0 * mag);
+    let mut t = (lo / step).ceil() * step;
+    let mut out = Vec::new();
+    while t <= hi + 1e-9 * step {
+        out.push(if t.abs() < 1e-12 * step { 0.0 } else { t });
+        t += step;
+    }
+    out
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+impl Chart {
+    /// Render to an SVG document.
+    pub fn to_svg(&self) -> String {
+        let pts = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|p| p.0.is_finite() && p.1.is_finite());
+        let ty = |y: f64| if self.log_y { y.max(1e-300).log10() } else { y };
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for &(x, y) in pts {
+            if self.log_y && y <= 0.0 {
+                continue;
+            }
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(ty(y));
+            y1 = y1.max(ty(y));
+        }
+        for b in &self.bands {
+            x0 = x0.min(b.from);
+            x1 = x1.max(b.to);
+        }
+        if !x0.is_finite() {
+            (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+        }
+        if self.log_y {
+            y0 = y0.floor();
+            y1 = y1.ceil().max(y0 + 1.0);
+        } else {
+            let pad = 0.05 * (y1 - y0).max(1e-12);
+            y0 = if y0 >= 0.0 && y0 - pad < 0.0 {
+                0.0
+            } else {
+                y0 - pad
+            };
+            y1 += pad;
+        }
+        if x1 <= x0 {
+            x1 = x0 + 1.0;
+        }
+        let px = |x: f64| L + (x - x0) / (x1 - x0) * (W - L - R);
+        let py = |y: f64| H - B - (y - y0) / (y1 - y0) * (H - T - B);
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="12">"#
+        );
+        let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+        let _ = writeln!(
+            s,
+            r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{}</text>"#,
+            W / 2.0,
+            esc(&self.title)
+        );
+        for b in &self.bands {
+            let _ = writeln!(
+                s,
+                r##"<rect x="{:.1}" y="{T}" width="{:.1}" height="{:.1}" fill="#ffd54f" fill-opacity="0.45"><title>{}</title></rect>"##,
+                px(b.from),
+                (px(b.to) - px(b.from)).max(1.5),
+                H - T - B,
+                esc(&b.name)
+            );
+        }
+        for t in nice_ticks(x0, x1) {
+            let x = px(t);
+            let _ = writeln!(
+                s,
+                r##"<line x1="{x:.1}" y1="{T}" x2="{x:.1}" y2="{}" stroke="#ddd"/><text x="{x:.1}" y="{}" text-anchor="middle">{}</text>"##,
+                H - B,
+                H - B + 16.0,
+                t
+            );
+        }
+        let yt: Vec<f64> = if self.log_y {
+            (y0 as i32..=y1 as i32).map(|e| e as f64).collect()
+        } else {
+            nice_ticks(y0, y1)
+        };
+        for t in yt {
+            let y = py(t);
+            let label = if self.log_y {
+                format!("1e{t}")
+            } else {
+                format!("{t}")
+            };
+            let _ = writeln!(
+                s,
+                r##"<line x1="{L}" y1="{y:.1}" x2="{}" y2="{y:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">{label}</text>"##,
+                W - R,
+                L - 6.0,
+                y + 4.0
+            );
+        }
+        let _ = writeln!(
+            s,
+            r#"<rect x="{L}" y="{T}" width="{}" height="{}" fill="none" stroke="black"/>"#,
+            W - L - R,
+            H - T - B
+        );
+        let _ = writeln!(
+            s,
+            r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#,
+            (L + W - R) / 2.0,
+            H - 18.0,
+            esc(&self.x_label)
+        );
+        let _ = writeln!(
+            s,
+            r#"<text transform="translate(18,{}) rotate(-90)" text-anchor="middle">{}</text>"#,
+            (T + H - B) / 2.0,
+            esc(&self.y_label)
+        );
+        for (k, ser) in self.series.iter().enumerate() {
+            let c = COLORS[k % COLORS.len()];
+            let visible: Vec<(f64, f64)> = ser
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite() && (!self.log_y || p.1 > 0.0))
+                .collect();
+            if ser.markers {
+                for (x, y) in &visible {
+                    let _ = writeln!(
+                        s,
+                        r#"<circle cx="{:.1}" cy="{:.1}" r="3.5" fill="{c}"/>"#,
+                        px(*x),
+                        py(ty(*y))
+                    );
+                }
+            } else if !visible.is_empty() {
+                let d: Vec<String> = visible
+                    .iter()
+                    .map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(ty(*y))))
+                    .collect();
+                let _ = writeln!(
+                    s,
+                    r#"<polyline fill="none" stroke="{c}" stroke-width="1.4" points="{}"/>"#,
+                    d.join(" ")
+                );
+            }
+            let ly = T + 16.0 + 16.0 * k as f64;
+            let _ = writeln!(
+                s,
+                r#"<rect x="{}" y="{}" width="14" height="4" fill="{c}"/><text x="{}" y="{}">{}</text>"#,
+                W - R - 260.0,
+                ly - 6.0,
+                W - R - 240.0,
+                ly,
+                esc(&ser.name)
+            );
+        }
+        if let Some(b) = self.bands.first() {
+            let ly = T + 16.0 + 16.0 * self.series.len() as f64;
+            let _ = writeln!(
+                s,
+                r##"<rect x="{}" y="{}" width="14" height="10" fill="#ffd54f"/><text x="{}" y="{}">{}</text>"##,
+                W - R - 260.0,
+                ly - 9.0,
+                W - R - 240.0,
+                ly,
+                esc(&b.name)
+            );
+        }
+        s.push_str("</svg>\n");
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_cover_range() {
+        let t = nice_ticks(0.0, 300.0);
+        assert_eq!(t.first(), Some(&0.0));
+        assert_eq!(t.last(), Some(&300.0));
+    }
+
+    #[test]
+    fn svg_has_a_polyline_per_series() {
+        let c = Chart {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            log_y: true,
+            series: vec![
+                Series {
+                    name: "a".into(),
+                    points: vec![(1.0, 1.0), (2.0, 10.0)],
+                    markers: false,
+                },
+                Series {
+                    name: "b".into(),
+                    points: vec![(1.0, 0.1), (2.0, 0.0)],
+                    markers: false,
+                },
+            ],
+            bands: vec![Band {
+                name: "band".into(),
+                from: 1.2,
+                to: 1.4,
+            }],
+        };
+        let svg = c.to_svg();
+        assert_eq!(svg.matches("<polyline").count(), 2);
+        assert!(svg.contains("fill=\"#ffd54f\""));
+    }
+}

@@ -1,0 +1,211 @@
+//! Speed profiles: CSV of time and speed with units in the header, linear interpolation.
+//!
+//! ```text
+//! time_s,speed_mph        # or: time (s), speed (km/h)   — any time and speed unit
+//! 0,0
+//! 30,300
+//! ```
+//! Lines starting with `#` and blank lines are skipped. Times must increase.
+
+use std::path::{Path, PathBuf};
+
+use crate::units::{Kind, parse_quantity};
+
+/// A profile file problem, naming file, line and value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}:{line}: {problem}", file.display())]
+pub struct ProfileError {
+    /// The file.
+    pub file: PathBuf,
+    /// 1-based line number (0 for the whole file).
+    pub line: usize,
+    /// What is wrong.
+    pub problem: String,
+}
+
+/// A piecewise-linear speed profile, SI (s, m/s).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpeedProfile {
+    points: Vec<(f64, f64)>,
+}
+
+/// Unit of a header column such as `speed_mph`, `speed (km/h)`, `time [s]`.
+fn column_unit(name: &str) -> Option<String> {
+    let name = name.trim();
+    if let Some(open) = name.find(['(', '[']) {
+        let close = name.rfind([')', ']'])?;
+        return Some(name[open + 1..close].trim().to_string());
+    }
+    let (_, unit) = name.split_once('_')?;
+    Some(match unit {
+        "kmh" | "km_h" | "kph" => "km/h".to_string(),
+        "m_per_s" | "mps" => "m/s".to_string(),
+        u => u.to_string(),
+    })
+}
+
+impl SpeedProfile {
+    /// Build from (time s, speed m/s) points; times must strictly increase.
+    pub fn from_points(points: Vec<(f64, f64)>) -> Result<SpeedProfile, String> {
+        if points.is_empty() {
+            return Err("no points".into());
+        }
+        for w in points.windows(2) {
+            if w[1].0 <= w[0].0 {
+                return Err(format!(
+                    "time {} does not increase after {}",
+                    w[1].0, w[0].0
+                ));
+            }
+        }
+        Ok(SpeedProfile { points })
+    }
+
+    /// A constant speed.
+    pub fn constant(speed: f64) -> SpeedProfile {
+        SpeedProfile {
+            points: vec![(0.0, speed)],
+        }
+    }
+
+    /// Read a CSV profile file.
+    pub fn load(path: &Path) -> Result<SpeedProfile, ProfileError> {
+        let err = |line: usize, problem: String| ProfileError {
+            file: path.to_path_buf(),
+            line,
+            problem,
+        };
+        let text =
+            std::fs::read_to_string(path).map_err(|e| err(0, format!("cannot read: {e}")))?;
+        SpeedProfile::parse(&text).map_err(|(line, p)| err(line, p))
+    }
+
+    /// Parse CSV text; errors carry the 1-based line.
+    pub fn parse(text: &str) -> Result<SpeedProfile, (usize, String)> {
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| (i + 1, l.trim()))
+            .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+        let (hline, header) = lines.next().ok_or((0, "empty profile".to_string()))?;
+        let cols: Vec<&str> = header.split(',').collect();
+        if cols.len() != 2 {
+            return Err((
+                hline,
+                format!(
+                    "header `{header}`: expected two columns, time and speed, with units (e.g. `time_s,speed_mph`)"
+                ),
+            ));
+        }
+        let unit = |c: &str, kind: Kind, what: &str| -> Result<f64, (usize, String)> {
+            let u = column_unit(c).ok_or((
+                hline,
+                format!("column `{c}`: no unit; write e.g. `{what}_s` or `{what} (km/h)`"),
+            ))?;
+            parse_quantity(&format!("1 {u}"), kind)
+                .map_err(|e| (hline, format!("column `{c}`: {e}")))
+        };
+        let t_scale = unit(cols[0], Kind::Time, "time")?;
+        let v_scale = unit(cols[1], Kind::Speed, "speed")?;
+        let mut points: Vec<(f64, f64)> = Vec::new();
+        for (n, line) in lines {
+            let f: Vec<&str> = line.split(',').collect();
+            if f.len() != 2 {
+                return Err((n, format!("`{line}`: expected two values")));
+            }
+            let num = |s: &str, what: &str| -> Result<f64, (usize, String)> {
+                let v: f64 = s
+                    .trim()
+                    .parse()
+                    .map_err(|_| (n, format!("{what} `{}` is not a number", s.trim())))?;
+                if v.is_finite() {
+                    Ok(v)
+                } else {
+                    Err((n, format!("{what} `{}` is not finite", s.trim())))
+                }
+            };
+            let t = num(f[0], "time")? * t_scale;
+            let v = num(f[1], "speed")? * v_scale;
+            if v < 0.0 {
+                return Err((n, format!("speed `{}` is negative", f[1].trim())));
+            }
+            if let Some(&(tp, _)) = points.last()
+                && t <= tp
+            {
+                return Err((n, format!("time `{}` does not increase", f[0].trim())));
+            }
+            points.push((t, v));
+        }
+        if points.is_empty() {
+            return Err((hline, "no data rows after the header".into()));
+        }
+        Ok(SpeedProfile { points })
+    }
+
+    /// Speed at time `t`, linearly interpolated, held constant outside the points.
+    pub fn speed_at(&self, t: f64) -> f64 {
+        let p = &self.points;
+        if t <= p[0].0 {
+            return p[0].1;
+        }
+        let last = p[p.len() - 1];
+        if t >= last.0 {
+            return last.1;
+        }
+        let k = p.partition_point(|&(tk, _)| tk <= t);
+        let (t0, v0) = p[k - 1];
+        let (t1, v1) = p[k];
+        v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+    }
+
+    /// Time of the last point, s.
+    pub fn end_time(&self) -> f64 {
+        self.points[self.points.len() - 1].0
+    }
+
+    /// The points (s, m/s).
+    pub fn points(&self) -> &[(f64, f64)] {
+        &self.points
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::units::MPH;
+
+    #[test]
+    fn parses_units_and_interpolates() {
+        let p = SpeedProfile::parse("# ramp\ntime_s,speed_mph\n0,0\n10,100\n20,100\n").unwrap();
+        assert!((p.speed_at(5.0) - 50.0 * MPH).abs() < 1e-12);
+        assert!((p.speed_at(25.0) - 100.0 * MPH).abs() < 1e-12);
+        let q = SpeedProfile::parse("time (ms), speed (km/h)\n0, 36\n1000, 72\n").unwrap();
+        assert!((q.speed_at(0.5) - 15.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_profiles_name_the_line() {
+        assert_eq!(SpeedProfile::parse("time,speed\n0,1\n").unwrap_err().0, 1);
+        assert_eq!(
+            SpeedProfile::parse("time_s,speed_mph\n0,1\n0,2\n")
+                .unwrap_err()
+                .0,
+            3
+        );
+        let e = SpeedProfile::parse("time_s,speed_mph\n0,1\n1,abc\n").unwrap_err();
+        assert_eq!(e.0, 3);
+        assert!(e.1.contains("abc"));
+        assert!(
+            SpeedProfile::parse("time_s,speed_mph\n0,-1\n")
+                .unwrap_err()
+                .1
+                .contains("negative")
+        );
+        assert!(
+            SpeedProfile::parse("time_s,speed_furlong\n0,1\n")
+                .unwrap_err()
+                .1
+                .contains("furlong")
+        );
+    }
+}

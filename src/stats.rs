@@ -1,0 +1,148 @@
+//! Running statistics: contact-force summary and min/max/mean windows.
+
+use serde::Serialize;
+
+/// Welford mean/variance with min, max and a count of non-positive samples.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Running {
+    n: u64,
+    mean: f64,
+    m2: f64,
+    min: f64,
+    max: f64,
+    non_positive: u64,
+}
+
+impl Running {
+    /// Add one sample.
+    #[inline]
+    pub fn push(&mut self, x: f64) {
+        if self.n == 0 {
+            self.min = x;
+            self.max = x;
+        } else {
+            self.min = self.min.min(x);
+            self.max = self.max.max(x);
+        }
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+        if x <= 0.0 {
+            self.non_positive += 1;
+        }
+    }
+
+    /// Number of samples.
+    pub fn count(&self) -> u64 {
+        self.n
+    }
+
+    /// Mean (0 if empty).
+    pub fn mean(&self) -> f64 {
+        self.mean
+    }
+
+    /// Population standard deviation.
+    pub fn std(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            (self.m2 / self.n as f64).sqrt()
+        }
+    }
+
+    /// Smallest sample.
+    pub fn min(&self) -> f64 {
+        self.min
+    }
+
+    /// Largest sample.
+    pub fn max(&self) -> f64 {
+        self.max
+    }
+
+    /// Half of max − min.
+    pub fn half_range(&self) -> f64 {
+        0.5 * (self.max - self.min)
+    }
+
+    /// Percentage of samples at or below zero.
+    pub fn percent_non_positive(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            100.0 * self.non_positive as f64 / self.n as f64
+        }
+    }
+
+    /// The contact-force summary of these samples (N).
+    pub fn contact_summary(&self) -> ContactSummary {
+        ContactSummary {
+            samples: self.n,
+            mean_n: self.mean(),
+            std_n: self.std(),
+            max_n: self.max,
+            min_n: self.min,
+            mean_minus_3sigma_n: self.mean() - 3.0 * self.std(),
+            mean_plus_3sigma_n: self.mean() + 3.0 * self.std(),
+            contact_lost_percent: self.percent_non_positive(),
+        }
+    }
+}
+
+/// Brush contact-force statistics over a run.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct ContactSummary {
+    /// Samples (steps).
+    pub samples: u64,
+    /// Mean pressure, N.
+    pub mean_n: f64,
+    /// Standard deviation, N.
+    pub std_n: f64,
+    /// Largest pressure, N.
+    pub max_n: f64,
+    /// Smallest pressure, N.
+    pub min_n: f64,
+    /// Mean − 3σ, N.
+    pub mean_minus_3sigma_n: f64,
+    /// Mean + 3σ, N.
+    pub mean_plus_3sigma_n: f64,
+    /// Share of steps with contact lost (pressure ≤ 0), %.
+    pub contact_lost_percent: f64,
+}
+
+impl std::fmt::Display for ContactSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "mean {:.2} N, σ {:.2} N, max {:.2} N, min {:.2} N, mean±3σ {:.2}…{:.2} N, contact lost {:.3} % of {} steps",
+            self.mean_n,
+            self.std_n,
+            self.max_n,
+            self.min_n,
+            self.mean_minus_3sigma_n,
+            self.mean_plus_3sigma_n,
+            self.contact_lost_percent,
+            self.samples
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn running_matches_direct_formulas() {
+        let xs = [3.0, -1.0, 4.0, 1.0, -5.0, 9.0];
+        let mut r = Running::default();
+        xs.iter().for_each(|&x| r.push(x));
+        let mean = xs.iter().sum::<f64>() / 6.0;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 6.0;
+        assert!((r.mean() - mean).abs() < 1e-12);
+        assert!((r.std() - var.sqrt()).abs() < 1e-12);
+        assert_eq!((r.min(), r.max()), (-5.0, 9.0));
+        assert!((r.percent_non_positive() - 100.0 * 2.0 / 6.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,348 @@
+//! Physical quantities written as `"NUMBER UNIT"` strings, converted to SI.
+//!
+//! A unit expression is a product/quotient of named units with optional integer
+//! powers: `lbf/in`, `lbf*s^2/in^2`, `lb-sec^2/inch^2`, `N*s/m`, `km/h`, `rad/s`.
+//! Each named unit carries an SI scale and a dimension vector (mass, length,
+//! time, angle), so any spelling of a dimension converts and a wrong dimension
+//! is caught. `lb` means pound-force, as in the 1972 report.
+
+use std::fmt;
+
+/// Standard gravity, m/s² (the report's 386.09 in/s² agrees to 5 digits).
+pub const G: f64 = 9.80665;
+/// One inch in metres.
+pub const INCH: f64 = 0.0254;
+/// One pound-force in newtons.
+pub const LBF: f64 = 4.448_221_615_260_5;
+/// One mile per hour in m/s.
+pub const MPH: f64 = 0.447_04;
+
+/// Exponents of mass, length, time and angle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Dim(pub [i8; 4]);
+
+impl Dim {
+    const fn new(m: i8, l: i8, t: i8, a: i8) -> Dim {
+        Dim([m, l, t, a])
+    }
+    fn mul(self, other: Dim, power: i8) -> Dim {
+        let mut d = self.0;
+        for (x, y) in d.iter_mut().zip(other.0) {
+            *x += y * power;
+        }
+        Dim(d)
+    }
+}
+
+/// A kind of quantity a configuration key expects.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// m
+    Length,
+    /// N
+    Force,
+    /// kg
+    Mass,
+    /// kg/m
+    MassPerLength,
+    /// N/m
+    Stiffness,
+    /// N·s/m
+    DampingCoefficient,
+    /// m/s
+    Speed,
+    /// rad/s (Hz converts with 2π)
+    AngularFrequency,
+    /// s
+    Time,
+}
+
+impl Kind {
+    fn dim(self) -> Dim {
+        match self {
+            Kind::Length => Dim::new(0, 1, 0, 0),
+            Kind::Force => Dim::new(1, 1, -2, 0),
+            Kind::Mass => Dim::new(1, 0, 0, 0),
+            Kind::MassPerLength => Dim::new(1, -1, 0, 0),
+            Kind::Stiffness => Dim::new(1, 0, -2, 0),
+            Kind::DampingCoefficient => Dim::new(1, 0, -1, 0),
+            Kind::Speed => Dim::new(0, 1, -1, 0),
+            Kind::AngularFrequency => Dim::new(0, 0, -1, 1),
+            Kind::Time => Dim::new(0, 0, 1, 0),
+        }
+    }
+
+    /// What the kind is called in error messages, with example units.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Kind::Length => "a length (m, mm, in, ft)",
+            Kind::Force => "a force (N, kN, lbf)",
+            Kind::Mass => "a mass (kg, lbf*s^2/in)",
+            Kind::MassPerLength => "a mass per length (kg/m, lbf*s^2/in^2)",
+            Kind::Stiffness => "a spring rate (N/m, N/mm, lbf/in)",
+            Kind::DampingCoefficient => "a damping coefficient (N*s/m, lbf*s/in)",
+            Kind::Speed => "a speed (m/s, km/h, mph, ft/s)",
+            Kind::AngularFrequency => "an angular frequency (rad/s, Hz)",
+            Kind::Time => "a time (s, ms, us)",
+        }
+    }
+}
+
+/// Why a quantity string could not be read.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum UnitError {
+    /// No number at the start.
+    #[error("no number at the start (write e.g. \"200 lbf/in\")")]
+    NoNumber,
+    /// A number but no unit.
+    #[error("missing unit (write e.g. \"{0} {1}\")")]
+    MissingUnit(String, &'static str),
+    /// A unit name we do not know.
+    #[error("unknown unit `{0}`")]
+    UnknownUnit(String),
+    /// Malformed power such as `s^x`.
+    #[error("bad power in `{0}`")]
+    BadPower(String),
+    /// The unit is of another dimension than the key expects.
+    #[error("expected {expected}, but `{unit}` is not one")]
+    WrongDimension {
+        /// What the key wanted.
+        expected: &'static str,
+        /// The unit as written.
+        unit: String,
+    },
+    /// NaN or infinite.
+    #[error("not a finite number")]
+    NotFinite,
+}
+
+fn named_unit(name: &str) -> Option<(f64, Dim)> {
+    let len = Dim::new(0, 1, 0, 0);
+    let force = Dim::new(1, 1, -2, 0);
+    let mass = Dim::new(1, 0, 0, 0);
+    let time = Dim::new(0, 0, 1, 0);
+    let angle = Dim::new(0, 0, 0, 1);
+    let speed = Dim::new(0, 1, -1, 0);
+    let freq = Dim::new(0, 0, -1, 1);
+    Some(match name {
+        "m" => (1.0, len),
+        "mm" => (1e-3, len),
+        "cm" => (1e-2, len),
+        "km" => (1e3, len),
+        "in" | "inch" | "inches" => (INCH, len),
+        "ft" | "foot" | "feet" => (12.0 * INCH, len),
+        "mi" | "mile" => (63360.0 * INCH, len),
+        "N" => (1.0, force),
+        "kN" => (1e3, force),
+        "lbf" | "lb" | "lbs" => (LBF, force),
+        "kg" => (1.0, mass),
+        "g" => (1e-3, mass),
+        "t" => (1e3, mass),
+        "slug" => (LBF / (12.0 * INCH), mass),
+        "s" | "sec" => (1.0, time),
+        "ms" => (1e-3, time),
+        "us" | "µs" => (1e-6, time),
+        "ns" => (1e-9, time),
+        "min" => (60.0, time),
+        "h" | "hr" => (3600.0, time),
+        "rad" => (1.0, angle),
+        "rev" | "cycle" => (std::f64::consts::TAU, angle),
+        "Hz" => (std::f64::consts::TAU, freq),
+        "kHz" => (std::f64::consts::TAU * 1e3, freq),
+        "mph" => (MPH, speed),
+        "kph" => (1.0 / 3.6, speed),
+        _ => return None,
+    })
+}
+
+/// Parse a unit expression into (SI scale, dimension).
+fn parse_unit(expr: &str) -> Result<(f64, Dim), UnitError> {
+    let mut scale = 1.0;
+    let mut dim = Dim::new(0, 0, 0, 0);
+    let mut sign: i8 = 1;
+    let mut token = String::new();
+    let flush = |token: &mut String, sign: i8, scale: &mut f64, dim: &mut Dim| {
+        if token.is_empty() {
+            return Ok(());
+        }
+        let (name, power) = match token.split_once('^') {
+            Some((n, p)) => (
+                n,
+                p.parse::<i8>()
+                    .map_err(|_| UnitError::BadPower(token.clone()))?,
+            ),
+            None => (token.as_str(), 1),
+        };
+        let (s, d) = named_unit(name).ok_or_else(|| UnitError::UnknownUnit(name.to_string()))?;
+        let p = power * sign;
+        *scale *= s.powi(p as i32);
+        *dim = dim.mul(d, p);
+        token.clear();
+        Ok(())
+    };
+    let chars: Vec<char> = expr.chars().collect();
+    for (i, &ch) in chars.iter().enumerate() {
+        match ch {
+            '*' | '·' | ' ' => flush(&mut token, sign, &mut scale, &mut dim)?,
+            // A hyphen between names multiplies (`lb-sec`); after `^` it is a sign.
+            '-' if !token.ends_with('^') && i > 0 => flush(&mut token, sign, &mut scale, &mut dim)?,
+            '/' => {
+                flush(&mut token, sign, &mut scale, &mut dim)?;
+                sign = -1;
+            }
+            '²' => token.push_str("^2"),
+            c => token.push(c),
+        }
+    }
+    flush(&mut token, sign, &mut scale, &mut dim)?;
+    Ok((scale, dim))
+}
+
+/// Read `"NUMBER UNIT"` as a quantity of `kind`, returning its SI value.
+pub fn parse_quantity(text: &str, kind: Kind) -> Result<f64, UnitError> {
+    let text = text.trim();
+    let split = text
+        .char_indices()
+        .find(|&(_, c)| !(c.is_ascii_digit() || matches!(c, '.' | '-' | '+' | 'e' | 'E')))
+        .map(|(i, _)| i)
+        .unwrap_or(text.len());
+    // `e` may start a unit name (none of ours does), so back off if the number fails.
+    let (num, unit) = text.split_at(split);
+    let value: f64 = num.trim().parse().map_err(|_| UnitError::NoNumber)?;
+    if !value.is_finite() {
+        return Err(UnitError::NotFinite);
+    }
+    let unit = unit.trim();
+    if unit.is_empty() {
+        return Err(UnitError::MissingUnit(
+            num.trim().to_string(),
+            example_unit(kind),
+        ));
+    }
+    let unit_norm = match unit {
+        "km/h" | "kmh" | "kph" => "kph",
+        u => u,
+    };
+    let (scale, dim) = parse_unit(unit_norm)?;
+    if dim != kind.dim() {
+        return Err(UnitError::WrongDimension {
+            expected: kind.describe(),
+            unit: unit.to_string(),
+        });
+    }
+    Ok(value * scale)
+}
+
+fn example_unit(kind: Kind) -> &'static str {
+    match kind {
+        Kind::Length => "m",
+        Kind::Force => "N",
+        Kind::Mass => "kg",
+        Kind::MassPerLength => "kg/m",
+        Kind::Stiffness => "N/m",
+        Kind::DampingCoefficient => "N*s/m",
+        Kind::Speed => "km/h",
+        Kind::AngularFrequency => "rad/s",
+        Kind::Time => "s",
+    }
+}
+
+/// A speed in m/s shown in mph, for the report's tables.
+pub fn to_mph(speed: f64) -> f64 {
+    speed / MPH
+}
+
+/// A length in m shown in inches.
+pub fn to_inch(length: f64) -> f64 {
+    length / INCH
+}
+
+/// Wrapper to print a value with a fixed number of decimals and its unit.
+pub struct Shown(pub f64, pub usize, pub &'static str);
+
+impl fmt::Display for Shown {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{:.*} {}", self.1, self.0, self.2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 1e-9 * b.abs().max(1.0)
+    }
+
+    #[test]
+    fn report_units_convert() {
+        assert!(close(
+            parse_quantity("200 lbf/in", Kind::Stiffness).unwrap(),
+            200.0 * LBF / INCH
+        ));
+        assert!(close(
+            parse_quantity("200 lb/inch", Kind::Stiffness).unwrap(),
+            200.0 * LBF / INCH
+        ));
+        let rho_a = parse_quantity("0.0053 lb-sec^2/inch^2", Kind::MassPerLength).unwrap();
+        assert!(close(rho_a, 0.0053 * LBF / (INCH * INCH)));
+        assert!(close(
+            parse_quantity("0.259 lbf*s^2/in", Kind::Mass).unwrap(),
+            0.259 * LBF / INCH
+        ));
+        assert!(close(
+            parse_quantity("300 mph", Kind::Speed).unwrap(),
+            134.112
+        ));
+        assert!(close(
+            parse_quantity("100 km/h", Kind::Speed).unwrap(),
+            100.0 / 3.6
+        ));
+        assert!(close(
+            parse_quantity("12.5 ft", Kind::Length).unwrap(),
+            3.81
+        ));
+        assert!(close(parse_quantity("0.1 ms", Kind::Time).unwrap(), 1e-4));
+        assert!(close(
+            parse_quantity("1 Hz", Kind::AngularFrequency).unwrap(),
+            std::f64::consts::TAU
+        ));
+        assert!(close(
+            parse_quantity("100 rad/s", Kind::AngularFrequency).unwrap(),
+            100.0
+        ));
+        assert!(close(
+            parse_quantity("5 N·s/m", Kind::DampingCoefficient).unwrap(),
+            5.0
+        ));
+        assert!(close(
+            parse_quantity("1.5e3 N", Kind::Force).unwrap(),
+            1500.0
+        ));
+        assert!(close(
+            parse_quantity("-2 mm", Kind::Length).unwrap(),
+            -0.002
+        ));
+    }
+
+    #[test]
+    fn bad_quantities_are_named() {
+        assert!(matches!(
+            parse_quantity("200", Kind::Stiffness),
+            Err(UnitError::MissingUnit(..))
+        ));
+        assert_eq!(
+            parse_quantity("200 furlong", Kind::Length),
+            Err(UnitError::UnknownUnit("furlong".into()))
+        );
+        assert!(matches!(
+            parse_quantity("200 lbf", Kind::Stiffness),
+            Err(UnitError::WrongDimension { .. })
+        ));
+        assert_eq!(parse_quantity("lbf", Kind::Force), Err(UnitError::NoNumber));
+        assert!(matches!(
+            parse_quantity("3 s^x", Kind::Time),
+            Err(UnitError::BadPower(_))
+        ));
+    }
+}
