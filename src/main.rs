@@ -309,6 +309,7 @@ fn run(cli: Cli) -> Result<()> {
             output,
         } => {
             let cfg = config.load()?;
+            let from_cli = speed.is_some() || profile.is_some();
             let source = match (speed, profile) {
                 (Some(s), _) => SpeedSource::Constant(speed_arg(&s, "speed")?),
                 (None, Some(p)) => SpeedSource::Profile(p),
@@ -322,10 +323,15 @@ fn run(cli: Cli) -> Result<()> {
                     (prof, Some(len))
                 }
             };
+            // A profile named on the command line runs to its end unless --duration says otherwise.
+            let config_duration = if from_cli { None } else { cfg.run.duration };
             let duration = match duration {
                 Some(d) => parse_quantity(&d, Kind::Time)
                     .map_err(|e| anyhow::anyhow!("--duration {d}: {e}"))?,
-                None => cfg.run.duration.or(profile_len).unwrap_or(10.0),
+                None => config_duration
+                    .or(profile_len)
+                    .or(cfg.run.duration)
+                    .unwrap_or(10.0),
             };
             let mut summary = None;
             write_atomically(&output, |w| {
@@ -346,6 +352,15 @@ fn run(cli: Cli) -> Result<()> {
                 s.steps,
                 s.duration_s,
                 s.spans_entered
+            );
+            let inch = collector_hil::units::INCH;
+            println!(
+                "collector: dc {:.4} in, ±{:.4} in; relative to the rails' midpoint {:.4} in; rails under it: dc {:.4} in upper, {:.4} in lower",
+                s.collector_dc_m / inch,
+                s.collector_osc_m / inch,
+                s.collector_rel_dc_m / inch,
+                s.rail_under_dc_m[0] / inch,
+                s.rail_under_dc_m[1] / inch
             );
             println!("upper brush: {}", s.brush_upper);
             println!("lower brush: {}", s.brush_lower);

@@ -77,6 +77,14 @@ pub struct RunSummary {
     pub duration_s: f64,
     /// Spans entered.
     pub spans_entered: u64,
+    /// Mean collector displacement, m.
+    pub collector_dc_m: f64,
+    /// Half peak-to-peak collector displacement, m.
+    pub collector_osc_m: f64,
+    /// Mean of the collector displacement relative to the midpoint between the rails under it, m.
+    pub collector_rel_dc_m: f64,
+    /// Mean rail displacement under the collector, m (upper, lower).
+    pub rail_under_dc_m: [f64; 2],
     /// Upper brush contact pressure.
     pub brush_upper: ContactSummary,
     /// Lower brush contact pressure.
@@ -93,6 +101,8 @@ fn simulate_n<const N: usize>(
     let mut model = Model::<N>::new(params.clone(), integration);
     let steps = (duration / integration.dt).round() as u64;
     let mut stats = [Running::default(); 2];
+    let (mut yc, mut rel) = (Running::default(), Running::default());
+    let mut under = [Running::default(); 2];
     let mut spans = 0;
     if let Some(w) = sink.as_deref_mut() {
         writeln!(w, "{TIME_SERIES_HEADER}")?;
@@ -105,6 +115,10 @@ fn simulate_n<const N: usize>(
         stats[UPPER].push(o.brush_pressure[UPPER]);
         stats[LOWER].push(o.brush_pressure[LOWER]);
         spans += o.span_entered as u64;
+        yc.push(o.collector_disp);
+        rel.push(o.collector_disp - 0.5 * (o.rail_under[UPPER] + o.rail_under[LOWER]));
+        under[UPPER].push(o.rail_under[UPPER]);
+        under[LOWER].push(o.rail_under[LOWER]);
         if let Some(w) = sink.as_deref_mut() {
             write_row(w, o)?;
         }
@@ -113,6 +127,10 @@ fn simulate_n<const N: usize>(
         steps,
         duration_s: steps as f64 * integration.dt,
         spans_entered: spans,
+        collector_dc_m: yc.mean(),
+        collector_osc_m: yc.half_range(),
+        collector_rel_dc_m: rel.mean(),
+        rail_under_dc_m: [under[UPPER].mean(), under[LOWER].mean()],
         brush_upper: stats[UPPER].contact_summary(),
         brush_lower: stats[LOWER].contact_summary(),
     })

@@ -1,0 +1,132 @@
+//! The binary end to end: analyze, simulate, sweep, error exit codes.
+
+use std::process::Command;
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_collector-hil"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+#[test]
+fn analyze_json_has_the_report_numbers() {
+    let out = bin().args(["analyze", "--json"]).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let lambda1 = v["eigenvalues_midspan"][0].as_f64().unwrap();
+    assert!((lambda1 - 38.2).abs() < 0.1);
+    assert_eq!(v["bands"].as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn simulate_writes_csv_with_units_in_the_header() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("run.csv");
+    let profile = dir.path().join("p.csv");
+    std::fs::write(&profile, "time_s,speed_mph\n0,0\n0.2,100\n").unwrap();
+    let out = bin()
+        .args(["simulate", "--profile"])
+        .arg(&profile)
+        .arg("-o")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert!(
+        lines
+            .next()
+            .unwrap()
+            .starts_with("time_s,position_m,speed_m_per_s")
+    );
+    assert_eq!(lines.count(), 2001, "t = 0 plus 2000 steps of 0.1 ms");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("contact lost"), "{stdout}");
+}
+
+#[test]
+fn sweep_writes_csv_and_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args([
+            "sweep",
+            "--from",
+            "50 mph",
+            "--to",
+            "55 mph",
+            "--step",
+            "1 mph",
+            "--duration",
+            "0.5 s",
+            "--window",
+            "0.2 s",
+            "-o",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
+    assert!(csv.starts_with("speed_mph,collector_osc_in"));
+    assert_eq!(csv.lines().count(), 7);
+    let svg = std::fs::read_to_string(dir.path().join("sweep.svg")).unwrap();
+    assert!(svg.contains("<polyline"));
+}
+
+#[test]
+fn bad_config_exits_2_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    let good = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/hil-config/tacrv-1972.toml"
+    ))
+    .unwrap();
+    std::fs::write(&bad, good.replace("\"150 in\"", "\"150\"")).unwrap();
+    let out = bin().args(["analyze", "-c"]).arg(&bad).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.toml") && err.contains("rails.span") && err.contains("missing unit"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_override_and_profile_are_named() {
+    let out = bin()
+        .args(["simulate", "--set", "collector.damping_ratio=3x"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let dir = tempfile::tempdir().unwrap();
+    let profile = dir.path().join("p.csv");
+    std::fs::write(&profile, "time_s,speed_mph\n0,0\n1,fast\n").unwrap();
+    let out = bin()
+        .args(["simulate", "--profile"])
+        .arg(&profile)
+        .arg("-o")
+        .arg(dir.path().join("x.csv"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("p.csv:3") && err.contains("fast"), "{err}");
+    assert!(
+        !dir.path().join("x.csv").exists(),
+        "no output file on error"
+    );
+}

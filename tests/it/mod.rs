@@ -1,0 +1,20 @@
+mod bad_config;
+mod cli;
+mod determinism;
+mod model_equations;
+mod report_numbers;
+mod span_and_order;
+mod sweep_resonances;
+
+use std::path::Path;
+
+use collector_hil::config::Config;
+
+/// Load a preset from `hil-config/` with overrides.
+pub fn preset(name: &str, overrides: &[&str]) -> Config {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("hil-config")
+        .join(name);
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Config::load_with_overrides(&path, &o).unwrap_or_else(|e| panic!("{e}"))
+}
