@@ -447,11 +447,13 @@ fn run_study(
                 param, value, &cfg.model, &points, grid.to,
             ));
         }
-        let chart = study::chart(param, &rows);
+        let [frequency, speed] = study::charts(param, &rows);
+        let name = param.name();
         write_text(
-            &output.join(format!("{}.svg", param.name())),
-            &chart.to_svg(),
+            &output.join(format!("{name}-frequency.svg")),
+            &frequency.to_svg(),
         )?;
+        write_text(&output.join(format!("{name}-speed.svg")), &speed.to_svg())?;
     }
     write_atomically(&output.join("study.csv"), |w| study::write_csv(w, &rows))
         .context("writing study.csv")?;

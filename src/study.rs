@@ -146,6 +146,10 @@ pub struct StudyRow {
     pub value: f64,
     /// Eq 28a collector band, mph.
     pub predicted_mph: (f64, f64),
+    /// Eq 27a collector frequency range over the span, rad/s.
+    pub predicted_rad_s: (f64, f64),
+    /// Span length, m (to turn a resonant speed into a frequency, `ω = nπv/ℓ`).
+    pub span_m: f64,
     /// Largest found resonance within 10 % of the band centre (n = 1).
     pub found_n1: Option<Peak>,
     /// Largest found resonance within 10 % of half the band centre (n = 2).
@@ -155,6 +159,11 @@ pub struct StudyRow {
 }
 
 impl StudyRow {
+    /// Collector frequency implied by a resonance of order `n` at `speed_mph`: `nπv/ℓ`, rad/s.
+    pub fn frequency_of(&self, speed_mph: f64, n: f64) -> f64 {
+        n * std::f64::consts::PI * speed_mph * crate::units::MPH / self.span_m
+    }
+
     /// Build a row from a finished sweep.
     pub fn new(
         parameter: Parameter,
@@ -164,18 +173,20 @@ impl StudyRow {
         max_speed: f64,
     ) -> StudyRow {
         let a = analysis::analyze(model, max_speed, max_speed);
-        let band = a
+        let b = a
             .bands
             .iter()
             .find(|b| b.mode == "collector")
-            .expect("collector band")
-            .speed_mph;
+            .expect("collector band");
+        let band = b.speed_mph;
         let centre = 0.5 * (band.0 + band.1);
         let peaks = find_peaks(points, PEAK_PROMINENCE, PEAK_HALF_WIDTH_MPH);
         StudyRow {
             parameter,
             value,
             predicted_mph: band,
+            predicted_rad_s: (b.omega_end.min(b.omega_mid), b.omega_end.max(b.omega_mid)),
+            span_m: model.span,
             found_n1: peak_near(&peaks, centre, 0.1),
             found_n2: peak_near(&peaks, centre / 2.0, 0.1),
             peaks,
@@ -187,18 +198,19 @@ impl StudyRow {
 pub fn write_csv(w: &mut dyn Write, rows: &[StudyRow]) -> std::io::Result<()> {
     writeln!(
         w,
-        "parameter,value,unit,predicted_low_mph,predicted_high_mph,found_n1_mph,found_n1_osc_in,found_n2_mph,found_n2_osc_in,all_peaks_mph"
+        "parameter,value,unit,predicted_low_mph,predicted_high_mph,predicted_low_rad_s,predicted_high_rad_s,\
+found_n1_mph,found_n1_osc_in,found_n1_rad_s,found_n2_mph,found_n2_osc_in,found_n2_rad_s,all_peaks_mph"
     )?;
-    let opt = |p: Option<Peak>| match p {
-        Some(p) => (
-            format!("{:.1}", p.speed_mph),
-            format!("{:.5}", p.amplitude_in),
-        ),
-        None => (String::new(), String::new()),
-    };
     for r in rows {
-        let (s1, a1) = opt(r.found_n1);
-        let (s2, a2) = opt(r.found_n2);
+        let found = |p: Option<Peak>, n: f64| match p {
+            Some(p) => format!(
+                "{:.1},{:.5},{:.2}",
+                p.speed_mph,
+                p.amplitude_in,
+                r.frequency_of(p.speed_mph, n)
+            ),
+            None => ",,".to_string(),
+        };
         let all: Vec<String> = r
             .peaks
             .iter()
@@ -206,20 +218,24 @@ pub fn write_csv(w: &mut dyn Write, rows: &[StudyRow]) -> std::io::Result<()> {
             .collect();
         writeln!(
             w,
-            "{},{},{},{:.2},{:.2},{s1},{a1},{s2},{a2},{}",
+            "{},{},{},{:.2},{:.2},{:.2},{:.2},{},{},{}",
             r.parameter.name(),
             r.value,
             r.parameter.unit(),
             r.predicted_mph.0,
             r.predicted_mph.1,
+            r.predicted_rad_s.0,
+            r.predicted_rad_s.1,
+            found(r.found_n1, 1.0),
+            found(r.found_n2, 2.0),
             all.join(" ")
         )?;
     }
     Ok(())
 }
 
-/// The chart of one parameter: predicted band edges and found resonances versus value.
-pub fn chart(parameter: Parameter, rows: &[StudyRow]) -> plot::Chart {
+/// Charts of one parameter: resonant frequency (as figs 12–15) and resonant speed versus value.
+pub fn charts(parameter: Parameter, rows: &[StudyRow]) -> [plot::Chart; 2] {
     let mine: Vec<&StudyRow> = rows.iter().filter(|r| r.parameter == parameter).collect();
     let series = |name: &str, markers: bool, f: &dyn Fn(&StudyRow) -> Option<f64>| plot::Series {
         name: name.to_string(),
@@ -229,16 +245,30 @@ pub fn chart(parameter: Parameter, rows: &[StudyRow]) -> plot::Chart {
             .collect(),
         markers,
     };
-    plot::Chart {
-        title: format!(
-            "Collector resonant speed versus {} (Table 2)",
-            parameter.name().replace('-', " ")
-        ),
-        x_label: format!(
-            "{} ({})",
-            parameter.name().replace('-', " "),
-            parameter.unit()
-        ),
+    let label = parameter.name().replace('-', " ");
+    let x_label = format!("{label} ({})", parameter.unit());
+    let frequency = plot::Chart {
+        title: format!("Collector resonant frequency versus {label} (figs 12–15)"),
+        x_label: x_label.clone(),
+        y_label: "collector resonant frequency nπv/ℓ (rad/s)".into(),
+        log_y: false,
+        series: vec![
+            series("eq 27a: at midspan", false, &|r| Some(r.predicted_rad_s.0)),
+            series("eq 27a: at span ends", false, &|r| {
+                Some(r.predicted_rad_s.1)
+            }),
+            series("sweep: resonance n = 1", true, &|r| {
+                r.found_n1.map(|p| r.frequency_of(p.speed_mph, 1.0))
+            }),
+            series("sweep: resonance n = 2", true, &|r| {
+                r.found_n2.map(|p| r.frequency_of(p.speed_mph, 2.0))
+            }),
+        ],
+        bands: vec![],
+    };
+    let speed = plot::Chart {
+        title: format!("Collector resonant speed versus {label}"),
+        x_label,
         y_label: "speed (mph)".into(),
         log_y: false,
         series: vec![
@@ -249,29 +279,38 @@ pub fn chart(parameter: Parameter, rows: &[StudyRow]) -> plot::Chart {
             series("sweep: resonance n = 1", true, &|r| {
                 r.found_n1.map(|p| p.speed_mph)
             }),
-            series("sweep: resonance n = 2", true, &|r| {
-                r.found_n2.map(|p| p.speed_mph)
+            series("sweep: resonance n = 2 (×2)", true, &|r| {
+                r.found_n2.map(|p| 2.0 * p.speed_mph)
             }),
         ],
         bands: vec![],
-    }
+    };
+    [frequency, speed]
 }
 
 /// Markdown table of the study rows.
 pub fn summary_table(rows: &[StudyRow]) -> String {
     let mut s = String::from(
-        "\n## Parametric study (Table 2, figs 12–15)\n\n| parameter | value | eq 28a band (mph) | sweep n = 1 (mph) | sweep n = 2 (mph) |\n|---|---|---|---|---|\n",
+        "\n## Parametric study (Table 2, figs 12–15)\n\n| parameter | value | eq 27a (rad/s) | eq 28a band (mph) | sweep n = 1 (mph) | sweep n = 2 (mph) | implied frequency (rad/s) |\n|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let f = |p: Option<Peak>| {
             p.map(|p| format!("{:.1}", p.speed_mph))
                 .unwrap_or_else(|| "none found".into())
         };
+        let implied = r
+            .found_n1
+            .map(|p| r.frequency_of(p.speed_mph, 1.0))
+            .or(r.found_n2.map(|p| r.frequency_of(p.speed_mph, 2.0)))
+            .map(|w| format!("{w:.1}"))
+            .unwrap_or_else(|| "–".into());
         s.push_str(&format!(
-            "| {} | {} {} | {:.1} – {:.1} | {} | {} |\n",
+            "| {} | {} {} | {:.1} – {:.1} | {:.1} – {:.1} | {} | {} | {implied} |\n",
             r.parameter.name(),
             r.value,
             r.parameter.unit(),
+            r.predicted_rad_s.0,
+            r.predicted_rad_s.1,
             r.predicted_mph.0,
             r.predicted_mph.1,
             f(r.found_n1),

@@ -1,0 +1,54 @@
+//! Plant step cost (N = 1 and N = 8 rail modes) and sweep throughput.
+
+use std::hint::black_box;
+use std::path::Path;
+
+use collector_hil::config::Config;
+use collector_hil::model::{Model, StepInputs};
+use collector_hil::simulate::sweep;
+use collector_hil::units::MPH;
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+
+fn preset(overrides: &[&str]) -> Config {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/tacrv-1972.toml");
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Config::load_with_overrides(&path, &o).expect("preset loads")
+}
+
+fn plant_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("plant_step");
+    let inputs = StepInputs::passive(300.0 * MPH);
+    let one = preset(&[]);
+    let mut m1 = Model::<1>::new(one.model.clone(), one.integration);
+    g.bench_function("modes_1", |b| b.iter(|| m1.step(black_box(&inputs))));
+    let eight = preset(&["rails.modes=8"]);
+    let mut m8 = Model::<8>::new(eight.model.clone(), eight.integration);
+    g.bench_function("modes_8", |b| b.iter(|| m8.step(black_box(&inputs))));
+    g.finish();
+}
+
+fn sweep_throughput(c: &mut Criterion) {
+    let cfg = preset(&[]);
+    let speeds: Vec<f64> = (0..16).map(|k| (5.0 + 18.5 * k as f64) * MPH).collect();
+    let duration = 0.5;
+    let steps = speeds.len() as u64 * (duration / cfg.integration.dt).round() as u64;
+    let mut g = c.benchmark_group("sweep");
+    g.throughput(Throughput::Elements(steps));
+    g.sample_size(10);
+    g.bench_function("16_speeds_0.5s", |b| {
+        b.iter(|| {
+            sweep(
+                &cfg.model,
+                cfg.integration,
+                black_box(&speeds),
+                duration,
+                0.1,
+                &|| {},
+            )
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, plant_step, sweep_throughput);
+criterion_main!(benches);
