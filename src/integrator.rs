@@ -1,9 +1,22 @@
 //! Fixed-step classical Runge–Kutta (RK4), generic over a copyable state.
 
+use crate::lanes::Real;
+
 /// A state the integrator can combine: `self + h * rate`, elementwise.
 pub trait OdeState: Copy {
+    /// The step length type: `f64`, or one step per lane for batched states.
+    type Step: Real;
     /// `self + h * rate`.
-    fn add_scaled(&self, rate: &Self, h: f64) -> Self;
+    fn add_scaled(&self, rate: &Self, h: Self::Step) -> Self;
+}
+
+/// Which RK4 stage a rate is asked for: at mid-step (stages 2, 3) or at the end (stage 4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// `t + h/2`.
+    Half,
+    /// `t + h`.
+    End,
 }
 
 /// Step sizes for the fixed-step integrator, in one place.
@@ -22,19 +35,33 @@ impl IntegrationParameters {
     }
 }
 
-/// One RK4 step of length `h` from `y`, given `k1 = f(0, y)` already evaluated.
-///
-/// `f(tau, y)` is the rate at time `tau` into the step.
-#[inline]
-pub fn rk4_step<S: OdeState>(y: &S, k1: &S, h: f64, mut f: impl FnMut(f64, &S) -> S) -> S {
-    let k2 = f(0.5 * h, &y.add_scaled(k1, 0.5 * h));
-    let k3 = f(0.5 * h, &y.add_scaled(&k2, 0.5 * h));
-    let k4 = f(h, &y.add_scaled(&k3, h));
-    // y + h/6 (k1 + 2k2 + 2k3 + k4), written as chained axpys so no temporaries escape.
-    y.add_scaled(k1, h / 6.0)
-        .add_scaled(&k2, h / 3.0)
-        .add_scaled(&k3, h / 3.0)
-        .add_scaled(&k4, h / 6.0)
+/// The right-hand side: the rate at a stage's time for state `y`.
+pub trait Rates<S> {
+    /// `dy/dt` at `stage`.
+    fn rate(&mut self, stage: Stage, y: &S) -> S;
+}
+
+impl<S, F: FnMut(Stage, &S) -> S> Rates<S> for F {
+    #[inline(always)]
+    fn rate(&mut self, stage: Stage, y: &S) -> S {
+        self(stage, y)
+    }
+}
+
+/// One RK4 step of length `h` from `y`, given `k1` (the rate at `y`) already evaluated.
+#[inline(always)]
+pub fn rk4_step<S: OdeState>(y: &S, k1: &S, h: S::Step, mut f: impl Rates<S>) -> S {
+    let half = h * S::Step::from(0.5);
+    let k2 = f.rate(Stage::Half, &y.add_scaled(k1, half));
+    let k3 = f.rate(Stage::Half, &y.add_scaled(&k2, half));
+    let k4 = f.rate(Stage::End, &y.add_scaled(&k3, h));
+    // y + h/6 (k1 + 2k2 + 2k3 + k4), as chained axpys.
+    let sixth = h / S::Step::from(6.0);
+    let third = h / S::Step::from(3.0);
+    y.add_scaled(k1, sixth)
+        .add_scaled(&k2, third)
+        .add_scaled(&k3, third)
+        .add_scaled(&k4, sixth)
 }
 
 /// The RK4 amplification factor `|R(z)|` for the test equation `y' = λy`, `z = λh`.
@@ -50,17 +77,18 @@ mod tests {
     #[derive(Clone, Copy)]
     struct Osc([f64; 2]);
     impl OdeState for Osc {
+        type Step = f64;
         fn add_scaled(&self, r: &Self, h: f64) -> Self {
             Osc([self.0[0] + h * r.0[0], self.0[1] + h * r.0[1]])
         }
     }
 
     fn run(h: f64, t_end: f64) -> f64 {
-        let f = |_t: f64, y: &Osc| Osc([y.0[1], -y.0[0]]);
+        let f = |_s: Stage, y: &Osc| Osc([y.0[1], -y.0[0]]);
         let mut y = Osc([1.0, 0.0]);
         let n = (t_end / h).round() as usize;
         for _ in 0..n {
-            let k1 = f(0.0, &y);
+            let k1 = f(Stage::End, &y);
             y = rk4_step(&y, &k1, h, f);
         }
         (y.0[0] - t_end.cos()).abs()

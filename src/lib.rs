@@ -8,8 +8,10 @@
 //! offline drivers [`simulate`], [`study`] with [`plot`] output.
 
 pub mod analysis;
+pub mod batch;
 pub mod config;
 pub mod integrator;
+pub mod lanes;
 pub mod model;
 pub mod plot;
 pub mod profile;

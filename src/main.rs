@@ -199,7 +199,7 @@ fn run_sweep(
     let steps = speeds.len() as f64 * (grid.duration / cfg.integration.dt).round();
     let secs = started.elapsed().as_secs_f64();
     eprintln!(
-        "{stem}: {} speeds × {:.0} s in {:.1} s wall ({:.2e} steps/s, {:.0}× real time)",
+        "{stem}: {} speeds × {:.0} s in {:.3} s wall ({:.2e} steps/s, {:.0}× real time)",
         speeds.len(),
         grid.duration,
         secs,

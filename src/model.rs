@@ -7,7 +7,8 @@
 
 use nalgebra::{SVector, Vector2};
 
-use crate::integrator::{IntegrationParameters, OdeState, rk4_step};
+use crate::integrator::{IntegrationParameters, OdeState, Stage, rk4_step};
+use crate::lanes::Real;
 use crate::units::G;
 
 /// Index of the upper rail (rail 1 in the report).
@@ -128,6 +129,8 @@ impl ModelParams {
 }
 
 /// Inputs held constant over one plant step.
+///
+/// The caller (the plant) guarantees finite values; the model does not check.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepInputs {
     /// Vehicle speed, m/s (zero-order hold over the step).
@@ -150,28 +153,32 @@ impl StepInputs {
 }
 
 /// The integrated state: collector (eq 20) and rail modes (eq 18) of the current span.
+///
+/// `T` is `f64`, or [`Lanes`](crate::lanes::Lanes) for several independent runs at once.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct State<const N: usize> {
+pub struct State<const N: usize, T: Real = f64> {
     /// Collector displacement `Y_c` and velocity, m and m/s.
-    pub collector: Vector2<f64>,
+    pub collector: Vector2<T>,
     /// Modal amplitudes `A_in` of the upper and lower rail, m.
-    pub rail_amp: [SVector<f64, N>; 2],
+    pub rail_amp: [SVector<T, N>; 2],
     /// Modal velocities `dA_in/dt`, m/s.
-    pub rail_vel: [SVector<f64, N>; 2],
+    pub rail_vel: [SVector<T, N>; 2],
 }
 
-impl<const N: usize> State<N> {
-    /// Number of scalar states, `2 + 4N`.
-    pub const DIM: usize = 2 + 4 * N;
-
+impl<const N: usize, T: Real> State<N, T> {
     /// All states zero.
-    pub fn zeros() -> State<N> {
+    pub fn zeros() -> State<N, T> {
         State {
             collector: Vector2::zeros(),
             rail_amp: [SVector::zeros(); 2],
             rail_vel: [SVector::zeros(); 2],
         }
     }
+}
+
+impl<const N: usize> State<N> {
+    /// Number of scalar states, `2 + 4N`.
+    pub const DIM: usize = 2 + 4 * N;
 
     /// Scalar state `k` in the order `[Y_c, dY_c, A_1·, A_2·, dA_1·, dA_2·]`.
     pub fn component(&self, k: usize) -> f64 {
@@ -192,9 +199,10 @@ impl<const N: usize> State<N> {
     }
 }
 
-impl<const N: usize> OdeState for State<N> {
-    #[inline]
-    fn add_scaled(&self, r: &Self, h: f64) -> Self {
+impl<const N: usize, T: Real> OdeState for State<N, T> {
+    type Step = T;
+    #[inline(always)]
+    fn add_scaled(&self, r: &Self, h: T) -> Self {
         State {
             collector: self.collector + r.collector * h,
             rail_amp: [
@@ -245,41 +253,212 @@ impl Outputs {
     }
 }
 
-/// Coefficients precomputed from the parameters for the right-hand side.
+/// Coefficients of eqs 8 and 18, precomputed from the parameters.
 #[derive(Clone, Copy, Debug)]
-struct Coefficients<const N: usize> {
+pub struct Coefficients<const N: usize, T: Real = f64> {
     /// `ω_in²`.
-    omega_sq: [SVector<f64, N>; 2],
+    omega_sq: [SVector<T, N>; 2],
     /// `2 ξ_i ω_in`.
-    rail_damp: [SVector<f64, N>; 2],
+    rail_damp: [SVector<T, N>; 2],
     /// `2/(ρ_i a_i ℓ)`.
-    force_gain: [f64; 2],
+    force_gain: [T; 2],
     /// Gravity forcing `4g/(nπ)` for odd n.
-    gravity: SVector<f64, N>,
+    gravity: SVector<T, N>,
     /// Rail-force preload: `-P0` upper, `+P0` lower, or zero for dual-facing.
-    rail_preload: [f64; 2],
-    /// Initial modal amplitudes at span entry.
-    initial: [SVector<f64, N>; 2],
+    rail_preload: [T; 2],
     /// `nπ/ℓ` per mode.
-    wavenumber: SVector<f64, N>,
+    wavenumber: SVector<T, N>,
+    /// Brush spring rates `K_i`.
+    spring_rate: [T; 2],
+    /// `M_c`.
+    collector_mass: T,
+    /// `α g`.
+    collector_gravity: T,
+    /// Collector–vehicle passive damper.
+    vehicle_damping: T,
+    /// Include `v ∂Y/∂x` in the brush velocity.
+    convective_term: bool,
+}
+
+impl<const N: usize, T: Real> Coefficients<N, T> {
+    /// Coefficients for `params`, every lane alike.
+    pub fn new(params: &ModelParams) -> Coefficients<N, T> {
+        let pi = std::f64::consts::PI;
+        let t = |x: f64| T::from(x);
+        let mut c = Coefficients {
+            omega_sq: [SVector::zeros(); 2],
+            rail_damp: [SVector::zeros(); 2],
+            force_gain: [T::zero(); 2],
+            gravity: SVector::zeros(),
+            rail_preload: [T::zero(); 2],
+            wavenumber: SVector::zeros(),
+            spring_rate: [
+                t(params.brushes[0].spring_rate),
+                t(params.brushes[1].spring_rate),
+            ],
+            collector_mass: t(params.collector_mass),
+            collector_gravity: t(params.weight_fraction * G),
+            vehicle_damping: t(params.vehicle_damping),
+            convective_term: params.convective_term,
+        };
+        for n in 1..=N {
+            let nf = n as f64;
+            c.wavenumber[n - 1] = t(nf * pi / params.span);
+            if params.rail_gravity && n % 2 == 1 {
+                c.gravity[n - 1] = t(4.0 * G / (nf * pi));
+            }
+        }
+        for i in 0..2 {
+            let r = params.rails[i];
+            for n in 1..=N {
+                let w = (n * n) as f64 * r.omega1;
+                c.omega_sq[i][n - 1] = t(w * w);
+                c.rail_damp[i][n - 1] = t(2.0 * r.damping_ratio * w);
+            }
+            c.force_gain[i] = t(2.0 / (r.mass_per_length * params.span));
+        }
+        if params.arrangement == BrushArrangement::SingleSided {
+            c.rail_preload = [t(-params.preload), t(params.preload)];
+        }
+        c
+    }
+
+    /// `π/ℓ`, the first-mode wavenumber.
+    pub fn wavenumber1(&self) -> T {
+        self.wavenumber[0]
+    }
+}
+
+/// What drives the equations during a step, in the model's number type.
+#[derive(Clone, Copy, Debug)]
+pub struct Drive<T: Real = f64> {
+    /// Vehicle speed, m/s.
+    pub speed: T,
+    /// Collector–vehicle actuator force, N.
+    pub damper_force: T,
+    /// Brush damping coefficients `C_1`, `C_2`, N·s/m.
+    pub brush_damping: [T; 2],
 }
 
 /// Rates plus the quantities the outputs need, from one evaluation of eqs 8 and 18.
 #[derive(Clone, Copy, Debug)]
-struct Evaluation<const N: usize> {
-    rate: State<N>,
-    rail_under: [f64; 2],
-    rail_acc_under: [f64; 2],
-    spring_force: [f64; 2],
+pub struct Evaluation<const N: usize, T: Real = f64> {
+    /// `d state / dt`.
+    pub rate: State<N, T>,
+    /// Rail displacement under the collector.
+    pub rail_under: [T; 2],
+    /// Rail acceleration under the collector (modal accelerations only).
+    pub rail_acc_under: [T; 2],
+    /// Brush spring and damper force `K_i(Y_c − Y_ic) + C_i(Ẏ_c − Ẏ_ic)`.
+    pub spring_force: [T; 2],
 }
 
 /// `(sin θ, cos θ)` of the first-mode phase `θ = π·pos/ℓ`.
-type Phase = (f64, f64);
+pub type Phase<T = f64> = (T, T);
 
 /// Rotate a phase by an angle given as its `(sin, cos)`.
-#[inline]
-fn rotate((s, c): Phase, (sd, cd): Phase) -> Phase {
+#[inline(always)]
+pub fn rotate<T: Real>((s, c): Phase<T>, (sd, cd): Phase<T>) -> Phase<T> {
     (s * cd + c * sd, c * cd - s * sd)
+}
+
+/// Eqs 8 and 18 at first-mode phase `(sin θ, cos θ)`: the one place the physics is written.
+#[inline(always)]
+pub fn evaluate<const N: usize, T: Real>(
+    c: &Coefficients<N, T>,
+    s: &State<N, T>,
+    (s1, c1): Phase<T>,
+    d: &Drive<T>,
+) -> Evaluation<N, T> {
+    let mut shape = SVector::<T, N>::zeros();
+    let mut slope = SVector::<T, N>::zeros();
+    // Higher harmonics by the angle-addition recurrence: no trig call here.
+    let (mut sn, mut cn) = (s1, c1);
+    for n in 0..N {
+        shape[n] = sn;
+        if c.convective_term {
+            slope[n] = cn * c.wavenumber[n];
+        }
+        if n + 1 < N {
+            (sn, cn) = (sn * c1 + cn * s1, cn * c1 - sn * s1);
+        }
+    }
+    let yc = s.collector[0];
+    let vc = s.collector[1];
+    let mut rate = State {
+        collector: Vector2::zeros(),
+        rail_amp: s.rail_vel,
+        rail_vel: [SVector::zeros(); 2],
+    };
+    let mut rail_under = [T::zero(); 2];
+    let mut rail_acc_under = [T::zero(); 2];
+    let mut spring_force = [T::zero(); 2];
+    for i in 0..2 {
+        let y_under = s.rail_amp[i].dot(&shape);
+        let mut v_under = s.rail_vel[i].dot(&shape);
+        if c.convective_term {
+            v_under += d.speed * s.rail_amp[i].dot(&slope);
+        }
+        // eq 17 without the preload: the brush spring and damper.
+        let f = c.spring_rate[i] * (yc - y_under) + d.brush_damping[i] * (vc - v_under);
+        let rail_force = f + c.rail_preload[i];
+        let acc = -c.rail_damp[i].component_mul(&s.rail_vel[i])
+            - c.omega_sq[i].component_mul(&s.rail_amp[i])
+            + shape * (c.force_gain[i] * rail_force)
+            + c.gravity;
+        rail_under[i] = y_under;
+        rail_acc_under[i] = acc.dot(&shape);
+        spring_force[i] = f;
+        rate.rail_vel[i] = acc;
+    }
+    // eq 8 solved for the collector acceleration, plus the collector–vehicle damper.
+    let acc_c = c.collector_gravity
+        + (d.damper_force - c.vehicle_damping * vc - spring_force[UPPER] - spring_force[LOWER])
+            / c.collector_mass;
+    rate.collector = Vector2::new(vc, acc_c);
+    Evaluation {
+        rate,
+        rail_under,
+        rail_acc_under,
+        spring_force,
+    }
+}
+
+/// Rail modal state at span entry, and at `t = 0`.
+pub fn span_entry_state<const N: usize>(params: &ModelParams) -> [SVector<f64, N>; 2] {
+    let mut a = [SVector::zeros(); 2];
+    for (i, rail) in a.iter_mut().enumerate() {
+        for n in 1..=N {
+            rail[n - 1] = params.initial_modes(i, n);
+        }
+    }
+    a
+}
+
+/// Collector displacement at `t = 0`.
+pub fn initial_collector_disp(params: &ModelParams) -> f64 {
+    match params.collector_initial {
+        CollectorInitial::Static => {
+            params.weight_fraction * params.collector_mass * G
+                / (params.brushes[0].spring_rate + params.brushes[1].spring_rate)
+        }
+        CollectorInitial::Displacement(y) => y,
+    }
+}
+
+/// Rail displacement at midspan from modal amplitudes: `Σ A_n sin(nπ/2)`.
+#[inline(always)]
+pub fn midspan<const N: usize, T: Real>(amp: &SVector<T, N>) -> T {
+    let mut m = T::zero();
+    for n in (0..N).step_by(2) {
+        // sin((n+1)π/2) = ±1 for odd mode numbers, 0 for even.
+        if (n / 2) % 2 == 0 {
+            m += amp[n];
+        } else {
+            m -= amp[n];
+        }
+    }
+    m
 }
 
 /// The simulator: parameters, state, and span tracking.
@@ -288,18 +467,19 @@ pub struct Model<const N: usize> {
     params: ModelParams,
     integration: IntegrationParameters,
     coef: Coefficients<N>,
+    initial: [SVector<f64, N>; 2],
     state: State<N>,
     time: f64,
     span_index: i64,
     /// Position within the current span, m, in `[0, ℓ]`.
     span_pos: f64,
-    /// Phase at `span_pos`, exact (`sin_cos`), kept so each step needs one trig call.
+    /// Phase at `span_pos`, carried by rotation from the span entry (exact there).
     phase: Phase,
     /// Evaluation at the current state and `span_pos` for `here_inputs`: the next
     /// step's first RK4 stage and this step's outputs (first same as last).
     here: Evaluation<N>,
     here_inputs: StepInputs,
-    /// Half-step phase advance `(sin, cos)(π v h / 2ℓ)` for `advance_key = (v, h)`.
+    /// Half-step phase advance for `advance_key = (speed, h)`: one `sin_cos` per change.
     advance: Phase,
     advance_key: (f64, f64),
     outputs: Outputs,
@@ -315,70 +495,32 @@ impl<const N: usize> Model<N> {
             "model built for {N} modes, params ask for {}",
             params.modes
         );
-        let pi = std::f64::consts::PI;
-        let mut coef = Coefficients {
-            omega_sq: [SVector::zeros(); 2],
-            rail_damp: [SVector::zeros(); 2],
-            force_gain: [0.0; 2],
-            gravity: SVector::zeros(),
-            rail_preload: [0.0; 2],
-            initial: [SVector::zeros(); 2],
-            wavenumber: SVector::zeros(),
-        };
-        for n in 1..=N {
-            let nf = n as f64;
-            coef.wavenumber[n - 1] = nf * pi / params.span;
-            if params.rail_gravity && n % 2 == 1 {
-                coef.gravity[n - 1] = 4.0 * G / (nf * pi);
-            }
-        }
-        for i in 0..2 {
-            let r = params.rails[i];
-            for n in 1..=N {
-                let w = (n * n) as f64 * r.omega1;
-                coef.omega_sq[i][n - 1] = w * w;
-                coef.rail_damp[i][n - 1] = 2.0 * r.damping_ratio * w;
-                coef.initial[i][n - 1] = params.initial_modes(i, n);
-            }
-            coef.force_gain[i] = 2.0 / (r.mass_per_length * params.span);
-        }
-        if params.arrangement == BrushArrangement::SingleSided {
-            coef.rail_preload = [-params.preload, params.preload];
-        }
-        let y0 = match params.collector_initial {
-            CollectorInitial::Static => {
-                params.weight_fraction * params.collector_mass * G
-                    / (params.brushes[0].spring_rate + params.brushes[1].spring_rate)
-            }
-            CollectorInitial::Displacement(y) => y,
-        };
+        let coef = Coefficients::new(&params);
+        let initial = span_entry_state::<N>(&params);
         let state = State {
-            collector: Vector2::new(y0, 0.0),
-            rail_amp: coef.initial,
+            collector: Vector2::new(initial_collector_disp(&params), 0.0),
+            rail_amp: initial,
             rail_vel: [SVector::zeros(); 2],
         };
         let rest = StepInputs::passive(0.0);
+        let phase = (0.0, 1.0);
+        let here = evaluate(&coef, &state, phase, &drive(&params, &rest));
         let mut model = Model {
             params,
             integration,
             coef,
+            initial,
             state,
             time: 0.0,
             span_index: 0,
             span_pos: 0.0,
-            phase: (0.0, 1.0),
-            here: Evaluation {
-                rate: State::zeros(),
-                rail_under: [0.0; 2],
-                rail_acc_under: [0.0; 2],
-                spring_force: [0.0; 2],
-            },
+            phase,
+            here,
             here_inputs: rest,
             advance: (0.0, 1.0),
             advance_key: (0.0, 0.0),
             outputs: Outputs::default(),
         };
-        model.here = model.evaluate(&model.state, model.phase, &rest);
         model.update_outputs(&rest, false);
         model
     }
@@ -403,63 +545,9 @@ impl<const N: usize> Model<N> {
         &self.outputs
     }
 
-    /// Eqs 8 and 18 with the first-mode phase `(sin θ, cos θ)` and speed from `inputs`.
     #[inline]
-    fn evaluate(&self, s: &State<N>, (s1, c1): Phase, inputs: &StepInputs) -> Evaluation<N> {
-        let p = &self.params;
-        let c = &self.coef;
-        let mut shape = SVector::<f64, N>::zeros();
-        let mut slope = SVector::<f64, N>::zeros();
-        // Higher harmonics by the angle-addition recurrence: no trig call here.
-        let (mut sn, mut cn) = (s1, c1);
-        for n in 0..N {
-            shape[n] = sn;
-            slope[n] = cn * c.wavenumber[n];
-            (sn, cn) = (sn * c1 + cn * s1, cn * c1 - sn * s1);
-        }
-        let yc = s.collector[0];
-        let vc = s.collector[1];
-        let mut rate = State {
-            collector: Vector2::zeros(),
-            rail_amp: s.rail_vel,
-            rail_vel: [SVector::zeros(); 2],
-        };
-        let mut rail_under = [0.0; 2];
-        let mut rail_acc_under = [0.0; 2];
-        let mut spring_force = [0.0; 2];
-        for i in 0..2 {
-            let damping = inputs.brush_damping.unwrap_or(p.brushes[i].damping);
-            let y_under = s.rail_amp[i].dot(&shape);
-            let mut v_under = s.rail_vel[i].dot(&shape);
-            if p.convective_term {
-                v_under += inputs.speed * s.rail_amp[i].dot(&slope);
-            }
-            // eq 17 without the preload: the brush spring and damper.
-            let f = p.brushes[i].spring_rate * (yc - y_under) + damping * (vc - v_under);
-            let rail_force = f + c.rail_preload[i];
-            let acc = -c.rail_damp[i].component_mul(&s.rail_vel[i])
-                - c.omega_sq[i].component_mul(&s.rail_amp[i])
-                + shape * (c.force_gain[i] * rail_force)
-                + c.gravity;
-            rail_under[i] = y_under;
-            rail_acc_under[i] = acc.dot(&shape);
-            spring_force[i] = f;
-            rate.rail_vel[i] = acc;
-        }
-        // eq 8 solved for the collector acceleration, plus the collector–vehicle damper.
-        let acc_c = p.weight_fraction * G
-            + (inputs.damper_force
-                - p.vehicle_damping * vc
-                - spring_force[UPPER]
-                - spring_force[LOWER])
-                / p.collector_mass;
-        rate.collector = Vector2::new(vc, acc_c);
-        Evaluation {
-            rate,
-            rail_under,
-            rail_acc_under,
-            spring_force,
-        }
+    fn eval(&self, s: &State<N>, phase: Phase, inputs: &StepInputs) -> Evaluation<N> {
+        evaluate(&self.coef, s, phase, &drive(&self.params, inputs))
     }
 
     /// Advance one plant step `dt` with inputs held constant.
@@ -512,25 +600,25 @@ impl<const N: usize> Model<N> {
         if h <= 0.0 {
             return;
         }
-        let v = inputs.speed;
-        if self.advance_key != (v, h) {
-            self.advance_key = (v, h);
-            self.advance = (0.5 * v * h * self.coef.wavenumber[0]).sin_cos();
-        }
         let k1 = if self.here_inputs == *inputs {
             self.here.rate
         } else {
-            self.evaluate(&self.state, self.phase, inputs).rate
+            self.eval(&self.state, self.phase, inputs).rate
         };
-        let half = rotate(self.phase, self.advance);
-        let full = rotate(half, self.advance);
-        self.state = rk4_step(&self.state, &k1, h, |tau, y| {
-            let phase = if tau < h { half } else { full };
-            self.evaluate(y, phase, inputs).rate
+        if self.advance_key != (inputs.speed, h) {
+            self.advance_key = (inputs.speed, h);
+            self.advance = half_step_advance(self.coef.wavenumber1(), inputs.speed, h);
+        }
+        let advance = self.advance;
+        let half = rotate(self.phase, advance);
+        let full = rotate(half, advance);
+        self.state = rk4_step(&self.state, &k1, h, |stage: Stage, y: &State<N>| {
+            let phase = if stage == Stage::Half { half } else { full };
+            self.eval(y, phase, inputs).rate
         });
         self.span_pos = end;
-        self.phase = (end * self.coef.wavenumber[0]).sin_cos();
-        self.here = self.evaluate(&self.state, self.phase, inputs);
+        self.phase = full;
+        self.here = self.eval(&self.state, self.phase, inputs);
         self.here_inputs = *inputs;
     }
 
@@ -539,27 +627,19 @@ impl<const N: usize> Model<N> {
         self.span_index += dir;
         self.span_pos = if dir > 0 { 0.0 } else { self.params.span };
         self.phase = if dir > 0 { (0.0, 1.0) } else { (0.0, -1.0) };
-        self.state.rail_amp = self.coef.initial;
+        self.state.rail_amp = self.initial;
         self.state.rail_vel = [SVector::zeros(); 2];
-        self.here = self.evaluate(&self.state, self.phase, inputs);
+        self.here = self.eval(&self.state, self.phase, inputs);
         self.here_inputs = *inputs;
     }
 
     fn update_outputs(&mut self, inputs: &StepInputs, entered: bool) {
         if self.here_inputs != *inputs {
-            self.here = self.evaluate(&self.state, self.phase, inputs);
+            self.here = self.eval(&self.state, self.phase, inputs);
             self.here_inputs = *inputs;
         }
         let e = self.here;
         let p = &self.params;
-        let mut midspan = [0.0; 2];
-        for (i, m) in midspan.iter_mut().enumerate() {
-            for n in (0..N).step_by(2) {
-                // sin((n+1)π/2) = ±1 for odd mode numbers, 0 for even.
-                let sign = if (n / 2) % 2 == 0 { 1.0 } else { -1.0 };
-                *m += sign * self.state.rail_amp[i][n];
-            }
-        }
         self.outputs = Outputs {
             time: self.time,
             position: self.span_index as f64 * p.span + self.span_pos,
@@ -570,7 +650,10 @@ impl<const N: usize> Model<N> {
             collector_vel: self.state.collector[1],
             collector_acc: e.rate.collector[1],
             rail_under: e.rail_under,
-            rail_midspan: midspan,
+            rail_midspan: [
+                midspan(&self.state.rail_amp[UPPER]),
+                midspan(&self.state.rail_amp[LOWER]),
+            ],
             brush_pressure: [
                 p.preload - e.spring_force[UPPER] + p.brush_mass * e.rail_acc_under[UPPER],
                 p.preload + e.spring_force[LOWER] - p.brush_mass * e.rail_acc_under[LOWER],
@@ -582,7 +665,24 @@ impl<const N: usize> Model<N> {
     /// The rates `dstate/dt` at `state`, span phase (0..1) and inputs.
     pub fn rates(&self, state: &State<N>, span_phase: f64, inputs: &StepInputs) -> State<N> {
         let theta = span_phase * std::f64::consts::PI;
-        self.evaluate(state, theta.sin_cos(), inputs).rate
+        self.eval(state, theta.sin_cos(), inputs).rate
+    }
+}
+
+/// `(sin, cos)` of the first-mode phase advance over half a step: `π v h / 2ℓ`.
+#[inline(always)]
+pub fn half_step_advance(wavenumber1: f64, speed: f64, h: f64) -> Phase {
+    (0.5 * speed * h * wavenumber1).sin_cos()
+}
+
+/// The model's drive for `inputs`: commanded brush damping or the passive `C_i`.
+#[inline(always)]
+fn drive(params: &ModelParams, inputs: &StepInputs) -> Drive {
+    let c = |i: usize| inputs.brush_damping.unwrap_or(params.brushes[i].damping);
+    Drive {
+        speed: inputs.speed,
+        damper_force: inputs.damper_force,
+        brush_damping: [c(0), c(1)],
     }
 }
 

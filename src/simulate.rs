@@ -185,6 +185,98 @@ pub fn sweep_point(
     )
 }
 
+/// Min, max and sum of one quantity over a sweep's final window.
+#[derive(Clone, Copy, Debug)]
+struct MinMaxSum {
+    min: f64,
+    max: f64,
+    sum: f64,
+}
+
+impl MinMaxSum {
+    const EMPTY: MinMaxSum = MinMaxSum {
+        min: f64::INFINITY,
+        max: f64::NEG_INFINITY,
+        sum: 0.0,
+    };
+
+    #[inline(always)]
+    fn push(&mut self, x: f64) {
+        self.min = self.min.min(x);
+        self.max = self.max.max(x);
+        self.sum += x;
+    }
+
+    fn half_range(&self) -> f64 {
+        0.5 * (self.max - self.min)
+    }
+}
+
+/// What a sweep measures over the final window of one speed's run.
+///
+/// Shared by the scalar and the batched sweep, so both give the same bits.
+#[derive(Clone, Copy, Debug)]
+pub struct SweepWindow {
+    n: u64,
+    collector: MinMaxSum,
+    acc: MinMaxSum,
+    midspan: [MinMaxSum; 2],
+    brush_min: [f64; 2],
+    lost: u64,
+}
+
+impl Default for SweepWindow {
+    fn default() -> Self {
+        SweepWindow {
+            n: 0,
+            collector: MinMaxSum::EMPTY,
+            acc: MinMaxSum::EMPTY,
+            midspan: [MinMaxSum::EMPTY; 2],
+            brush_min: [f64::INFINITY; 2],
+            lost: 0,
+        }
+    }
+}
+
+impl SweepWindow {
+    /// Add one step's collector displacement and acceleration, rail midspans, brush pressures.
+    #[inline(always)]
+    pub fn push(&mut self, collector: f64, acc: f64, midspan: [f64; 2], pressure: [f64; 2]) {
+        self.n += 1;
+        self.collector.push(collector);
+        self.acc.push(acc);
+        for i in 0..2 {
+            self.midspan[i].push(midspan[i]);
+            self.brush_min[i] = self.brush_min[i].min(pressure[i]);
+        }
+        self.lost += (pressure[UPPER] <= 0.0 || pressure[LOWER] <= 0.0) as u64;
+    }
+
+    /// The sweep point at `speed`.
+    pub fn point(&self, speed: f64) -> SweepPoint {
+        let n = self.n.max(1) as f64;
+        SweepPoint {
+            speed,
+            collector_osc: self.collector.half_range(),
+            collector_dc: self.collector.sum / n,
+            collector_acc_osc: self.acc.half_range(),
+            rail_midspan_osc: [self.midspan[0].half_range(), self.midspan[1].half_range()],
+            rail_midspan_dc: [self.midspan[0].sum / n, self.midspan[1].sum / n],
+            brush_min: self.brush_min,
+            contact_lost_percent: 100.0 * self.lost as f64 / n,
+        }
+    }
+}
+
+/// Steps of a sweep run and the first step inside the final window.
+pub fn sweep_steps(integration: IntegrationParameters, duration: f64, window: f64) -> (u64, u64) {
+    let steps = (duration / integration.dt).round() as u64;
+    (
+        steps,
+        steps.saturating_sub((window / integration.dt).round() as u64),
+    )
+}
+
 fn sweep_point_n<const N: usize>(
     params: &ModelParams,
     integration: IntegrationParameters,
@@ -193,37 +285,22 @@ fn sweep_point_n<const N: usize>(
     window: f64,
 ) -> SweepPoint {
     let mut model = Model::<N>::new(params.clone(), integration);
-    let steps = (duration / integration.dt).round() as u64;
-    let first_measured = steps.saturating_sub((window / integration.dt).round() as u64);
+    let (steps, first_measured) = sweep_steps(integration, duration, window);
     let inputs = StepInputs::passive(speed);
-    let mut yc = Running::default();
-    let mut acc = Running::default();
-    let mut mid = [Running::default(); 2];
-    let mut brush = [Running::default(); 2];
-    let mut lost = 0u64;
+    let mut w = SweepWindow::default();
     for k in 0..steps {
         model.step(&inputs);
         if k >= first_measured {
             let o = model.outputs();
-            yc.push(o.collector_disp);
-            acc.push(o.collector_acc);
-            for i in 0..2 {
-                mid[i].push(o.rail_midspan[i]);
-                brush[i].push(o.brush_pressure[i]);
-            }
-            lost += (o.contact_lost(UPPER) || o.contact_lost(LOWER)) as u64;
+            w.push(
+                o.collector_disp,
+                o.collector_acc,
+                o.rail_midspan,
+                o.brush_pressure,
+            );
         }
     }
-    SweepPoint {
-        speed,
-        collector_osc: yc.half_range(),
-        collector_dc: yc.mean(),
-        collector_acc_osc: acc.half_range(),
-        rail_midspan_osc: [mid[0].half_range(), mid[1].half_range()],
-        rail_midspan_dc: [mid[0].mean(), mid[1].mean()],
-        brush_min: [brush[0].min(), brush[1].min()],
-        contact_lost_percent: 100.0 * lost as f64 / yc.count().max(1) as f64,
-    }
+    w.point(speed)
 }
 
 /// Run a sweep over `speeds` in parallel; `progress` is called once per finished speed.
@@ -235,12 +312,22 @@ pub fn sweep(
     window: f64,
     progress: &(dyn Fn() + Sync),
 ) -> Vec<SweepPoint> {
+    if !crate::batch::fits(params, integration, speeds) {
+        return speeds
+            .par_iter()
+            .map(|&v| {
+                let p = sweep_point(params, integration, v, duration, window);
+                progress();
+                p
+            })
+            .collect();
+    }
     speeds
-        .par_iter()
-        .map(|&v| {
-            let p = sweep_point(params, integration, v, duration, window);
-            progress();
-            p
+        .par_chunks(crate::batch::LANES)
+        .flat_map_iter(|chunk| {
+            let points = crate::batch::sweep_chunk(params, integration, chunk, duration, window);
+            chunk.iter().for_each(|_| progress());
+            points
         })
         .collect()
 }

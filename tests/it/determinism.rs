@@ -35,3 +35,39 @@ fn parallel_sweep_is_byte_identical_to_itself() {
     };
     assert_eq!(once(), once());
 }
+
+#[test]
+fn batched_sweep_equals_scalar_model_bit_for_bit() {
+    use collector_hil::simulate::sweep_point;
+    for (overrides, speeds) in [
+        (
+            vec![],
+            vec![
+                5.0, 52.5, 104.5, 133.3, 200.0, 271.0, 299.5, 300.0, 17.5, 26.5, 88.0,
+            ],
+        ),
+        (
+            vec![
+                "rails.modes=3",
+                "collector.damping_ratio=0.1",
+                "integrator.substeps=2",
+            ],
+            vec![40.0, 150.0, 290.0],
+        ),
+        (
+            vec![
+                "collector.brush_mass=\"0.5 kg\"",
+                "model.convective_term=true",
+            ],
+            vec![60.0, 250.0],
+        ),
+    ] {
+        let cfg = preset("tacrv-1972.toml", &overrides);
+        let speeds: Vec<f64> = speeds.iter().map(|s| s * MPH).collect();
+        let batched = sweep(&cfg.model, cfg.integration, &speeds, 0.6, 0.3, &|| {});
+        for (p, &v) in batched.iter().zip(&speeds) {
+            let scalar = sweep_point(&cfg.model, cfg.integration, v, 0.6, 0.3);
+            assert_eq!(*p, scalar, "{overrides:?} at {v} m/s");
+        }
+    }
+}

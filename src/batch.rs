@@ -1,0 +1,325 @@
+//! Batched sweep: `LANES` constant-speed runs advanced together through the
+//! model's own [`evaluate`], one speed per lane.
+//!
+//! Each lane does the same IEEE operations in the same order as
+//! [`Model`](crate::model::Model) does for that speed (the split at a support, the
+//! reset, the phase rotation, the first-same-as-last stage), so a lane's result
+//! equals the scalar [`sweep_point`](crate::simulate::sweep_point) bit for bit; a
+//! test holds it to that. Only the layout differs: lanes let the compiler use
+//! vector registers, and on x86-64 the kernel is compiled a second time for AVX2
+//! and picked at run time.
+
+use nalgebra::{SVector, Vector2};
+
+use crate::integrator::{IntegrationParameters, Rates, Stage, rk4_step};
+use crate::lanes::Lanes;
+use crate::model::{
+    Coefficients, Drive, Evaluation, LOWER, ModelParams, Phase, State, UPPER, evaluate,
+    half_step_advance, initial_collector_disp, midspan, rotate, span_entry_state,
+};
+use crate::simulate::{SweepPoint, SweepWindow, sweep_steps};
+
+/// Speeds per batch.
+pub const LANES: usize = 8;
+
+type L = Lanes<LANES>;
+
+/// Whether the batched kernel applies: every speed positive and below one span per substep.
+pub fn fits(params: &ModelParams, integration: IntegrationParameters, speeds: &[f64]) -> bool {
+    let h = integration.h();
+    speeds.iter().all(|&v| v > 0.0 && v * h < params.span)
+}
+
+/// Sweep points for up to `LANES` speeds (a short chunk is padded by repeating its last speed).
+pub fn sweep_chunk(
+    params: &ModelParams,
+    integration: IntegrationParameters,
+    speeds: &[f64],
+    duration: f64,
+    window: f64,
+) -> Vec<SweepPoint> {
+    assert!(!speeds.is_empty() && speeds.len() <= LANES);
+    let lanes: [f64; LANES] = std::array::from_fn(|i| speeds[i.min(speeds.len() - 1)]);
+    let points = crate::dispatch_modes!(
+        params.modes,
+        run_lanes(params, integration, lanes, duration, window)
+    );
+    points[..speeds.len()].to_vec()
+}
+
+fn run_lanes<const N: usize>(
+    params: &ModelParams,
+    integration: IntegrationParameters,
+    speeds: [f64; LANES],
+    duration: f64,
+    window: f64,
+) -> [SweepPoint; LANES] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F, checked just above.
+        return unsafe { kernel_avx512::<N>(params, integration, speeds, duration, window) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { kernel_avx2::<N>(params, integration, speeds, duration, window) };
+    }
+    kernel::<N>(params, integration, speeds, duration, window)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn kernel_avx2<const N: usize>(
+    params: &ModelParams,
+    integration: IntegrationParameters,
+    speeds: [f64; LANES],
+    duration: f64,
+    window: f64,
+) -> [SweepPoint; LANES] {
+    kernel::<N>(params, integration, speeds, duration, window)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn kernel_avx512<const N: usize>(
+    params: &ModelParams,
+    integration: IntegrationParameters,
+    speeds: [f64; LANES],
+    duration: f64,
+    window: f64,
+) -> [SweepPoint; LANES] {
+    kernel::<N>(params, integration, speeds, duration, window)
+}
+
+/// The RK4 stage rates of one step; a named type (not a closure) so the whole
+/// step inlines into the target-feature kernels.
+struct StageRates<'a, const N: usize> {
+    coef: &'a Coefficients<N, L>,
+    drive: &'a Drive<L>,
+    half: Phase<L>,
+    full: Phase<L>,
+}
+
+impl<const N: usize> Rates<State<N, L>> for StageRates<'_, N> {
+    #[inline(always)]
+    fn rate(&mut self, stage: Stage, y: &State<N, L>) -> State<N, L> {
+        let phase = if stage == Stage::Half {
+            self.half
+        } else {
+            self.full
+        };
+        evaluate(self.coef, y, phase, self.drive).rate
+    }
+}
+
+/// Lane states that are not `(sin, cos)` pairs or modal vectors.
+struct Batch<const N: usize> {
+    coef: Coefficients<N, L>,
+    drive: Drive<L>,
+    initial: [SVector<f64, N>; 2],
+    state: State<N, L>,
+    pos: L,
+    phase: Phase<L>,
+    here: Evaluation<N, L>,
+}
+
+impl<const N: usize> Batch<N> {
+    #[inline(always)]
+    fn integrate(&mut self, h: L, advance: Phase<L>) {
+        let k1 = self.here.rate;
+        let half = rotate(self.phase, advance);
+        let full = rotate(half, advance);
+        let rates = StageRates {
+            coef: &self.coef,
+            drive: &self.drive,
+            half,
+            full,
+        };
+        self.state = rk4_step(&self.state, &k1, h, rates);
+        self.phase = full;
+        self.here = evaluate(&self.coef, &self.state, self.phase, &self.drive);
+    }
+
+    /// Reset the rails of the lanes in `mask` to the span-entry state, at span position 0.
+    #[inline(always)]
+    fn enter_span(&mut self, mask: [bool; LANES]) {
+        for l in (0..LANES).filter(|&l| mask[l]) {
+            for i in 0..2 {
+                for n in 0..N {
+                    self.state.rail_amp[i][n].0[l] = self.initial[i][n];
+                    self.state.rail_vel[i][n].0[l] = 0.0;
+                }
+            }
+            self.pos.0[l] = 0.0;
+            self.phase.0.0[l] = 0.0;
+            self.phase.1.0[l] = 1.0;
+        }
+        self.here = evaluate(&self.coef, &self.state, self.phase, &self.drive);
+    }
+}
+
+#[inline(always)]
+fn kernel<const N: usize>(
+    params: &ModelParams,
+    integration: IntegrationParameters,
+    speeds: [f64; LANES],
+    duration: f64,
+    window: f64,
+) -> [SweepPoint; LANES] {
+    let coef = Coefficients::<N, L>::new(params);
+    let w1 = Coefficients::<N, f64>::new(params).wavenumber1();
+    let initial = span_entry_state::<N>(params);
+    let lanes_of = |a: &SVector<f64, N>| SVector::<L, N>::from_fn(|n, _| L::splat(a[n]));
+    let state = State {
+        collector: Vector2::new(L::splat(initial_collector_disp(params)), L::splat(0.0)),
+        rail_amp: [lanes_of(&initial[0]), lanes_of(&initial[1])],
+        rail_vel: [SVector::zeros(); 2],
+    };
+    let v = Lanes(speeds);
+    let drive = Drive {
+        speed: v,
+        damper_force: L::splat(0.0),
+        brush_damping: [
+            L::splat(params.brushes[0].damping),
+            L::splat(params.brushes[1].damping),
+        ],
+    };
+    let phase = (L::splat(0.0), L::splat(1.0));
+    let here = evaluate(&coef, &state, phase, &drive);
+    let mut b = Batch {
+        coef,
+        drive,
+        initial,
+        state,
+        pos: L::splat(0.0),
+        phase,
+        here,
+    };
+
+    let span = params.span;
+    let h = integration.h();
+    let hl = L::splat(h);
+    let adv_full = half_step_advances(w1, &speeds, [h; LANES]);
+    let (steps, first_measured) = sweep_steps(integration, duration, window);
+    let mut windows = [SweepWindow::default(); LANES];
+    for k in 0..steps {
+        for _ in 0..integration.substeps {
+            let end = b.pos + v * hl;
+            let cross: [bool; LANES] = std::array::from_fn(|l| end.0[l] >= span);
+            if !cross.contains(&true) {
+                b.integrate(hl, adv_full);
+                b.pos = end;
+                continue;
+            }
+            // Up to the support for crossing lanes, the whole step for the others.
+            let tau: [f64; LANES] = std::array::from_fn(|l| {
+                if cross[l] {
+                    ((span - b.pos.0[l]) / speeds[l]).clamp(0.0, h)
+                } else {
+                    h
+                }
+            });
+            let adv = select_phase(cross, half_step_advances(w1, &speeds, tau), adv_full);
+            b.integrate(Lanes(tau), adv);
+            b.pos = Lanes::select(cross, L::splat(span), end);
+            b.enter_span(cross);
+            // The rest of the step in the new span; zero length (identity) for the others.
+            let rest: [f64; LANES] =
+                std::array::from_fn(|l| if cross[l] { h - tau[l] } else { 0.0 });
+            let adv = select_phase(
+                cross,
+                half_step_advances(w1, &speeds, rest),
+                (L::splat(0.0), L::splat(1.0)),
+            );
+            let before = (b.state, b.phase, b.here);
+            b.integrate(Lanes(rest), adv);
+            // Lanes that did not cross keep their bits exactly (a zero step could turn -0 into +0).
+            b.state = select_state(cross, b.state, before.0);
+            b.phase = select_phase(cross, b.phase, before.1);
+            b.here = select_eval(cross, b.here, before.2);
+            b.pos = Lanes::select(
+                cross,
+                Lanes(std::array::from_fn(|l| b.pos.0[l] + speeds[l] * rest[l])),
+                b.pos,
+            );
+        }
+        if k >= first_measured {
+            let e = &b.here;
+            let p0 = L::splat(params.preload);
+            let mb = L::splat(params.brush_mass);
+            let upper = p0 - e.spring_force[UPPER] + mb * e.rail_acc_under[UPPER];
+            let lower = p0 + e.spring_force[LOWER] - mb * e.rail_acc_under[LOWER];
+            let mid = [
+                midspan(&b.state.rail_amp[UPPER]),
+                midspan(&b.state.rail_amp[LOWER]),
+            ];
+            let (yc, acc) = (b.state.collector[0], e.rate.collector[1]);
+            for (l, w) in windows.iter_mut().enumerate() {
+                w.push(
+                    yc.0[l],
+                    acc.0[l],
+                    [mid[0].0[l], mid[1].0[l]],
+                    [upper.0[l], lower.0[l]],
+                );
+            }
+        }
+    }
+    std::array::from_fn(|l| windows[l].point(speeds[l]))
+}
+
+fn half_step_advances(w1: f64, speeds: &[f64; LANES], h: [f64; LANES]) -> Phase<L> {
+    let sc: [(f64, f64); LANES] = std::array::from_fn(|l| half_step_advance(w1, speeds[l], h[l]));
+    (Lanes(sc.map(|p| p.0)), Lanes(sc.map(|p| p.1)))
+}
+
+fn select_phase(mask: [bool; LANES], a: Phase<L>, b: Phase<L>) -> Phase<L> {
+    (Lanes::select(mask, a.0, b.0), Lanes::select(mask, a.1, b.1))
+}
+
+fn select_vec<const N: usize>(
+    mask: [bool; LANES],
+    a: SVector<L, N>,
+    b: SVector<L, N>,
+) -> SVector<L, N> {
+    SVector::from_fn(|n, _| Lanes::select(mask, a[n], b[n]))
+}
+
+fn select_state<const N: usize>(
+    mask: [bool; LANES],
+    a: State<N, L>,
+    b: State<N, L>,
+) -> State<N, L> {
+    State {
+        collector: Vector2::new(
+            Lanes::select(mask, a.collector[0], b.collector[0]),
+            Lanes::select(mask, a.collector[1], b.collector[1]),
+        ),
+        rail_amp: [
+            select_vec(mask, a.rail_amp[0], b.rail_amp[0]),
+            select_vec(mask, a.rail_amp[1], b.rail_amp[1]),
+        ],
+        rail_vel: [
+            select_vec(mask, a.rail_vel[0], b.rail_vel[0]),
+            select_vec(mask, a.rail_vel[1], b.rail_vel[1]),
+        ],
+    }
+}
+
+fn select_eval<const N: usize>(
+    mask: [bool; LANES],
+    a: Evaluation<N, L>,
+    b: Evaluation<N, L>,
+) -> Evaluation<N, L> {
+    let pair = |x: [L; 2], y: [L; 2]| {
+        [
+            Lanes::select(mask, x[0], y[0]),
+            Lanes::select(mask, x[1], y[1]),
+        ]
+    };
+    Evaluation {
+        rate: select_state(mask, a.rate, b.rate),
+        rail_under: pair(a.rail_under, b.rail_under),
+        rail_acc_under: pair(a.rail_acc_under, b.rail_acc_under),
+        spring_force: pair(a.spring_force, b.spring_force),
+    }
+}
