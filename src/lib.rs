@@ -9,7 +9,9 @@
 
 pub mod analysis;
 pub mod batch;
+pub mod can;
 pub mod config;
+pub mod dbc;
 pub mod integrator;
 pub mod lanes;
 pub mod model;

@@ -1,5 +1,6 @@
 mod bad_config;
 mod cli;
+mod dbc_contract;
 mod determinism;
 mod model_equations;
 mod report_numbers;

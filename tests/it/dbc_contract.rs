@@ -1,0 +1,85 @@
+//! The committed DBC is the contract: current, parseable, and equal to the codec signal by signal.
+
+use can_dbc::{
+    AttributeValue, ByteOrder, Dbc, MessageId, NumericValue, SignalExtendedValueType, ValueType,
+};
+use collector_hil::can::{Kind, MESSAGES};
+
+const DBC: &str = include_str!("../../hil-config/collector-hil.dbc");
+
+fn num(v: &NumericValue) -> f64 {
+    match v {
+        NumericValue::Uint(u) => *u as f64,
+        NumericValue::Int(i) => *i as f64,
+        NumericValue::Double(d) => *d,
+    }
+}
+
+#[test]
+fn committed_dbc_is_what_the_codec_writes() {
+    assert_eq!(
+        DBC,
+        collector_hil::dbc::dbc_text(),
+        "regenerate with `collector-hil dbc > hil-config/collector-hil.dbc`"
+    );
+}
+
+#[test]
+fn every_signal_in_the_dbc_matches_the_codec() {
+    let dbc = Dbc::try_from(DBC).expect("the DBC parses");
+    assert_eq!(dbc.messages.len(), MESSAGES.len());
+    for m in MESSAGES {
+        let id = MessageId::Standard(m.default_id);
+        let dm = dbc
+            .messages
+            .iter()
+            .find(|x| x.id == id)
+            .unwrap_or_else(|| panic!("{} missing", m.name));
+        assert_eq!(dm.name, m.name);
+        assert_eq!(dm.size, 8);
+        assert_eq!(dm.signals.len(), m.signals.len(), "{}", m.name);
+        match dbc.message_attribute(id, "GenMsgCycleTime") {
+            Some(AttributeValue::Uint(ms)) => {
+                assert_eq!(*ms, m.every_ticks as u64, "{} cycle time", m.name)
+            }
+            Some(AttributeValue::Int(ms)) => {
+                assert_eq!(*ms, m.every_ticks as i64, "{} cycle time", m.name)
+            }
+            other => panic!("{}: GenMsgCycleTime {other:?}", m.name),
+        }
+        for s in m.signals {
+            let ds = dm
+                .signals
+                .iter()
+                .find(|x| x.name == s.name)
+                .unwrap_or_else(|| panic!("{}.{} missing", m.name, s.name));
+            let what = format!("{}.{}", m.name, s.name);
+            assert_eq!(ds.start_bit, s.start as u64, "{what} start");
+            assert_eq!(ds.size, s.len as u64, "{what} size");
+            assert_eq!(ds.byte_order, ByteOrder::LittleEndian, "{what}");
+            let signed = ds.value_type == ValueType::Signed;
+            assert_eq!(signed, s.kind == Kind::Signed, "{what} sign");
+            let float = matches!(
+                dbc.extended_value_type_for_signal(id, s.name),
+                Some(SignalExtendedValueType::IEEEfloat32Bit)
+            );
+            assert_eq!(float, s.kind == Kind::Float32, "{what} float");
+            assert!(
+                (ds.factor - s.factor).abs() <= 1e-15 * s.factor.abs(),
+                "{what} factor {} vs {}",
+                ds.factor,
+                s.factor
+            );
+            assert_eq!(ds.offset, s.offset, "{what} offset");
+            assert!(
+                (num(&ds.min) - s.min).abs() < 1e-9 && (num(&ds.max) - s.max).abs() < 1e-9,
+                "{what} range"
+            );
+            assert_eq!(ds.unit, s.unit, "{what} unit");
+        }
+    }
+    assert!(
+        dbc.value_descriptions_for_signal(MessageId::Standard(0x200), "Mode")
+            .is_some()
+    );
+}
