@@ -101,6 +101,8 @@ pub struct Message {
     pub signals: &'static [Signal],
 }
 
+/// Table shorthand: one signal with zero offset.
+#[allow(clippy::too_many_arguments)]
 const fn sig(
     name: &'static str,
     start: u8,
