@@ -14,6 +14,7 @@ use crate::model::{
     BrushArrangement, BrushParams, CollectorInitial, MAX_MODES, ModelParams, RailInitial,
     RailParams,
 };
+use crate::plant::PlantParams;
 use crate::units::{G, Kind, parse_quantity};
 
 /// A configuration problem, naming the file, the key and the value.
@@ -131,6 +132,51 @@ struct RawSweep {
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
+struct RawIds {
+    plant_forces: Option<i64>,
+    plant_motion: Option<i64>,
+    plant_rails: Option<i64>,
+    plant_status: Option<i64>,
+    damper_command: Option<i64>,
+    speed_command: Option<i64>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawActuator {
+    max_force: Option<toml::Value>,
+    rate_limit: Option<toml::Value>,
+    lag: Option<toml::Value>,
+    delay: Option<toml::Value>,
+    max_coefficient: Option<toml::Value>,
+    command_force_limit: Option<toml::Value>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHil {
+    rate: Option<toml::Value>,
+    interface: Option<String>,
+    bitrate_bit_per_s: Option<i64>,
+    status_every_ticks: Option<i64>,
+    watchdog: Option<toml::Value>,
+    resync_commands: Option<i64>,
+    speed_source: Option<String>,
+    overrun_policy: Option<String>,
+    overrun_fault_count: Option<i64>,
+    overrun_window: Option<toml::Value>,
+    fifo_priority: Option<i64>,
+    mlockall: Option<bool>,
+    cpu: Option<i64>,
+    telemetry_capacity: Option<i64>,
+    #[serde(default)]
+    ids: RawIds,
+    #[serde(default)]
+    actuator: RawActuator,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct RawConfig {
     description: Option<String>,
     #[serde(default)]
@@ -145,6 +191,8 @@ struct RawConfig {
     run: RawRun,
     #[serde(default)]
     sweep: RawSweep,
+    #[serde(default)]
+    hil: RawHil,
 }
 
 /// Where a single simulation's speed comes from.
@@ -203,7 +251,51 @@ pub struct Config {
     pub run: RunParams,
     /// Sweep settings.
     pub sweep: SweepParams,
+    /// Real-time HIL settings.
+    pub hil: HilConfig,
 }
+
+/// What to do when the loop misses deadlines.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum OverrunPolicy {
+    /// Count and carry on.
+    Continue,
+    /// Fault (passive damper, `State = Fault`) after `count` overruns within `window_ticks`.
+    Fault {
+        /// Overruns that trip the fault.
+        count: u32,
+        /// Window, ticks.
+        window_ticks: u64,
+    },
+}
+
+/// Validated real-time settings: the plant, the bus and the loop.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HilConfig {
+    /// Plant parameters (rate, ids, watchdog, actuator, speed source).
+    pub plant: PlantParams,
+    /// The plant step: one tick, RK4 substeps so each is at most `integrator.step`.
+    pub integration: IntegrationParameters,
+    /// CAN interface name.
+    pub interface: String,
+    /// Bus bit rate, bit/s.
+    pub bitrate: f64,
+    /// Bus load of the configuration (0..1).
+    pub bus_load: f64,
+    /// Overrun policy.
+    pub overrun: OverrunPolicy,
+    /// SCHED_FIFO priority for the loop thread, if asked.
+    pub fifo_priority: Option<i32>,
+    /// Lock memory (mlockall).
+    pub mlockall: bool,
+    /// Pin the loop thread to this CPU.
+    pub cpu: Option<usize>,
+    /// Telemetry channel capacity, records.
+    pub telemetry_capacity: usize,
+}
+
+/// Largest bus load accepted.
+pub const MAX_BUS_LOAD: f64 = 0.70;
 
 /// Builds errors that carry the file name.
 struct Ctx<'a> {
@@ -673,6 +765,7 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
     };
     validate_sweep(&sweep).map_err(|(key, problem)| ctx.err(key, "", problem))?;
 
+    let hil = validate_hil(&raw.hil, ctx, &model, integration, &run)?;
     Ok(Config {
         source: ctx.file.to_path_buf(),
         description: raw.description.unwrap_or_default(),
@@ -680,6 +773,7 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
         integration,
         run,
         sweep,
+        hil,
     })
 }
 
@@ -704,4 +798,237 @@ pub fn validate_sweep(s: &SweepParams) -> Result<(), (&'static str, String)> {
         ));
     }
     Ok(())
+}
+
+fn validate_hil(
+    h: &RawHil,
+    ctx: &Ctx,
+    model: &ModelParams,
+    integration: IntegrationParameters,
+    run: &RunParams,
+) -> Result<HilConfig, ConfigError> {
+    let rate_hz = match &h.rate {
+        Some(v) => ctx.quantity("hil.rate", v, Kind::Rate)? / std::f64::consts::TAU,
+        None => 1000.0,
+    };
+    if !(100.0..=10_000.0).contains(&rate_hz) {
+        return Err(ctx.err("hil.rate", show(&h.rate), "must be within 100 Hz..=10 kHz"));
+    }
+    let period = 1.0 / rate_hz;
+    let substeps = (period / integration.h() - 1e-9).ceil().max(1.0);
+    if substeps > 1000.0 {
+        return Err(ctx.err(
+            "integrator.step",
+            "",
+            "more than 1000 RK4 substeps per tick: raise integrator.step",
+        ));
+    }
+    let hil_integration = IntegrationParameters {
+        dt: period,
+        substeps: substeps as u32,
+    };
+    let margin = crate::analysis::rk4_stability_margin(model, hil_integration.h());
+    if margin < 1.0 {
+        return Err(ctx.err(
+            "hil.rate",
+            show(&h.rate),
+            format!(
+                "RK4 substep {:.4} ms unstable (margin {margin:.2})",
+                hil_integration.h() * 1e3
+            ),
+        ));
+    }
+    let bitrate = h.bitrate_bit_per_s.unwrap_or(1_000_000);
+    if !(10_000..=8_000_000).contains(&bitrate) {
+        return Err(ctx.err(
+            "hil.bitrate_bit_per_s",
+            bitrate,
+            "must be within 10000..=8000000",
+        ));
+    }
+    let status_every = h.status_every_ticks.unwrap_or(10);
+    if !(1..=10_000).contains(&status_every) {
+        return Err(ctx.err(
+            "hil.status_every_ticks",
+            status_every,
+            "must be within 1..=10000",
+        ));
+    }
+    let speed = match h.speed_source.as_deref().unwrap_or("run") {
+        "run" => match &run.speed {
+            SpeedSource::Constant(v) => crate::plant::SpeedSource::Constant(*v),
+            SpeedSource::Profile(p) => crate::plant::SpeedSource::Profile(
+                crate::profile::SpeedProfile::load(p)
+                    .map_err(|e| ctx.err("run.profile", p.display(), e.to_string()))?,
+            ),
+        },
+        "bus" => crate::plant::SpeedSource::Bus,
+        other => {
+            return Err(ctx.err(
+                "hil.speed_source",
+                format!("\"{other}\""),
+                "expected \"run\" or \"bus\"",
+            ));
+        }
+    };
+    let speed_frames = speed == crate::plant::SpeedSource::Bus;
+    let bus_load = crate::can::bus_load(rate_hz, bitrate as f64, status_every as u32, speed_frames);
+    if bus_load > MAX_BUS_LOAD {
+        return Err(ctx.err(
+            "hil.rate",
+            format!("{rate_hz} Hz"),
+            format!(
+                "bus load {:.1} % on {} bit/s exceeds the {:.0} % limit by {:.1} points: lower hil.rate, raise hil.bitrate_bit_per_s, or send status less often",
+                bus_load * 100.0,
+                bitrate,
+                MAX_BUS_LOAD * 100.0,
+                (bus_load - MAX_BUS_LOAD) * 100.0
+            ),
+        ));
+    }
+    let watchdog = ctx
+        .opt_quantity("hil.watchdog", &h.watchdog, Kind::Time)?
+        .unwrap_or(0.010);
+    ctx.positive("hil.watchdog", &h.watchdog, watchdog)?;
+    let resync = h.resync_commands.unwrap_or(2);
+    if !(1..=1000).contains(&resync) {
+        return Err(ctx.err("hil.resync_commands", resync, "must be within 1..=1000"));
+    }
+    let mut ids = crate::can::Ids::default();
+    {
+        let r = &h.ids;
+        let set = |key: &str, v: Option<i64>, slot: &mut u16| -> Result<(), ConfigError> {
+            if let Some(v) = v {
+                if !(0..=0x7FF).contains(&v) {
+                    return Err(ctx.err(
+                        &format!("hil.ids.{key}"),
+                        format!("0x{v:X}"),
+                        "not an 11-bit standard id (0..=0x7FF)",
+                    ));
+                }
+                *slot = v as u16;
+            }
+            Ok(())
+        };
+        set("plant_forces", r.plant_forces, &mut ids.plant_forces)?;
+        set("plant_motion", r.plant_motion, &mut ids.plant_motion)?;
+        set("plant_rails", r.plant_rails, &mut ids.plant_rails)?;
+        set("plant_status", r.plant_status, &mut ids.plant_status)?;
+        set("damper_command", r.damper_command, &mut ids.damper_command)?;
+        set("speed_command", r.speed_command, &mut ids.speed_command)?;
+    }
+    let all = [
+        ids.plant_forces,
+        ids.plant_motion,
+        ids.plant_rails,
+        ids.plant_status,
+        ids.damper_command,
+        ids.speed_command,
+    ];
+    for (k, a) in all.iter().enumerate() {
+        if all[k + 1..].contains(a) {
+            return Err(ctx.err("hil.ids", format!("0x{a:X}"), "used by two messages"));
+        }
+    }
+    let a = &h.actuator;
+    let q = |key: &str,
+             v: &Option<toml::Value>,
+             kind: Kind,
+             default: f64|
+     -> Result<f64, ConfigError> {
+        let full = format!("hil.actuator.{key}");
+        let x = ctx.opt_quantity(&full, v, kind)?.unwrap_or(default);
+        ctx.non_negative(&full, v, x)
+    };
+    let actuator = crate::plant::ActuatorParams {
+        max_force: q("max_force", &a.max_force, Kind::Force, 2000.0)?,
+        rate_limit: q("rate_limit", &a.rate_limit, Kind::ForceRate, 1.0e6)?,
+        lag: q("lag", &a.lag, Kind::Time, 0.0)?,
+        delay_ticks: (q("delay", &a.delay, Kind::Time, 0.0)? * rate_hz).round() as u32,
+        max_coefficient: q(
+            "max_coefficient",
+            &a.max_coefficient,
+            Kind::DampingCoefficient,
+            65535.0,
+        )?,
+        command_force_limit: q(
+            "command_force_limit",
+            &a.command_force_limit,
+            Kind::Force,
+            10_000.0,
+        )?,
+    };
+    if actuator.delay_ticks > 10_000 {
+        return Err(ctx.err(
+            "hil.actuator.delay",
+            show(&a.delay),
+            "more than 10000 ticks",
+        ));
+    }
+    let overrun = match h.overrun_policy.as_deref().unwrap_or("continue") {
+        "continue" => OverrunPolicy::Continue,
+        "fault" => {
+            let count = h.overrun_fault_count.unwrap_or(10);
+            if !(1..=1_000_000).contains(&count) {
+                return Err(ctx.err(
+                    "hil.overrun_fault_count",
+                    count,
+                    "must be within 1..=1000000",
+                ));
+            }
+            let window = ctx
+                .opt_quantity("hil.overrun_window", &h.overrun_window, Kind::Time)?
+                .unwrap_or(1.0);
+            ctx.positive("hil.overrun_window", &h.overrun_window, window)?;
+            OverrunPolicy::Fault {
+                count: count as u32,
+                window_ticks: (window * rate_hz).round().max(1.0) as u64,
+            }
+        }
+        other => {
+            return Err(ctx.err(
+                "hil.overrun_policy",
+                format!("\"{other}\""),
+                "expected \"continue\" or \"fault\"",
+            ));
+        }
+    };
+    let fifo_priority = match h.fifo_priority {
+        Some(p) if !(1..=99).contains(&p) => {
+            return Err(ctx.err("hil.fifo_priority", p, "must be within 1..=99"));
+        }
+        p => p.map(|p| p as i32),
+    };
+    let cpu = match h.cpu {
+        Some(c) if c < 0 => return Err(ctx.err("hil.cpu", c, "must not be negative")),
+        c => c.map(|c| c as usize),
+    };
+    let telemetry_capacity = h.telemetry_capacity.unwrap_or(8192);
+    if !(16..=10_000_000).contains(&telemetry_capacity) {
+        return Err(ctx.err(
+            "hil.telemetry_capacity",
+            telemetry_capacity,
+            "must be within 16..=10000000",
+        ));
+    }
+    Ok(HilConfig {
+        plant: PlantParams {
+            rate_hz,
+            ids,
+            status_every: status_every as u32,
+            watchdog_ticks: (watchdog * rate_hz).round().max(1.0) as u32,
+            resync_commands: resync as u32,
+            actuator,
+            speed,
+        },
+        integration: hil_integration,
+        interface: h.interface.clone().unwrap_or_else(|| "vcan0".into()),
+        bitrate: bitrate as f64,
+        bus_load,
+        overrun,
+        fifo_priority,
+        mlockall: h.mlockall.unwrap_or(false),
+        cpu,
+        telemetry_capacity: telemetry_capacity as usize,
+    })
 }

@@ -55,6 +55,10 @@ pub enum Kind {
     AngularFrequency,
     /// s
     Time,
+    /// N/s
+    ForceRate,
+    /// Hz (rate of ticks; written as Hz or kHz)
+    Rate,
 }
 
 impl Kind {
@@ -69,6 +73,8 @@ impl Kind {
             Kind::Speed => Dim::new(0, 1, -1, 0),
             Kind::AngularFrequency => Dim::new(0, 0, -1, 1),
             Kind::Time => Dim::new(0, 0, 1, 0),
+            Kind::ForceRate => Dim::new(1, 1, -3, 0),
+            Kind::Rate => Dim::new(0, 0, -1, 1),
         }
     }
 
@@ -84,6 +90,8 @@ impl Kind {
             Kind::Speed => "a speed (m/s, km/h, mph, ft/s)",
             Kind::AngularFrequency => "an angular frequency (rad/s, Hz)",
             Kind::Time => "a time (s, ms, us)",
+            Kind::ForceRate => "a force rate (N/s, kN/s)",
+            Kind::Rate => "a rate (Hz, kHz)",
         }
     }
 }
@@ -244,6 +252,8 @@ fn example_unit(kind: Kind) -> &'static str {
         Kind::Speed => "km/h",
         Kind::AngularFrequency => "rad/s",
         Kind::Time => "s",
+        Kind::ForceRate => "N/s",
+        Kind::Rate => "Hz",
     }
 }
 

@@ -2,6 +2,7 @@ mod bad_config;
 mod cli;
 mod dbc_contract;
 mod determinism;
+mod hil_loop;
 mod model_equations;
 mod report_numbers;
 mod span_and_order;

@@ -1,0 +1,519 @@
+//! The plant: the model plus what stands between it and the bus — command
+//! validation, the watchdog, the actuator (saturation, rate limit, lag, transport
+//! delay), the speed source, contact statistics, and the frame codec.
+//!
+//! Pure like the model: no I/O, no clock (time is the tick count), and no
+//! allocation after [`Plant::new`]. The real-time loop hands it received frames
+//! and sends what [`Plant::tick`] writes.
+
+use crate::can::{
+    self, DAMPER_COMMAND, Frame, Ids, MODE_DAMPING, MODE_FORCE, MODE_PASSIVE, PLANT_FORCES,
+    PLANT_MOTION, PLANT_RAILS, PLANT_STATUS, SPEED_COMMAND, encode_message,
+};
+use crate::integrator::IntegrationParameters;
+use crate::model::{LOWER, Model, ModelParams, Outputs, StepInputs, UPPER};
+use crate::profile::SpeedProfile;
+use crate::stats::{ContactSummary, Running};
+
+/// The actuator between the damper command and the plant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActuatorParams {
+    /// Force capacity, N; larger demands saturate (counted).
+    pub max_force: f64,
+    /// Force slew limit, N/s.
+    pub rate_limit: f64,
+    /// First-order lag time constant, s (0: none).
+    pub lag: f64,
+    /// Transport delay, ticks.
+    pub delay_ticks: u32,
+    /// Largest collector–brush damping coefficient, N·s/m; larger demands saturate (counted).
+    pub max_coefficient: f64,
+    /// Commands beyond this force magnitude are rejected as out of range, N.
+    pub command_force_limit: f64,
+}
+
+/// Where the vehicle speed comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SpeedSource {
+    /// Constant, m/s.
+    Constant(f64),
+    /// A profile over plant time.
+    Profile(SpeedProfile),
+    /// `SpeedCommand` frames; held when stale.
+    Bus,
+}
+
+/// What the plant needs beyond the model: rate, ids, watchdog, actuator, speed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlantParams {
+    /// Tick rate, Hz.
+    pub rate_hz: f64,
+    /// Frame ids.
+    pub ids: Ids,
+    /// `PlantStatus` every this many ticks.
+    pub status_every: u32,
+    /// Ticks without a valid command before falling back to passive.
+    pub watchdog_ticks: u32,
+    /// Consecutive advancing commands that restore active mode after a fallback.
+    pub resync_commands: u32,
+    /// Actuator model.
+    pub actuator: ActuatorParams,
+    /// Speed source.
+    pub speed: SpeedSource,
+}
+
+/// Why commands were refused, and other events the status frame and summary report.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Counters {
+    /// `DamperCommand` frames received.
+    pub commands_received: u64,
+    /// Rejected: length not 8.
+    pub rejected_length: u64,
+    /// Rejected: counter did not advance by one.
+    pub rejected_counter: u64,
+    /// Rejected: mode or value out of range.
+    pub rejected_range: u64,
+    /// Rejected: NaN or infinite force.
+    pub rejected_not_finite: u64,
+    /// Falls back to passive after the watchdog expired.
+    pub watchdog_fallbacks: u64,
+    /// Actuator force or coefficient saturations (ticks).
+    pub actuator_saturations: u64,
+    /// Output signals saturated by the codec's range (signals).
+    pub encode_saturations: u64,
+    /// Ticks with contact lost at either brush.
+    pub contact_lost_ticks: u64,
+    /// `SpeedCommand` frames refused (length, range).
+    pub speed_rejected: u64,
+    /// Frames with ids the plant does not read.
+    pub unknown_frames: u64,
+}
+
+impl Counters {
+    /// All rejected damper commands.
+    pub fn rejected_commands(&self) -> u64 {
+        self.rejected_length
+            + self.rejected_counter
+            + self.rejected_range
+            + self.rejected_not_finite
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Command {
+    mode: u8,
+    force: f64,
+    coefficient: f64,
+}
+
+/// Frames one tick sends, at most four; a fixed array so the tick does not allocate.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct TickFrames {
+    frames: [Option<Frame>; 4],
+}
+
+impl TickFrames {
+    /// The frames in send order.
+    pub fn iter(&self) -> impl Iterator<Item = &Frame> {
+        self.frames.iter().flatten()
+    }
+}
+
+/// The plant emulator for `N` rail modes.
+pub struct Plant<const N: usize> {
+    model: Model<N>,
+    params: PlantParams,
+    tick: u64,
+    dt: f64,
+    // Command path.
+    latest: Option<Command>,
+    last_counter: Option<u8>,
+    last_valid_tick: Option<u64>,
+    stale: bool,
+    streak: u32,
+    // Actuator state.
+    delay_line: Vec<f64>,
+    delay_pos: usize,
+    force: f64,
+    coefficient: f64,
+    // Speed from the bus.
+    bus_speed: f64,
+    // Reported.
+    counters: Counters,
+    contact: [Running; 2],
+    overruns: u64,
+    fault: bool,
+    applied: StepInputs,
+}
+
+impl<const N: usize> Plant<N> {
+    /// A plant at tick 0. `integration.dt` must equal `1 / rate_hz` (config validation ensures it).
+    pub fn new(
+        model: ModelParams,
+        integration: IntegrationParameters,
+        params: PlantParams,
+    ) -> Plant<N> {
+        let delay_line = vec![0.0; params.actuator.delay_ticks as usize + 1];
+        Plant {
+            model: Model::new(model, integration),
+            dt: integration.dt,
+            params,
+            tick: 0,
+            latest: None,
+            last_counter: None,
+            last_valid_tick: None,
+            stale: true,
+            streak: 0,
+            delay_line,
+            delay_pos: 0,
+            force: 0.0,
+            coefficient: 0.0,
+            bus_speed: 0.0,
+            counters: Counters::default(),
+            contact: [Running::default(); 2],
+            overruns: 0,
+            fault: false,
+            applied: StepInputs::passive(0.0),
+        }
+    }
+
+    /// Take one received frame.
+    pub fn on_frame(&mut self, f: &Frame) {
+        let ids = self.params.ids;
+        if f.id == ids.damper_command {
+            self.on_command(f);
+        } else if f.id == ids.speed_command {
+            if f.len != 8 {
+                self.counters.speed_rejected += 1;
+                return;
+            }
+            let kmh = can::decode(&SPEED_COMMAND.signals[0], &f.data);
+            self.bus_speed = kmh / 3.6;
+        } else {
+            self.counters.unknown_frames += 1;
+        }
+    }
+
+    fn on_command(&mut self, f: &Frame) {
+        self.counters.commands_received += 1;
+        if f.len != 8 {
+            self.counters.rejected_length += 1;
+            return;
+        }
+        let s = DAMPER_COMMAND.signals;
+        let mode = can::decode(&s[0], &f.data) as u8;
+        let counter = can::decode(&s[1], &f.data) as u8;
+        let coefficient = can::decode(&s[2], &f.data);
+        let force = can::decode(&s[3], &f.data);
+        if !force.is_finite() {
+            self.counters.rejected_not_finite += 1;
+            return;
+        }
+        if mode > MODE_DAMPING || force.abs() > self.params.actuator.command_force_limit {
+            self.counters.rejected_range += 1;
+            return;
+        }
+        // While active, the counter must advance by exactly one; after a fallback any
+        // counter starts a resync, and `resync_commands` in a row restore active mode.
+        match self.last_counter {
+            Some(c) if !self.stale && counter != c.wrapping_add(1) => {
+                self.counters.rejected_counter += 1;
+                return;
+            }
+            Some(c) if self.stale && self.streak > 0 && counter != c.wrapping_add(1) => {
+                self.counters.rejected_counter += 1;
+                self.streak = 0;
+                self.last_counter = Some(counter);
+                return;
+            }
+            _ => {}
+        }
+        self.last_counter = Some(counter);
+        self.last_valid_tick = Some(self.tick);
+        if self.stale {
+            self.streak += 1;
+            if self.streak >= self.params.resync_commands {
+                self.stale = false;
+            }
+        }
+        self.latest = Some(Command {
+            mode,
+            force,
+            coefficient,
+        });
+    }
+
+    /// The executive reports loop overruns and whether its policy tripped.
+    pub fn set_timing(&mut self, overruns: u64, fault: bool) {
+        self.overruns = overruns;
+        self.fault = fault;
+    }
+
+    /// Advance one tick and write this tick's frames.
+    pub fn tick(&mut self) -> TickFrames {
+        // Watchdog: a valid command within the last `watchdog_ticks` keeps active mode.
+        let fresh = self
+            .last_valid_tick
+            .is_some_and(|t| self.tick.saturating_sub(t) <= self.params.watchdog_ticks as u64);
+        if !fresh && !self.stale {
+            self.stale = true;
+            self.streak = 0;
+            self.counters.watchdog_fallbacks += 1;
+        }
+        let command = match self.latest {
+            Some(c) if !self.stale && !self.fault => c,
+            _ => Command {
+                mode: MODE_PASSIVE,
+                force: 0.0,
+                coefficient: 0.0,
+            },
+        };
+        let inputs = self.actuate(command);
+        self.applied = inputs;
+        self.model.step(&inputs);
+        self.tick += 1;
+        let o = *self.model.outputs();
+        for i in [UPPER, LOWER] {
+            self.contact[i].push(o.brush_pressure[i]);
+        }
+        self.counters.contact_lost_ticks += (o.contact_lost(UPPER) || o.contact_lost(LOWER)) as u64;
+        self.frames(&o, command.mode)
+    }
+
+    /// Command → delay → rate limit → lag → saturation, then the model's step inputs.
+    fn actuate(&mut self, c: Command) -> StepInputs {
+        let a = self.params.actuator;
+        let target = if c.mode == MODE_FORCE { c.force } else { 0.0 };
+        self.delay_line[self.delay_pos] = target;
+        self.delay_pos = (self.delay_pos + 1) % self.delay_line.len();
+        let delayed = self.delay_line[self.delay_pos];
+        let step = (delayed - self.force).clamp(-a.rate_limit * self.dt, a.rate_limit * self.dt);
+        let limited = self.force + step;
+        let alpha = if a.lag > 0.0 {
+            1.0 - (-self.dt / a.lag).exp()
+        } else {
+            1.0
+        };
+        let lagged = self.force + alpha * (limited - self.force);
+        self.force = lagged.clamp(-a.max_force, a.max_force);
+        let mut saturated = self.force != lagged;
+        let brush_damping = if c.mode == MODE_DAMPING {
+            let lagged = self.coefficient + alpha * (c.coefficient - self.coefficient);
+            self.coefficient = lagged.clamp(0.0, a.max_coefficient);
+            saturated |= self.coefficient != lagged;
+            Some(self.coefficient)
+        } else {
+            self.coefficient = 0.0;
+            None
+        };
+        self.counters.actuator_saturations += saturated as u64;
+        let t = self.tick as f64 * self.dt;
+        let speed = match &self.params.speed {
+            SpeedSource::Constant(v) => *v,
+            SpeedSource::Profile(p) => p.speed_at(t),
+            SpeedSource::Bus => self.bus_speed,
+        };
+        StepInputs {
+            speed,
+            damper_force: self.force,
+            brush_damping,
+        }
+    }
+
+    fn frames(&mut self, o: &Outputs, mode: u8) -> TickFrames {
+        let ids = self.params.ids;
+        let mut out = TickFrames::default();
+        let mut sat = 0;
+        let mut put = |k: usize, (f, s): (Frame, bool)| {
+            out.frames[k] = Some(f);
+            sat += s as u64;
+        };
+        put(
+            0,
+            encode_message(
+                &PLANT_FORCES,
+                ids.plant_forces,
+                &[
+                    o.brush_pressure[UPPER],
+                    o.brush_pressure[LOWER],
+                    (self.tick as u32) as f64,
+                ],
+            ),
+        );
+        put(
+            1,
+            encode_message(
+                &PLANT_MOTION,
+                ids.plant_motion,
+                &[
+                    o.collector_disp * 1e3,
+                    o.collector_vel * 1e3,
+                    o.collector_acc,
+                ],
+            ),
+        );
+        put(
+            2,
+            encode_message(
+                &PLANT_RAILS,
+                ids.plant_rails,
+                &[
+                    o.rail_under[UPPER] * 1e3,
+                    o.rail_under[LOWER] * 1e3,
+                    o.span_phase,
+                    o.speed * 3.6,
+                ],
+            ),
+        );
+        if self.tick.is_multiple_of(self.params.status_every as u64) {
+            let c = &self.counters;
+            let state = if self.fault {
+                can::STATE_FAULT
+            } else {
+                can::STATE_RUNNING
+            };
+            let lost = o.contact_lost(UPPER) || o.contact_lost(LOWER);
+            let capped = |x: u64| x.min(u16::MAX as u64) as f64;
+            put(
+                3,
+                encode_message(
+                    &PLANT_STATUS,
+                    ids.plant_status,
+                    &[
+                        state as f64,
+                        mode as f64,
+                        self.stale as u8 as f64,
+                        lost as u8 as f64,
+                        self.fault as u8 as f64,
+                        (c.actuator_saturations + c.encode_saturations > 0) as u8 as f64,
+                        capped(self.overruns),
+                        capped(c.rejected_commands()),
+                        capped(c.contact_lost_ticks),
+                    ],
+                ),
+            );
+        }
+        self.counters.encode_saturations += sat;
+        out
+    }
+
+    /// Ticks done.
+    pub fn ticks(&self) -> u64 {
+        self.tick
+    }
+
+    /// Model outputs after the last tick.
+    pub fn outputs(&self) -> &Outputs {
+        self.model.outputs()
+    }
+
+    /// What the actuator applied in the last tick.
+    pub fn applied(&self) -> StepInputs {
+        self.applied
+    }
+
+    /// Event counters.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// Whether the plant runs passive because commands went stale (or never came).
+    pub fn command_stale(&self) -> bool {
+        self.stale
+    }
+
+    /// Contact-force statistics so far (upper, lower).
+    pub fn contact_summary(&self) -> [ContactSummary; 2] {
+        [
+            self.contact[UPPER].contact_summary(),
+            self.contact[LOWER].contact_summary(),
+        ]
+    }
+}
+
+/// Build a `DamperCommand` frame (for controllers and tests).
+pub fn damper_command(id: u16, mode: u8, counter: u8, force: f64, coefficient: f64) -> Frame {
+    encode_message(
+        &DAMPER_COMMAND,
+        id,
+        &[mode as f64, counter as f64, coefficient, force],
+    )
+    .0
+}
+
+/// Build a `SpeedCommand` frame, speed in m/s.
+pub fn speed_command(id: u16, speed: f64, counter: u8) -> Frame {
+    encode_message(&SPEED_COMMAND, id, &[speed * 3.6, counter as f64]).0
+}
+
+/// Plant outputs decoded from its frames, as a controller sees them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Observed {
+    /// `PlantMotion.CollectorVel`, m/s.
+    pub collector_vel: f64,
+    /// `PlantMotion.CollectorDisp`, m.
+    pub collector_disp: f64,
+    /// `PlantForces.Tick`.
+    pub tick: u64,
+    /// `PlantStatus.CommandStale`, if a status frame was seen.
+    pub command_stale: Option<bool>,
+    /// `PlantStatus.RejectedCommands`.
+    pub rejected: Option<u64>,
+}
+
+impl Observed {
+    /// Update from one plant frame.
+    pub fn update(&mut self, ids: &Ids, f: &Frame) {
+        if f.id == ids.plant_motion {
+            self.collector_disp = can::decode(&PLANT_MOTION.signals[0], &f.data) * 1e-3;
+            self.collector_vel = can::decode(&PLANT_MOTION.signals[1], &f.data) * 1e-3;
+        } else if f.id == ids.plant_forces {
+            self.tick = can::decode(&PLANT_FORCES.signals[2], &f.data) as u64;
+        } else if f.id == ids.plant_status {
+            self.command_stale = Some(can::decode(&PLANT_STATUS.signals[2], &f.data) > 0.5);
+            self.rejected = Some(can::decode(&PLANT_STATUS.signals[7], &f.data) as u64);
+        }
+    }
+}
+
+/// The reference controller: skyhook damping on the collector velocity,
+/// `DamperForce = −c · CollectorVel`, with an advancing counter.
+#[derive(Clone, Debug)]
+pub struct SkyhookController {
+    /// Damping coefficient, N·s/m.
+    pub c: f64,
+    /// Force limit, N.
+    pub max_force: f64,
+    counter: u8,
+    observed: Observed,
+}
+
+impl SkyhookController {
+    /// A controller with coefficient `c` and force limit `max_force`.
+    pub fn new(c: f64, max_force: f64) -> SkyhookController {
+        SkyhookController {
+            c,
+            max_force,
+            counter: 0,
+            observed: Observed::default(),
+        }
+    }
+
+    /// Take one plant frame.
+    pub fn on_frame(&mut self, ids: &Ids, f: &Frame) {
+        self.observed.update(ids, f);
+    }
+
+    /// What the controller has seen.
+    pub fn observed(&self) -> &Observed {
+        &self.observed
+    }
+
+    /// The next command frame.
+    pub fn command(&mut self, ids: &Ids) -> Frame {
+        let force = (-self.c * self.observed.collector_vel).clamp(-self.max_force, self.max_force);
+        let f = damper_command(ids.damper_command, MODE_FORCE, self.counter, force, 0.0);
+        self.counter = self.counter.wrapping_add(1);
+        f
+    }
+}
