@@ -379,7 +379,7 @@ pub fn encode_message(m: &Message, id: u16, values: &[f64]) -> (Frame, bool) {
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
     /// The OS said no.
-    #[error("CAN interface {interface}: {source}")]
+    #[error("CAN interface {interface}")]
     Io {
         /// Interface name.
         interface: String,

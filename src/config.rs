@@ -808,7 +808,10 @@ fn validate_hil(
     run: &RunParams,
 ) -> Result<HilConfig, ConfigError> {
     let rate_hz = match &h.rate {
-        Some(v) => ctx.quantity("hil.rate", v, Kind::Rate)? / std::f64::consts::TAU,
+        // Hz arrive as rad/s; round away the 2π round trip.
+        Some(v) => {
+            (ctx.quantity("hil.rate", v, Kind::Rate)? / std::f64::consts::TAU * 1e6).round() / 1e6
+        }
         None => 1000.0,
     };
     if !(100.0..=10_000.0).contains(&rate_hz) {

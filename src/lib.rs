@@ -11,6 +11,7 @@ pub mod analysis;
 pub mod batch;
 pub mod can;
 pub mod config;
+pub mod daemon;
 pub mod dbc;
 pub mod integrator;
 pub mod lanes;

@@ -138,6 +138,57 @@ enum Command {
         #[arg(long, short, default_value = "out/study")]
         output: PathBuf,
     },
+    /// Run the plant in real time on the configured CAN interface until SIGINT/SIGTERM.
+    Run {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// CAN interface (overrides hil.interface); `inprocess` for no bus.
+        #[arg(long)]
+        interface: Option<String>,
+        /// Write every tick's telemetry to this CSV.
+        #[arg(long)]
+        telemetry: Option<PathBuf>,
+        /// Stop after this many ticks.
+        #[arg(long)]
+        ticks: Option<u64>,
+    },
+    /// Validate a config and print the derived figures (bus load, RK4 margin, ticks) without running.
+    CheckConfig {
+        /// Configuration file.
+        file: PathBuf,
+        /// Override a configuration key before validation.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+    },
+    /// Reference controller: skyhook damping force −c·CollectorVel over CAN.
+    Controller {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// CAN interface (overrides hil.interface).
+        #[arg(long)]
+        interface: Option<String>,
+        /// Skyhook damping coefficient, with unit.
+        #[arg(long, default_value = "2000 N*s/m")]
+        damping: String,
+        /// Stop after this many periods.
+        #[arg(long)]
+        ticks: Option<u64>,
+    },
+    /// Play a speed profile CSV as SpeedCommand frames.
+    ReplayProfile {
+        /// Speed profile CSV (time, speed with units in the header).
+        profile: PathBuf,
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// CAN interface (overrides hil.interface).
+        #[arg(long)]
+        interface: Option<String>,
+        /// Frame rate.
+        #[arg(long, default_value = "100 Hz")]
+        rate: String,
+    },
+    /// Print the DBC of the CAN contract (hil-config/collector-hil.dbc is this text).
+    Dbc,
     /// Reproduce the report in one go: analyze, sweeps (undamped, damped, rail damping only), study.
     Reproduce {
         #[command(flatten)]
@@ -408,6 +459,84 @@ fn run(cli: Cli) -> Result<()> {
                 output.display()
             );
         }
+        Command::Run {
+            config,
+            interface,
+            telemetry,
+            ticks,
+        } => {
+            let mut cfg = config.load()?;
+            if let Some(i) = interface {
+                cfg.hil.interface = i;
+            }
+            collector_hil::daemon::run(&cfg, telemetry.as_deref(), ticks)?;
+        }
+        Command::CheckConfig { file, overrides } => {
+            let cfg = Config::load_with_overrides(&file, &overrides)?;
+            let h = &cfg.hil;
+            println!("{}: valid", file.display());
+            println!(
+                "  model: {} rail mode(s), RK4 step {:.4} ms, stability margin {:.1}",
+                cfg.model.modes,
+                h.integration.h() * 1e3,
+                analysis::rk4_stability_margin(&cfg.model, h.integration.h())
+            );
+            println!(
+                "  loop: {:.0} Hz, {} substep(s) per tick, overrun policy {:?}",
+                h.plant.rate_hz, h.integration.substeps, h.overrun
+            );
+            println!(
+                "  bus: {} at {:.0} bit/s, load {:.1} % (limit {:.0} %)",
+                h.interface,
+                h.bitrate,
+                h.bus_load * 100.0,
+                collector_hil::config::MAX_BUS_LOAD * 100.0
+            );
+            println!(
+                "  watchdog: {} ticks, resync after {} commands",
+                h.plant.watchdog_ticks, h.plant.resync_commands
+            );
+            println!("  ids: {:X?}", h.plant.ids);
+            println!("  actuator: {:?}", h.plant.actuator);
+        }
+        Command::Controller {
+            config,
+            interface,
+            damping,
+            ticks,
+        } => {
+            let mut cfg = config.load()?;
+            if let Some(i) = interface {
+                cfg.hil.interface = i;
+            }
+            let c = parse_quantity(&damping, Kind::DampingCoefficient)
+                .map_err(|e| anyhow::anyhow!("--damping {damping}: {e}"))?;
+            let stop = collector_hil::rt::stop_on_signal()?;
+            let ctl = collector_hil::daemon::controller(&cfg, c, ticks, stop)?;
+            println!(
+                "controller stopped after plant tick {}",
+                ctl.observed().tick
+            );
+        }
+        Command::ReplayProfile {
+            profile,
+            config,
+            interface,
+            rate,
+        } => {
+            let mut cfg = config.load()?;
+            if let Some(i) = interface {
+                cfg.hil.interface = i;
+            }
+            let p = SpeedProfile::load(&profile)?;
+            let hz = parse_quantity(&rate, Kind::Rate)
+                .map_err(|e| anyhow::anyhow!("--rate {rate}: {e}"))?
+                / std::f64::consts::TAU;
+            let stop = collector_hil::rt::stop_on_signal()?;
+            let n = collector_hil::daemon::replay_profile(&cfg, &p, hz, stop)?;
+            println!("sent {n} SpeedCommand frames");
+        }
+        Command::Dbc => print!("{}", collector_hil::dbc::dbc_text()),
         Command::Reproduce {
             config,
             grid,
@@ -528,6 +657,17 @@ fn reproduce(
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Logs to stderr; under systemd (JOURNAL_STREAM set) without colour or timestamps,
+    // which the journal adds itself.
+    let journal = std::env::var_os("JOURNAL_STREAM").is_some();
+    let builder = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(!journal);
+    if journal {
+        builder.without_time().init();
+    } else {
+        builder.init();
+    }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

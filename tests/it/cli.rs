@@ -130,3 +130,67 @@ fn bad_override_and_profile_are_named() {
         "no output file on error"
     );
 }
+
+#[test]
+fn run_on_the_inprocess_bus_stops_and_prints_the_summary() {
+    let out = bin()
+        .args(["run", "--interface", "inprocess", "--ticks", "300"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("ran 300 ticks") && text.contains("timing: latency p50"),
+        "{text}"
+    );
+}
+
+#[test]
+fn run_without_the_interface_names_it_and_how_to_create_it() {
+    let out = bin()
+        .args(["run", "--interface", "nosuchcan7", "--ticks", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("nosuchcan7") && err.contains("ip link add"),
+        "{err}"
+    );
+}
+
+#[test]
+fn check_config_prints_bus_load_and_refuses_an_overloaded_bus() {
+    let out = bin()
+        .args(["check-config", "hil-config/tacrv-1972.toml"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("load 55.4 %"));
+    let out = bin()
+        .args([
+            "check-config",
+            "hil-config/tacrv-1972.toml",
+            "--set",
+            "hil.rate=\"5 kHz\"",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("exceeds the 70 % limit"));
+}
+
+#[test]
+fn dbc_command_prints_the_committed_contract() {
+    let out = bin().arg("dbc").output().unwrap();
+    let committed = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/hil-config/collector-hil.dbc"
+    ))
+    .unwrap();
+    assert_eq!(String::from_utf8_lossy(&out.stdout), committed);
+}

@@ -1,0 +1,310 @@
+//! The daemon around the real-time loop: bus, threads, signals, systemd
+//! notification, telemetry, logs, and the end-of-run summary. Also the reference
+//! controller and the profile replayer, which run on their own deadline clocks.
+
+use std::io::Write;
+use std::os::unix::net::UnixDatagram;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use tracing::{info, warn};
+
+use crate::can::{Bus, InProcessBus, SocketCanBus};
+use crate::config::Config;
+use crate::plant::{Plant, SkyhookController, speed_command};
+use crate::profile::SpeedProfile;
+use crate::rt::{self, Clock, LoopParams, MonotonicClock, TelemetryRecord, TickHook, Timing};
+
+/// Open the configured bus: a SocketCAN interface, or `inprocess` for a loopback with no peer.
+pub fn open_bus(interface: &str) -> Result<Box<dyn Bus>> {
+    if interface == "inprocess" {
+        let (a, b) = InProcessBus::pair(1 << 16);
+        std::mem::forget(b);
+        return Ok(Box::new(a));
+    }
+    SocketCanBus::open(interface).map(|b| Box::new(b) as Box<dyn Bus>).with_context(|| {
+        format!(
+            "cannot open CAN interface `{interface}`; for a virtual bus: \
+             sudo modprobe vcan && sudo ip link add dev {interface} type vcan && sudo ip link set {interface} up"
+        )
+    })
+}
+
+/// systemd's notification socket (`NOTIFY_SOCKET`), if the daemon runs under `Type=notify`.
+pub struct Notifier {
+    socket: UnixDatagram,
+    addr: std::os::unix::net::SocketAddr,
+}
+
+impl Notifier {
+    /// From the environment; `None` when not run by systemd.
+    pub fn from_env() -> Option<Notifier> {
+        let path = std::env::var_os("NOTIFY_SOCKET")?;
+        let path = path.to_string_lossy().to_string();
+        let addr = if let Some(name) = path.strip_prefix('@') {
+            use std::os::linux::net::SocketAddrExt;
+            std::os::unix::net::SocketAddr::from_abstract_name(name.as_bytes()).ok()?
+        } else {
+            std::os::unix::net::SocketAddr::from_pathname(&path).ok()?
+        };
+        let socket = UnixDatagram::unbound().ok()?;
+        socket.set_nonblocking(true).ok()?;
+        Some(Notifier { socket, addr })
+    }
+
+    /// A notifier for a socket at `path` (tests; systemd passes it in `NOTIFY_SOCKET`).
+    pub fn to_path(path: &std::path::Path) -> std::io::Result<Notifier> {
+        let socket = UnixDatagram::unbound()?;
+        socket.set_nonblocking(true)?;
+        Ok(Notifier {
+            socket,
+            addr: std::os::unix::net::SocketAddr::from_pathname(path)?,
+        })
+    }
+
+    /// Send one notification (`READY=1`, `WATCHDOG=1`, `STATUS=…`); never blocks.
+    pub fn notify(&self, msg: &str) {
+        let _ = self.socket.send_to_addr(msg.as_bytes(), &self.addr);
+    }
+}
+
+/// Watchdog pings and status lines, tied to loop progress.
+struct SystemdHook {
+    notifier: Option<Notifier>,
+    ping_every: u64,
+    status_every: u64,
+    rate_hz: f64,
+}
+
+impl TickHook for SystemdHook {
+    fn after_tick(&mut self, tick: u64, timing: &Timing) {
+        let Some(n) = &self.notifier else { return };
+        if tick.is_multiple_of(self.ping_every) {
+            n.notify("WATCHDOG=1");
+        }
+        if tick.is_multiple_of(self.status_every) {
+            // Rare (every few seconds): the formatting allocation is outside the hot path's budget.
+            n.notify(&format!(
+                "STATUS=running at {:.0} Hz, tick {tick}, overruns {}",
+                self.rate_hz, timing.overruns
+            ));
+        }
+    }
+}
+
+/// Run the plant on the configured bus until SIGINT/SIGTERM or `max_ticks`; print the summary.
+pub fn run(
+    cfg: &Config,
+    telemetry_csv: Option<&std::path::Path>,
+    max_ticks: Option<u64>,
+) -> Result<()> {
+    crate::dispatch_modes!(cfg.model.modes, run_n(cfg, telemetry_csv, max_ticks))
+}
+
+fn run_n<const N: usize>(
+    cfg: &Config,
+    telemetry_csv: Option<&std::path::Path>,
+    max_ticks: Option<u64>,
+) -> Result<()> {
+    let h = &cfg.hil;
+    let mut bus = open_bus(&h.interface)?;
+    let stop = rt::stop_on_signal().context("installing the SIGINT/SIGTERM handler")?;
+    let (tx, rx) = crossbeam_channel::bounded::<TelemetryRecord>(h.telemetry_capacity);
+    let csv_path = telemetry_csv.map(|p| p.to_path_buf());
+    let rate = h.plant.rate_hz;
+    // Telemetry and periodic logs leave the loop through the channel, on this thread.
+    let telemetry = std::thread::Builder::new().name("telemetry".into()).spawn(move || -> std::io::Result<u64> {
+        let mut csv = match csv_path {
+            Some(p) => {
+                let mut w = std::io::BufWriter::new(std::fs::File::create(p)?);
+                writeln!(w, "tick,latency_ns,compute_ns,speed_m_per_s,damper_force_n,collector_disp_m,brush_upper_n,brush_lower_n")?;
+                Some(w)
+            }
+            None => None,
+        };
+        let mut n = 0u64;
+        let mut window_max = 0u64;
+        let log_every = (5.0 * rate) as u64;
+        for r in rx {
+            n += 1;
+            window_max = window_max.max(r.compute_ns);
+            if let Some(w) = csv.as_mut() {
+                writeln!(
+                    w,
+                    "{},{},{},{:.4},{:.3},{:.6e},{:.2},{:.2}",
+                    r.tick, r.latency_ns, r.compute_ns, r.applied.speed, r.applied.damper_force, r.collector_disp, r.brush_pressure[0], r.brush_pressure[1]
+                )?;
+            }
+            if r.tick.is_multiple_of(log_every) {
+                info!(tick = r.tick, compute_max_us = window_max as f64 / 1e3, latency_us = r.latency_ns as f64 / 1e3, "running");
+                window_max = 0;
+            }
+        }
+        if let Some(mut w) = csv {
+            w.flush()?;
+        }
+        Ok(n)
+    })?;
+
+    let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let notifier = Notifier::from_env();
+    let watchdog_us: Option<u64> = std::env::var("WATCHDOG_USEC")
+        .ok()
+        .and_then(|v| v.parse().ok());
+    let ping_every = watchdog_us
+        .map(|us| ((us as f64 / 2e6) * rate).max(1.0) as u64)
+        .unwrap_or(u64::MAX);
+    let mut hook = SystemdHook {
+        notifier,
+        ping_every,
+        status_every: (5.0 * rate) as u64,
+        rate_hz: rate,
+    };
+    let params = LoopParams {
+        period_ns: rt::period_ns(rate),
+        overrun: h.overrun,
+        max_ticks,
+    };
+    info!(bus = %bus.describe(), rate_hz = rate, substeps = h.integration.substeps, bus_load_pct = h.bus_load * 100.0, "plant ready");
+    if let Some(n) = &hook.notifier {
+        n.notify(&format!(
+            "READY=1\nSTATUS=running at {rate:.0} Hz on {}",
+            bus.describe()
+        ));
+    }
+    let started = Instant::now();
+    let loop_thread = {
+        let stop = stop.clone();
+        let (fifo, lock, cpu) = (h.fifo_priority, h.mlockall, h.cpu);
+        std::thread::Builder::new()
+            .name("rt-loop".into())
+            .spawn(move || {
+                for w in rt::apply_rt_options(fifo, lock, cpu) {
+                    warn!("{w}; running without it");
+                }
+                let mut clock = MonotonicClock;
+                let r = rt::run_loop(
+                    &mut plant,
+                    bus.as_mut(),
+                    &mut clock,
+                    params,
+                    &stop,
+                    Some(&tx),
+                    &mut hook,
+                );
+                drop(tx);
+                if let Some(n) = &hook.notifier {
+                    n.notify("STOPPING=1");
+                }
+                r.map(|t| (t, plant))
+            })?
+    };
+    let (timing, plant) = loop_thread
+        .join()
+        .map_err(|_| anyhow::anyhow!("the real-time loop panicked"))??;
+    let records = telemetry
+        .join()
+        .map_err(|_| anyhow::anyhow!("the telemetry thread panicked"))?
+        .context("writing telemetry")?;
+    let c = plant.counters();
+    let [up, lo] = plant.contact_summary();
+    println!(
+        "ran {} ticks in {:.1} s at {rate:.0} Hz",
+        plant.ticks(),
+        started.elapsed().as_secs_f64()
+    );
+    println!("timing: {}", timing.summary());
+    println!(
+        "commands: {} received, {} rejected (counter {}, range {}, not finite {}, length {}), {} watchdog fallbacks, {} actuator saturations, {} output saturations",
+        c.commands_received,
+        c.rejected_commands(),
+        c.rejected_counter,
+        c.rejected_range,
+        c.rejected_not_finite,
+        c.rejected_length,
+        c.watchdog_fallbacks,
+        c.actuator_saturations,
+        c.encode_saturations
+    );
+    println!("upper brush: {up}");
+    println!("lower brush: {lo}");
+    println!(
+        "telemetry: {records} records written, {} dropped",
+        timing.telemetry_dropped
+    );
+    Ok(())
+}
+
+/// The reference skyhook controller on a bus, at `rate_hz`, until SIGINT/SIGTERM or `max_ticks`.
+pub fn controller(
+    cfg: &Config,
+    c: f64,
+    max_ticks: Option<u64>,
+    stop: Arc<AtomicBool>,
+) -> Result<SkyhookController> {
+    let ids = cfg.hil.plant.ids;
+    let mut bus = open_bus(&cfg.hil.interface)?;
+    let mut ctl = SkyhookController::new(c, cfg.hil.plant.actuator.max_force);
+    let mut clock = MonotonicClock;
+    let period = rt::period_ns(cfg.hil.plant.rate_hz);
+    let mut next = clock.now() + period;
+    let mut ticks = 0u64;
+    while !stop.load(Ordering::Relaxed) && max_ticks.is_none_or(|m| ticks < m) {
+        clock.sleep_until(next);
+        next += period;
+        while let Some(f) = bus.try_recv()? {
+            ctl.on_frame(&ids, &f);
+        }
+        let cmd = ctl.command(&ids);
+        bus.send(&cmd)?;
+        ticks += 1;
+    }
+    Ok(ctl)
+}
+
+/// Play a speed profile as `SpeedCommand` frames at `rate_hz` on its own deadline clock.
+pub fn replay_profile(
+    cfg: &Config,
+    profile: &SpeedProfile,
+    rate_hz: f64,
+    stop: Arc<AtomicBool>,
+) -> Result<u64> {
+    let id = cfg.hil.plant.ids.speed_command;
+    let mut bus = open_bus(&cfg.hil.interface)?;
+    let mut clock = MonotonicClock;
+    let period = rt::period_ns(rate_hz);
+    let start = clock.now();
+    let mut next = start;
+    let mut sent = 0u64;
+    let end = (profile.end_time() * 1e9) as u64;
+    while !stop.load(Ordering::Relaxed) && next - start <= end {
+        clock.sleep_until(next);
+        let t = (next - start) as f64 * 1e-9;
+        bus.send(&speed_command(id, profile.speed_at(t), sent as u8))?;
+        sent += 1;
+        next += period;
+    }
+    Ok(sent)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn notifier_sends_datagrams_to_the_socket() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("notify");
+        let server = UnixDatagram::bind(&path).unwrap();
+        let n = Notifier::to_path(&path).unwrap();
+        n.notify("READY=1");
+        n.notify("WATCHDOG=1");
+        let mut buf = [0u8; 64];
+        let k = server.recv(&mut buf).unwrap();
+        assert_eq!(&buf[..k], b"READY=1");
+        let k = server.recv(&mut buf).unwrap();
+        assert_eq!(&buf[..k], b"WATCHDOG=1");
+    }
+}
