@@ -7,6 +7,7 @@ mod model_equations;
 mod report_numbers;
 mod span_and_order;
 mod sweep_resonances;
+mod vcan;
 
 use std::path::Path;
 

@@ -1,0 +1,182 @@
+//! The same loop on a real `vcan0` in a real kernel, plus a can-utils round trip.
+//! Ignored by default: `scripts/vcan-test` runs them where vcan0 exists (or in a VM).
+
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use collector_hil::can::{Bus, Frame, SocketCanBus};
+use collector_hil::plant::{Plant, SkyhookController};
+use collector_hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
+
+use super::preset;
+
+const IFACE: &str = "vcan0";
+
+/// Controller end on its own socket; waits (bounded) for each tick's frames so the
+/// test depends on behaviour, not on timing.
+struct VcanBench {
+    bus: SocketCanBus,
+    controller: SkyhookController,
+    ids: collector_hil::can::Ids,
+    active: fn(u64) -> bool,
+    max_disp: f64,
+    stale_seen: Vec<(u64, bool)>,
+}
+
+impl TickHook for VcanBench {
+    fn after_tick(&mut self, tick: u64, _: &Timing) {
+        let deadline = Instant::now() + Duration::from_secs(2);
+        let mut got_motion = false;
+        while !got_motion && Instant::now() < deadline {
+            match self.bus.try_recv().unwrap() {
+                Some(f) => {
+                    got_motion |= f.id == self.ids.plant_motion;
+                    self.controller.on_frame(&self.ids, &f);
+                    if f.id == self.ids.plant_status {
+                        self.stale_seen
+                            .push((tick, self.controller.observed().command_stale.unwrap()));
+                    }
+                }
+                None => std::thread::sleep(Duration::from_micros(50)),
+            }
+        }
+        assert!(
+            got_motion,
+            "no PlantMotion frame on {IFACE} within 2 s at tick {tick}"
+        );
+        if tick > 5000 {
+            self.max_disp = self
+                .max_disp
+                .max(self.controller.observed().collector_disp.abs());
+        }
+        if (self.active)(tick) {
+            let f = self.controller.command(&self.ids);
+            self.bus.send(&f).unwrap();
+        }
+    }
+}
+
+fn run_on_vcan(active: fn(u64) -> bool, ticks: u64) -> (Plant<1>, VcanBench) {
+    let cfg = preset("tacrv-1972.toml", &["run.speed=\"52.5 mph\""]);
+    let h = &cfg.hil;
+    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant_bus = SocketCanBus::open(IFACE).expect("vcan0 exists (scripts/vcan-test)");
+    let mut bench = VcanBench {
+        bus: SocketCanBus::open(IFACE).unwrap(),
+        controller: SkyhookController::new(2000.0, h.plant.actuator.max_force),
+        ids: h.plant.ids,
+        active,
+        max_disp: 0.0,
+        stale_seen: Vec::new(),
+    };
+    let mut clock = SimClock::new(|_| 10_000);
+    let params = LoopParams {
+        period_ns: period_ns(h.plant.rate_hz),
+        overrun: h.overrun,
+        max_ticks: Some(ticks),
+    };
+    run_loop(
+        &mut plant,
+        &mut plant_bus,
+        &mut clock,
+        params,
+        &AtomicBool::new(false),
+        None,
+        &mut bench,
+    )
+    .unwrap();
+    (plant, bench)
+}
+
+#[test]
+#[ignore = "needs vcan0: run scripts/vcan-test"]
+fn vcan_closed_loop_removes_the_resonance() {
+    let (_, passive) = run_on_vcan(|_| false, 10_000);
+    let (plant, active) = run_on_vcan(|_| true, 10_000);
+    println!(
+        "vcan0: passive {:.2} mm, skyhook {:.2} mm",
+        passive.max_disp * 1e3,
+        active.max_disp * 1e3
+    );
+    assert!(plant.counters().commands_received > 9000);
+    assert!(passive.max_disp / active.max_disp > 5.0);
+}
+
+#[test]
+#[ignore = "needs vcan0: run scripts/vcan-test"]
+fn vcan_watchdog_falls_back_and_recovers() {
+    let (plant, bench) = run_on_vcan(|t| !(1000..1500).contains(&t), 2000);
+    assert_eq!(plant.counters().watchdog_fallbacks, 1);
+    assert!(
+        bench
+            .stale_seen
+            .iter()
+            .any(|(t, s)| (1100..1500).contains(t) && *s)
+    );
+    assert!(bench.stale_seen.iter().any(|(t, s)| *t > 1600 && !*s));
+    assert!(!plant.command_stale());
+}
+
+#[test]
+#[ignore = "needs vcan0 and can-utils: run scripts/vcan-test"]
+fn vcan_candump_and_cansend_round_trip_through_the_dbc_layout() {
+    let cfg = preset("tacrv-1972.toml", &[]);
+    let ids = cfg.hil.plant.ids;
+    let dump = Command::new("candump")
+        .args(["-L", "-n", "3", IFACE])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("candump");
+    std::thread::sleep(Duration::from_millis(300));
+    let mut plant = Plant::<1>::new(
+        cfg.model.clone(),
+        cfg.hil.integration,
+        cfg.hil.plant.clone(),
+    );
+    let mut bus = SocketCanBus::open(IFACE).unwrap();
+    for f in plant.tick().iter() {
+        bus.send(f).unwrap();
+    }
+    let out = dump.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    // `(time) vcan0 100#<hex>`: decode the PlantForces line with the codec.
+    let line = text
+        .lines()
+        .find(|l| l.contains(&format!("{:03X}#", ids.plant_forces)))
+        .unwrap_or_else(|| panic!("{text}"));
+    let hex = line.rsplit('#').next().unwrap();
+    let mut data = [0u8; 8];
+    for (k, b) in data.iter_mut().enumerate() {
+        *b = u8::from_str_radix(&hex[2 * k..2 * k + 2], 16).unwrap();
+    }
+    let upper = collector_hil::can::decode(&collector_hil::can::PLANT_FORCES.signals[0], &data);
+    assert!(
+        (upper - plant.outputs().brush_pressure[0]).abs() <= 0.05,
+        "candump {upper} vs plant {}",
+        plant.outputs().brush_pressure[0]
+    );
+    // cansend a DamperCommand (mode 1, counter 0, coeff 0, force 25 N as f32 LE).
+    let force = 25.0f32.to_le_bytes();
+    let payload = format!(
+        "0100 0000 {:02X}{:02X}{:02X}{:02X}",
+        force[0], force[1], force[2], force[3]
+    )
+    .replace(' ', "");
+    let status = Command::new("cansend")
+        .args([IFACE, &format!("{:03X}#{payload}", ids.damper_command)])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let deadline = Instant::now() + Duration::from_secs(2);
+    let mut got: Option<Frame> = None;
+    while got.is_none() && Instant::now() < deadline {
+        got = bus
+            .try_recv()
+            .unwrap()
+            .filter(|f| f.id == ids.damper_command);
+    }
+    plant.on_frame(&got.expect("the cansend frame arrives"));
+    assert_eq!(plant.counters().commands_received, 1);
+    assert_eq!(plant.counters().rejected_commands(), 0);
+}
