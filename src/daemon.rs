@@ -289,6 +289,152 @@ pub fn replay_profile(
     Ok(sent)
 }
 
+/// One demo run's record: (speed m/s, collector displacement m) per tick.
+fn demo_run<const N: usize>(
+    cfg: &Config,
+    plant_bus: Box<dyn Bus>,
+    controller_bus: Option<Box<dyn Bus>>,
+    ticks: u64,
+) -> Result<(Vec<(f64, f64)>, [crate::stats::ContactSummary; 2], Timing)> {
+    let h = cfg.hil.clone();
+    let (tx, rx) = crossbeam_channel::bounded::<TelemetryRecord>(h.telemetry_capacity);
+    let stop = Arc::new(AtomicBool::new(false));
+    let collector = std::thread::spawn(move || {
+        rx.iter()
+            .map(|r| (r.applied.speed, r.collector_disp))
+            .collect::<Vec<_>>()
+    });
+    let ctl = controller_bus.map(|mut bus| {
+        let stop = stop.clone();
+        let ids = h.plant.ids;
+        let (c, max_force, rate) = (2000.0, h.plant.actuator.max_force, h.plant.rate_hz);
+        std::thread::spawn(move || -> Result<(), crate::can::BusError> {
+            let mut ctl = SkyhookController::new(c, max_force);
+            let mut clock = MonotonicClock;
+            let period = rt::period_ns(rate);
+            let mut next = clock.now() + period;
+            while !stop.load(Ordering::Relaxed) {
+                clock.sleep_until(next);
+                next += period;
+                while let Some(f) = bus.try_recv()? {
+                    ctl.on_frame(&ids, &f);
+                }
+                bus.send(&ctl.command(&ids))?;
+            }
+            Ok(())
+        })
+    });
+    let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let params = LoopParams {
+        period_ns: rt::period_ns(h.plant.rate_hz),
+        overrun: h.overrun,
+        max_ticks: Some(ticks),
+    };
+    let mut bus = plant_bus;
+    let timing = rt::run_loop(
+        &mut plant,
+        bus.as_mut(),
+        &mut MonotonicClock,
+        params,
+        &stop,
+        Some(&tx),
+        &mut (),
+    )?;
+    stop.store(true, Ordering::Relaxed);
+    drop(tx);
+    if let Some(t) = ctl {
+        t.join()
+            .map_err(|_| anyhow::anyhow!("controller thread panicked"))??;
+    }
+    let trace = collector
+        .join()
+        .map_err(|_| anyhow::anyhow!("telemetry thread panicked"))?;
+    Ok((trace, plant.contact_summary(), timing))
+}
+
+/// The closed-loop demo: plant and reference controller at the configured rate through the
+/// config's speed profile, passive then controlled; plot and statistics to `out`.
+pub fn demo(cfg: &Config, out: &std::path::Path, seconds: f64) -> Result<()> {
+    crate::dispatch_modes!(cfg.model.modes, demo_n(cfg, out, seconds))
+}
+
+fn demo_n<const N: usize>(cfg: &Config, out: &std::path::Path, seconds: f64) -> Result<()> {
+    let ticks = (seconds * cfg.hil.plant.rate_hz).round() as u64;
+    let vcan = SocketCanBus::open(&cfg.hil.interface).is_ok();
+    println!(
+        "closed-loop demo: {} ticks at {:.0} Hz on {} ({}), passive then skyhook",
+        ticks,
+        cfg.hil.plant.rate_hz,
+        if vcan {
+            cfg.hil.interface.as_str()
+        } else {
+            "the in-process bus"
+        },
+        if vcan { "SocketCAN" } else { "no vcan0 here" }
+    );
+    let buses = || -> Result<(Box<dyn Bus>, Box<dyn Bus>)> {
+        if vcan {
+            Ok((open_bus(&cfg.hil.interface)?, open_bus(&cfg.hil.interface)?))
+        } else {
+            let (a, b) = InProcessBus::pair(1 << 16);
+            Ok((Box::new(a), Box::new(b)))
+        }
+    };
+    // The passive run keeps the controller's end open but silent.
+    let (p, silent) = buses()?;
+    let (passive, passive_contact, passive_timing) = demo_run::<N>(cfg, p, None, ticks)?;
+    drop(silent);
+    let (p, c) = buses()?;
+    let (active, active_contact, active_timing) = demo_run::<N>(cfg, p, Some(c), ticks)?;
+    let inch = crate::units::INCH;
+    let series = |name: &str, t: &[(f64, f64)]| crate::plot::Series {
+        name: name.to_string(),
+        points: t
+            .iter()
+            .step_by(10)
+            .map(|&(v, y)| (crate::units::to_mph(v), y / inch))
+            .collect(),
+        markers: false,
+    };
+    let chart = crate::plot::Chart {
+        title: format!(
+            "Closed loop at {:.0} Hz: collector displacement through the speed profile",
+            cfg.hil.plant.rate_hz
+        ),
+        x_label: "speed (mph)".into(),
+        y_label: "collector displacement (in)".into(),
+        log_y: false,
+        series: vec![
+            series("passive (no controller)", &passive),
+            series("skyhook controller over CAN", &active),
+        ],
+        bands: vec![],
+    };
+    let amp = |t: &[(f64, f64)]| t.iter().map(|x| x.1.abs()).fold(0.0, f64::max) / inch;
+    let summary = format!(
+        "# Closed-loop demo\n\nbus: {}\n\n| run | largest collector displacement | upper brush | timing |\n|---|---|---|---|\n| passive | {:.3} in | {} | {} |\n| skyhook | {:.3} in | {} | {} |\n",
+        if vcan {
+            cfg.hil.interface.as_str()
+        } else {
+            "in-process"
+        },
+        amp(&passive),
+        passive_contact[0],
+        passive_timing.summary(),
+        amp(&active),
+        active_contact[0],
+        active_timing.summary()
+    );
+    crate::simulate::write_atomically(&out.join("demo.svg"), |w| {
+        w.write_all(chart.to_svg().as_bytes())
+    })?;
+    crate::simulate::write_atomically(&out.join("summary.md"), |w| {
+        w.write_all(summary.as_bytes())
+    })?;
+    println!("{summary}\nwrote {}/demo.svg and summary.md", out.display());
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

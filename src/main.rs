@@ -187,6 +187,17 @@ enum Command {
         #[arg(long, default_value = "100 Hz")]
         rate: String,
     },
+    /// Closed-loop demo: plant + reference controller at 1 kHz through a speed profile, passive vs controlled.
+    Demo {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// Length of each run, with unit.
+        #[arg(long, default_value = "20 s")]
+        duration: String,
+        /// Output folder.
+        #[arg(long, short, default_value = "out/demo")]
+        output: PathBuf,
+    },
     /// Print the DBC of the CAN contract (hil-config/collector-hil.dbc is this text).
     Dbc,
     /// Reproduce the report in one go: analyze, sweeps (undamped, damped, rail damping only), study.
@@ -535,6 +546,16 @@ fn run(cli: Cli) -> Result<()> {
             let stop = collector_hil::rt::stop_on_signal()?;
             let n = collector_hil::daemon::replay_profile(&cfg, &p, hz, stop)?;
             println!("sent {n} SpeedCommand frames");
+        }
+        Command::Demo {
+            config,
+            duration,
+            output,
+        } => {
+            let cfg = config.load()?;
+            let d = parse_quantity(&duration, Kind::Time)
+                .map_err(|e| anyhow::anyhow!("--duration {duration}: {e}"))?;
+            collector_hil::daemon::demo(&cfg, &output, d)?;
         }
         Command::Dbc => print!("{}", collector_hil::dbc::dbc_text()),
         Command::Reproduce {
