@@ -289,13 +289,19 @@ pub fn replay_profile(
     Ok(sent)
 }
 
-/// One demo run's record: (speed m/s, collector displacement m) per tick.
+/// One demo run: (speed m/s, collector displacement m) per tick, contact statistics, timing.
+struct DemoRun {
+    trace: Vec<(f64, f64)>,
+    contact: [crate::stats::ContactSummary; 2],
+    timing: Timing,
+}
+
 fn demo_run<const N: usize>(
     cfg: &Config,
     plant_bus: Box<dyn Bus>,
     controller_bus: Option<Box<dyn Bus>>,
     ticks: u64,
-) -> Result<(Vec<(f64, f64)>, [crate::stats::ContactSummary; 2], Timing)> {
+) -> Result<DemoRun> {
     let h = cfg.hil.clone();
     let (tx, rx) = crossbeam_channel::bounded::<TelemetryRecord>(h.telemetry_capacity);
     let stop = Arc::new(AtomicBool::new(false));
@@ -349,7 +355,11 @@ fn demo_run<const N: usize>(
     let trace = collector
         .join()
         .map_err(|_| anyhow::anyhow!("telemetry thread panicked"))?;
-    Ok((trace, plant.contact_summary(), timing))
+    Ok(DemoRun {
+        trace,
+        contact: plant.contact_summary(),
+        timing,
+    })
 }
 
 /// The closed-loop demo: plant and reference controller at the configured rate through the
@@ -382,10 +392,11 @@ fn demo_n<const N: usize>(cfg: &Config, out: &std::path::Path, seconds: f64) -> 
     };
     // The passive run keeps the controller's end open but silent.
     let (p, silent) = buses()?;
-    let (passive, passive_contact, passive_timing) = demo_run::<N>(cfg, p, None, ticks)?;
+    let passive_run = demo_run::<N>(cfg, p, None, ticks)?;
     drop(silent);
     let (p, c) = buses()?;
-    let (active, active_contact, active_timing) = demo_run::<N>(cfg, p, Some(c), ticks)?;
+    let active_run = demo_run::<N>(cfg, p, Some(c), ticks)?;
+    let (passive, active) = (&passive_run.trace, &active_run.trace);
     let inch = crate::units::INCH;
     let series = |name: &str, t: &[(f64, f64)]| crate::plot::Series {
         name: name.to_string(),
@@ -418,12 +429,12 @@ fn demo_n<const N: usize>(cfg: &Config, out: &std::path::Path, seconds: f64) -> 
         } else {
             "in-process"
         },
-        amp(&passive),
-        passive_contact[0],
-        passive_timing.summary(),
-        amp(&active),
-        active_contact[0],
-        active_timing.summary()
+        amp(passive),
+        passive_run.contact[0],
+        passive_run.timing.summary(),
+        amp(active),
+        active_run.contact[0],
+        active_run.timing.summary()
     );
     crate::simulate::write_atomically(&out.join("demo.svg"), |w| {
         w.write_all(chart.to_svg().as_bytes())
