@@ -416,8 +416,8 @@ fn demo_n<const N: usize>(cfg: &Config, out: &std::path::Path, seconds: f64) -> 
         y_label: "collector displacement (in)".into(),
         log_y: false,
         series: vec![
-            series("passive (no controller)", &passive),
-            series("skyhook controller over CAN", &active),
+            series("passive (no controller)", passive),
+            series("skyhook controller over CAN", active),
         ],
         bands: vec![],
     };
