@@ -289,6 +289,59 @@ pub fn replay_profile(
     Ok(sent)
 }
 
+/// `bench-loop`: the real loop on the in-process bus for `ticks` ticks, reported like cyclictest.
+pub fn bench_loop(cfg: &Config, ticks: u64) -> Result<String> {
+    crate::dispatch_modes!(cfg.model.modes, bench_loop_n(cfg, ticks))
+}
+
+fn bench_loop_n<const N: usize>(cfg: &Config, ticks: u64) -> Result<String> {
+    let h = &cfg.hil;
+    let (mut bus, _peer) = InProcessBus::pair(1 << 16);
+    let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    for w in rt::apply_rt_options(h.fifo_priority, h.mlockall, h.cpu) {
+        warn!("{w}; running without it");
+    }
+    let params = LoopParams {
+        period_ns: rt::period_ns(h.plant.rate_hz),
+        overrun: h.overrun,
+        max_ticks: Some(ticks),
+    };
+    let t = rt::run_loop(
+        &mut plant,
+        &mut bus,
+        &mut MonotonicClock,
+        params,
+        &AtomicBool::new(false),
+        None,
+        &mut (),
+    )?;
+    let us = |x: u64| x as f64 / 1e3;
+    let row = |name: &str, hist: &hdrhistogram::Histogram<u64>| {
+        format!(
+            "{name:<8} min {:8.1}  avg {:8.1}  p50 {:8.1}  p90 {:8.1}  p99 {:8.1}  p99.9 {:8.1}  max {:8.1} µs",
+            us(hist.min()),
+            hist.mean() / 1e3,
+            us(hist.value_at_quantile(0.5)),
+            us(hist.value_at_quantile(0.9)),
+            us(hist.value_at_quantile(0.99)),
+            us(hist.value_at_quantile(0.999)),
+            us(hist.max())
+        )
+    };
+    Ok(format!(
+        "bench-loop: {} ticks at {:.0} Hz, {} RK4 substep(s) per tick, {} rail mode(s)\n{}\n{}\noverruns {} ({:.3} %), skipped ticks {}\n",
+        plant.ticks(),
+        h.plant.rate_hz,
+        h.integration.substeps,
+        N,
+        row("latency", &t.latency),
+        row("compute", &t.compute),
+        t.overruns,
+        100.0 * t.overruns as f64 / plant.ticks().max(1) as f64,
+        t.skipped_ticks
+    ))
+}
+
 /// One demo run: (speed m/s, collector displacement m) per tick, contact statistics, timing.
 struct DemoRun {
     trace: Vec<(f64, f64)>,

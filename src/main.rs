@@ -198,6 +198,17 @@ enum Command {
         #[arg(long, short, default_value = "out/demo")]
         output: PathBuf,
     },
+    /// Loop timing benchmark (cyclictest-style): wake-up latency and tick compute time.
+    BenchLoop {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// Tick rate (overrides hil.rate; bus-load limits do not apply to the in-process bus).
+        #[arg(long, default_value = "1 kHz")]
+        rate: String,
+        /// Ticks to run.
+        #[arg(long, default_value_t = 10_000)]
+        ticks: u64,
+    },
     /// Print the DBC of the CAN contract (hil-config/collector-hil.dbc is this text).
     Dbc,
     /// Reproduce the report in one go: analyze, sweeps (undamped, damped, rail damping only), study.
@@ -556,6 +567,20 @@ fn run(cli: Cli) -> Result<()> {
             let d = parse_quantity(&duration, Kind::Time)
                 .map_err(|e| anyhow::anyhow!("--duration {duration}: {e}"))?;
             collector_hil::daemon::demo(&cfg, &output, d)?;
+        }
+        Command::BenchLoop {
+            mut config,
+            rate,
+            ticks,
+        } => {
+            // The in-process bus has no bit rate: give the load check a fast one.
+            config.overrides.push(format!("hil.rate=\"{rate}\""));
+            config
+                .overrides
+                .push("hil.bitrate_bit_per_s=8000000".into());
+            config.overrides.push("hil.status_every_ticks=100".into());
+            let cfg = config.load()?;
+            print!("{}", collector_hil::daemon::bench_loop(&cfg, ticks)?);
         }
         Command::Dbc => print!("{}", collector_hil::dbc::dbc_text()),
         Command::Reproduce {

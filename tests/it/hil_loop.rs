@@ -284,3 +284,37 @@ fn bus_load_over_70_percent_is_refused_with_the_margin() {
     let ok = preset("tacrv-1972.toml", &["hil.rate=\"1 kHz\""]);
     assert!(ok.hil.bus_load < 0.7, "1 kHz load {}", ok.hil.bus_load);
 }
+
+#[test]
+fn damping_mode_sets_the_brush_damping_and_passive_mode_clears_it() {
+    let cfg = preset(
+        "tacrv-1972.toml",
+        &["hil.actuator.max_coefficient=\"3000 N*s/m\""],
+    );
+    let id = cfg.hil.plant.ids.damper_command;
+    let mut plant = Plant::<1>::new(
+        cfg.model.clone(),
+        cfg.hil.integration,
+        cfg.hil.plant.clone(),
+    );
+    plant.on_frame(&damper_command(id, 2, 0, 0.0, 1500.0));
+    plant.on_frame(&damper_command(id, 2, 1, 0.0, 1500.0));
+    plant.tick();
+    assert_eq!(plant.applied().brush_damping, Some(1500.0));
+    assert_eq!(plant.applied().damper_force, 0.0);
+    plant.on_frame(&damper_command(id, 2, 2, 0.0, 9000.0));
+    plant.tick();
+    assert_eq!(
+        plant.applied().brush_damping,
+        Some(3000.0),
+        "saturated at max_coefficient"
+    );
+    assert_eq!(plant.counters().actuator_saturations, 1);
+    plant.on_frame(&damper_command(id, 0, 3, 0.0, 0.0));
+    plant.tick();
+    assert_eq!(
+        plant.applied().brush_damping,
+        None,
+        "passive: the configured C_i"
+    );
+}
