@@ -17,7 +17,8 @@ use crate::plant::{Plant, SkyhookController, speed_command};
 use crate::profile::SpeedProfile;
 use crate::rt::{self, Clock, LoopParams, MonotonicClock, TelemetryRecord, TickHook, Timing};
 
-/// Open the configured bus: a SocketCAN interface, or `inprocess` for a loopback with no peer.
+/// Open the configured bus: a SocketCAN interface, or `inprocess`: a bus with no peer
+/// (nothing is received; once its queue is full, sent frames are dropped and counted).
 pub fn open_bus(interface: &str) -> Result<Box<dyn Bus>> {
     if interface == "inprocess" {
         let (a, b) = InProcessBus::pair(1 << 16);
@@ -70,26 +71,19 @@ impl Notifier {
     }
 }
 
-/// Watchdog pings and status lines, tied to loop progress.
+/// Watchdog pings tied to loop progress: a stuck loop stops pinging and systemd restarts it.
+/// (STATUS lines are sent by the telemetry thread, so the tick never formats text.)
 struct SystemdHook {
     notifier: Option<Notifier>,
     ping_every: u64,
-    status_every: u64,
-    rate_hz: f64,
 }
 
 impl TickHook for SystemdHook {
-    fn after_tick(&mut self, tick: u64, timing: &Timing) {
-        let Some(n) = &self.notifier else { return };
-        if tick.is_multiple_of(self.ping_every) {
+    fn after_tick(&mut self, tick: u64, _: &Timing) {
+        if let Some(n) = &self.notifier
+            && tick.is_multiple_of(self.ping_every)
+        {
             n.notify("WATCHDOG=1");
-        }
-        if tick.is_multiple_of(self.status_every) {
-            // Rare (every few seconds): the formatting allocation is outside the hot path's budget.
-            n.notify(&format!(
-                "STATUS=running at {:.0} Hz, tick {tick}, overruns {}",
-                self.rate_hz, timing.overruns
-            ));
         }
     }
 }
@@ -127,6 +121,7 @@ fn run_n<const N: usize>(
         let mut n = 0u64;
         let mut window_max = 0u64;
         let log_every = (5.0 * rate) as u64;
+        let status = Notifier::from_env();
         for r in rx {
             n += 1;
             window_max = window_max.max(r.compute_ns);
@@ -138,7 +133,10 @@ fn run_n<const N: usize>(
                 )?;
             }
             if r.tick.is_multiple_of(log_every) {
-                info!(tick = r.tick, compute_max_us = window_max as f64 / 1e3, latency_us = r.latency_ns as f64 / 1e3, "running");
+                info!(tick = r.tick, overruns = r.overruns, compute_max_us = window_max as f64 / 1e3, latency_us = r.latency_ns as f64 / 1e3, "running");
+                if let Some(s) = &status {
+                    s.notify(&format!("STATUS=running at {rate:.0} Hz, tick {}, overruns {}", r.tick, r.overruns));
+                }
                 window_max = 0;
             }
         }
@@ -159,8 +157,6 @@ fn run_n<const N: usize>(
     let mut hook = SystemdHook {
         notifier,
         ping_every,
-        status_every: (5.0 * rate) as u64,
-        rate_hz: rate,
     };
     let params = LoopParams {
         period_ns: rt::period_ns(rate),

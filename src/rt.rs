@@ -118,6 +118,8 @@ pub struct TelemetryRecord {
     pub collector_disp: f64,
     /// Brush pressures, N.
     pub brush_pressure: [f64; 2],
+    /// Overruns so far.
+    pub overruns: u64,
 }
 
 /// Timing statistics of a run.
@@ -278,6 +280,7 @@ pub fn run_loop<const N: usize>(
                 applied: plant.applied(),
                 collector_disp: o.collector_disp,
                 brush_pressure: o.brush_pressure,
+                overruns: timing.overruns,
             };
             if tx.try_send(rec).is_err() {
                 timing.telemetry_dropped += 1;
