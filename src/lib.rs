@@ -3,9 +3,11 @@
 //! "Simulation of power collection dynamics for simply supported power rail".
 //!
 //! Layers, each depending only on those above it in this list:
-//! [`units`] and [`config`] (parse → validate → SI), [`integrator`] and [`model`]
-//! (pure physics), [`analysis`] (the report's closed-form results), and the
-//! offline drivers [`simulate`], [`study`] with [`plot`] output.
+//! [`units`] and [`config`] (parse → validate → SI), [`integrator`], [`lanes`] and
+//! [`model`] (pure physics), [`analysis`] (the report's closed-form results), the
+//! offline drivers [`simulate`], [`batch`], [`study`] with [`plot`] output, and
+//! the real-time side: [`can`] (contract, codec, buses), [`plant`] (pure,
+//! tick-driven), [`rt`] (the executive) and [`daemon`] (threads, systemd, commands).
 
 pub mod analysis;
 pub mod batch;
