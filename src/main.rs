@@ -39,6 +39,15 @@ impl ConfigArgs {
     fn load(&self) -> Result<Config> {
         Ok(Config::load_with_overrides(&self.config, &self.overrides)?)
     }
+
+    /// Load, with `--interface` (if given) replacing `hil.interface`.
+    fn load_on(&self, interface: Option<String>) -> Result<Config> {
+        let mut cfg = self.load()?;
+        if let Some(i) = interface {
+            cfg.hil.interface = i;
+        }
+        Ok(cfg)
+    }
 }
 
 #[derive(Args)]
@@ -487,10 +496,7 @@ fn run(cli: Cli) -> Result<()> {
             telemetry,
             ticks,
         } => {
-            let mut cfg = config.load()?;
-            if let Some(i) = interface {
-                cfg.hil.interface = i;
-            }
+            let cfg = config.load_on(interface)?;
             collector_hil::daemon::run(&cfg, telemetry.as_deref(), ticks)?;
         }
         Command::CheckConfig { file, overrides } => {
@@ -527,10 +533,7 @@ fn run(cli: Cli) -> Result<()> {
             damping,
             ticks,
         } => {
-            let mut cfg = config.load()?;
-            if let Some(i) = interface {
-                cfg.hil.interface = i;
-            }
+            let cfg = config.load_on(interface)?;
             let c = parse_quantity(&damping, Kind::DampingCoefficient)
                 .map_err(|e| anyhow::anyhow!("--damping {damping}: {e}"))?;
             let stop = collector_hil::rt::stop_on_signal()?;
@@ -546,10 +549,7 @@ fn run(cli: Cli) -> Result<()> {
             interface,
             rate,
         } => {
-            let mut cfg = config.load()?;
-            if let Some(i) = interface {
-                cfg.hil.interface = i;
-            }
+            let cfg = config.load_on(interface)?;
             let p = SpeedProfile::load(&profile)?;
             let hz = parse_quantity(&rate, Kind::Rate)
                 .map_err(|e| anyhow::anyhow!("--rate {rate}: {e}"))?
