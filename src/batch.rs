@@ -141,19 +141,21 @@ impl<const N: usize> Batch<N> {
     }
 
     /// Reset the rails of the lanes in `mask` to the span-entry state, at span position 0.
+    ///
+    /// Lane selects, not stores to a lane index: a dynamic index would keep the whole
+    /// batch in memory instead of registers for every step.
     #[inline(always)]
     fn enter_span(&mut self, mask: [bool; LANES]) {
-        for l in (0..LANES).filter(|&l| mask[l]) {
-            for i in 0..2 {
-                for n in 0..N {
-                    self.state.rail_amp[i][n].0[l] = self.initial[i][n];
-                    self.state.rail_vel[i][n].0[l] = 0.0;
-                }
+        for i in 0..2 {
+            for n in 0..N {
+                let amp = &mut self.state.rail_amp[i][n];
+                *amp = Lanes::select(mask, L::splat(self.initial[i][n]), *amp);
+                let vel = &mut self.state.rail_vel[i][n];
+                *vel = Lanes::select(mask, L::splat(0.0), *vel);
             }
-            self.pos.0[l] = 0.0;
-            self.phase.0.0[l] = 0.0;
-            self.phase.1.0[l] = 1.0;
         }
+        self.pos = Lanes::select(mask, L::splat(0.0), self.pos);
+        self.phase = select_phase(mask, (L::splat(0.0), L::splat(1.0)), self.phase);
         self.here = evaluate(&self.coef, &self.state, self.phase, &self.drive);
     }
 }
@@ -199,16 +201,31 @@ fn kernel<const N: usize>(
     let span = params.span;
     let h = integration.h();
     let hl = L::splat(h);
-    let adv_full = half_step_advances(w1, &speeds, [h; LANES]);
+    let adv_full = half_step_advances(
+        [true; LANES],
+        w1,
+        &speeds,
+        [h; LANES],
+        (L::splat(0.0), L::splat(1.0)),
+    );
     let (steps, first_measured) = sweep_steps(integration, duration, window);
-    let mut windows = [SweepWindow::default(); LANES];
+    let mut window_stats = SweepWindow::<L>::default();
+    // Whole steps that no lane can finish at or past a support: they skip the per-lane test.
+    let mut clear = 0u64;
     for k in 0..steps {
         for _ in 0..integration.substeps {
             let end = b.pos + v * hl;
+            if clear > 0 {
+                clear -= 1;
+                b.integrate(hl, adv_full);
+                b.pos = end;
+                continue;
+            }
             let cross: [bool; LANES] = std::array::from_fn(|l| end.0[l] >= span);
             if !cross.contains(&true) {
                 b.integrate(hl, adv_full);
                 b.pos = end;
+                clear = steps_clear(&b.pos, &speeds, h, span);
                 continue;
             }
             // Up to the support for crossing lanes, the whole step for the others.
@@ -219,18 +236,14 @@ fn kernel<const N: usize>(
                     h
                 }
             });
-            let adv = select_phase(cross, half_step_advances(w1, &speeds, tau), adv_full);
+            let adv = half_step_advances(cross, w1, &speeds, tau, adv_full);
             b.integrate(Lanes(tau), adv);
             b.pos = Lanes::select(cross, L::splat(span), end);
             b.enter_span(cross);
             // The rest of the step in the new span; zero length (identity) for the others.
             let rest: [f64; LANES] =
                 std::array::from_fn(|l| if cross[l] { h - tau[l] } else { 0.0 });
-            let adv = select_phase(
-                cross,
-                half_step_advances(w1, &speeds, rest),
-                (L::splat(0.0), L::splat(1.0)),
-            );
+            let adv = half_step_advances(cross, w1, &speeds, rest, (L::splat(0.0), L::splat(1.0)));
             let before = (b.state, b.phase, b.here);
             b.integrate(Lanes(rest), adv);
             // Lanes that did not cross keep their bits exactly (a zero step could turn -0 into +0).
@@ -242,6 +255,7 @@ fn kernel<const N: usize>(
                 Lanes(std::array::from_fn(|l| b.pos.0[l] + speeds[l] * rest[l])),
                 b.pos,
             );
+            clear = steps_clear(&b.pos, &speeds, h, span);
         }
         if k >= first_measured {
             let e = &b.here;
@@ -253,23 +267,42 @@ fn kernel<const N: usize>(
                 midspan(&b.state.rail_amp[UPPER]),
                 midspan(&b.state.rail_amp[LOWER]),
             ];
-            let (yc, acc) = (b.state.collector[0], e.rate.collector[1]);
-            for (l, w) in windows.iter_mut().enumerate() {
-                w.push(
-                    yc.0[l],
-                    acc.0[l],
-                    [mid[0].0[l], mid[1].0[l]],
-                    [upper.0[l], lower.0[l]],
-                );
-            }
+            window_stats.push(
+                b.state.collector[0],
+                e.rate.collector[1],
+                mid,
+                [upper, lower],
+            );
         }
     }
-    std::array::from_fn(|l| windows[l].point(speeds[l]))
+    std::array::from_fn(|l| window_stats.lane(l).point(speeds[l]))
 }
 
-fn half_step_advances(w1: f64, speeds: &[f64; LANES], h: [f64; LANES]) -> Phase<L> {
-    let sc: [(f64, f64); LANES] = std::array::from_fn(|l| half_step_advance(w1, speeds[l], h[l]));
-    (Lanes(sc.map(|p| p.0)), Lanes(sc.map(|p| p.1)))
+/// Steps of length `h` that every lane can take from `pos` without reaching `span`.
+///
+/// Two steps short of the estimate: the estimate's rounding, and that of the
+/// positions summed step by step, are far below one step.
+fn steps_clear(pos: &L, speeds: &[f64; LANES], h: f64, span: f64) -> u64 {
+    (0..LANES)
+        .map(|l| ((span - pos.0[l]) / (speeds[l] * h)) as u64)
+        .min()
+        .unwrap_or(0)
+        .saturating_sub(2)
+}
+
+/// Phase advance over half of `h` for the lanes in `mask` (one `sin_cos` each), `other` elsewhere.
+fn half_step_advances(
+    mask: [bool; LANES],
+    w1: f64,
+    speeds: &[f64; LANES],
+    h: [f64; LANES],
+    other: Phase<L>,
+) -> Phase<L> {
+    let mut adv = other;
+    for l in (0..LANES).filter(|&l| mask[l]) {
+        (adv.0.0[l], adv.1.0[l]) = half_step_advance(w1, speeds[l], h[l]);
+    }
+    adv
 }
 
 fn select_phase(mask: [bool; LANES], a: Phase<L>, b: Phase<L>) -> Phase<L> {

@@ -21,9 +21,16 @@ pub trait Real:
     + Div<Output = Self>
     + From<f64>
 {
+    /// `f(self, o)`, lane by lane.
+    fn zip_with(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self;
 }
 
-impl Real for f64 {}
+impl Real for f64 {
+    #[inline(always)]
+    fn zip_with(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        f(self, o)
+    }
+}
 
 /// L lanes of f64.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -114,7 +121,12 @@ impl<const L: usize> One for Lanes<L> {
     }
 }
 
-impl<const L: usize> Real for Lanes<L> {}
+impl<const L: usize> Real for Lanes<L> {
+    #[inline(always)]
+    fn zip_with(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        Lanes(std::array::from_fn(|i| f(self.0[i], o.0[i])))
+    }
+}
 
 #[cfg(test)]
 mod tests {

@@ -264,14 +264,16 @@ pub struct Coefficients<const N: usize, T: Real = f64> {
     force_gain: [T; 2],
     /// Gravity forcing `4g/(nπ)` for odd n.
     gravity: SVector<T, N>,
-    /// Rail-force preload: `-P0` upper, `+P0` lower, or zero for dual-facing.
+    /// Rail-force preload: `-P0` upper, `+P0` lower (single-sided brushes only).
     rail_preload: [T; 2],
+    /// Single-sided brushes: the preload loads the rails.
+    single_sided: bool,
     /// `nπ/ℓ` per mode.
     wavenumber: SVector<T, N>,
     /// Brush spring rates `K_i`.
     spring_rate: [T; 2],
-    /// `M_c`.
-    collector_mass: T,
+    /// `1/M_c`: a multiply, because a vector divide sits on the RK4 stage chain.
+    inv_collector_mass: T,
     /// `α g`.
     collector_gravity: T,
     /// Collector–vehicle passive damper.
@@ -291,12 +293,13 @@ impl<const N: usize, T: Real> Coefficients<N, T> {
             force_gain: [T::zero(); 2],
             gravity: SVector::zeros(),
             rail_preload: [T::zero(); 2],
+            single_sided: params.arrangement == BrushArrangement::SingleSided,
             wavenumber: SVector::zeros(),
             spring_rate: [
                 t(params.brushes[0].spring_rate),
                 t(params.brushes[1].spring_rate),
             ],
-            collector_mass: t(params.collector_mass),
+            inv_collector_mass: t(1.0 / params.collector_mass),
             collector_gravity: t(params.weight_fraction * G),
             vehicle_damping: t(params.vehicle_damping),
             convective_term: params.convective_term,
@@ -393,28 +396,36 @@ pub fn evaluate<const N: usize, T: Real>(
     let mut rail_under = [T::zero(); 2];
     let mut rail_acc_under = [T::zero(); 2];
     let mut spring_force = [T::zero(); 2];
+    // The parts of each rate that do not depend on the brush forces are summed first, and
+    // the phase products are formed before the state is read, so each RK4 stage's
+    // state-to-rate dependency chain is as short as the equations allow (a sweep is bound
+    // by that chain's latency, not by the count of operations).
     for i in 0..2 {
-        let y_under = s.rail_amp[i].dot(&shape);
-        let mut v_under = s.rail_vel[i].dot(&shape);
+        let gain_shape = shape * c.force_gain[i];
+        let y_under = modal_sum(&s.rail_amp[i], &shape);
+        let mut v_under = modal_sum(&s.rail_vel[i], &shape);
         if c.convective_term {
-            v_under += d.speed * s.rail_amp[i].dot(&slope);
+            v_under += d.speed * modal_sum(&s.rail_amp[i], &slope);
         }
         // eq 17 without the preload: the brush spring and damper.
         let f = c.spring_rate[i] * (yc - y_under) + d.brush_damping[i] * (vc - v_under);
-        let rail_force = f + c.rail_preload[i];
-        let acc = -c.rail_damp[i].component_mul(&s.rail_vel[i])
-            - c.omega_sq[i].component_mul(&s.rail_amp[i])
-            + shape * (c.force_gain[i] * rail_force)
-            + c.gravity;
+        // eq 18: modal damping, stiffness, gravity and the preload, then the brush force.
+        let mut free = c.gravity
+            - (c.rail_damp[i].component_mul(&s.rail_vel[i])
+                + c.omega_sq[i].component_mul(&s.rail_amp[i]));
+        if c.single_sided {
+            free += gain_shape * c.rail_preload[i];
+        }
+        let acc = free + gain_shape * f;
         rail_under[i] = y_under;
-        rail_acc_under[i] = acc.dot(&shape);
+        rail_acc_under[i] = modal_sum(&acc, &shape);
         spring_force[i] = f;
         rate.rail_vel[i] = acc;
     }
     // eq 8 solved for the collector acceleration, plus the collector–vehicle damper.
-    let acc_c = c.collector_gravity
-        + (d.damper_force - c.vehicle_damping * vc - spring_force[UPPER] - spring_force[LOWER])
-            / c.collector_mass;
+    let free_c =
+        c.collector_gravity + (d.damper_force - c.vehicle_damping * vc) * c.inv_collector_mass;
+    let acc_c = free_c - (spring_force[UPPER] + spring_force[LOWER]) * c.inv_collector_mass;
     rate.collector = Vector2::new(vc, acc_c);
     Evaluation {
         rate,
@@ -444,6 +455,17 @@ pub fn initial_collector_disp(params: &ModelParams) -> f64 {
         }
         CollectorInitial::Displacement(y) => y,
     }
+}
+
+/// `Σ a_n b_n`, starting from the first product (nalgebra's `dot` adds it to a zero,
+/// one more operation on the stage chain).
+#[inline(always)]
+fn modal_sum<const N: usize, T: Real>(a: &SVector<T, N>, b: &SVector<T, N>) -> T {
+    let mut sum = a[0] * b[0];
+    for n in 1..N {
+        sum += a[n] * b[n];
+    }
+    sum
 }
 
 /// Rail displacement at midspan from modal amplitudes: `Σ A_n sin(nπ/2)`.

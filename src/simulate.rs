@@ -7,6 +7,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::integrator::IntegrationParameters;
+use crate::lanes::{Lanes, Real};
 use crate::model::{LOWER, Model, ModelParams, Outputs, StepInputs, UPPER};
 use crate::profile::SpeedProfile;
 use crate::stats::{ContactSummary, Running};
@@ -187,71 +188,104 @@ pub fn sweep_point(
 
 /// Min, max and sum of one quantity over a sweep's final window.
 #[derive(Clone, Copy, Debug)]
-struct MinMaxSum {
-    min: f64,
-    max: f64,
-    sum: f64,
+struct MinMaxSum<T: Real> {
+    min: T,
+    max: T,
+    sum: T,
 }
 
-impl MinMaxSum {
-    const EMPTY: MinMaxSum = MinMaxSum {
-        min: f64::INFINITY,
-        max: f64::NEG_INFINITY,
-        sum: 0.0,
-    };
-
-    #[inline(always)]
-    fn push(&mut self, x: f64) {
-        self.min = self.min.min(x);
-        self.max = self.max.max(x);
-        self.sum += x;
+impl<T: Real> MinMaxSum<T> {
+    fn empty() -> MinMaxSum<T> {
+        MinMaxSum {
+            min: T::from(f64::INFINITY),
+            max: T::from(f64::NEG_INFINITY),
+            sum: T::zero(),
+        }
     }
 
+    #[inline(always)]
+    fn push(&mut self, x: T) {
+        self.min = self.min.zip_with(x, f64::min);
+        self.max = self.max.zip_with(x, f64::max);
+        self.sum += x;
+    }
+}
+
+impl<const L: usize> MinMaxSum<Lanes<L>> {
+    fn lane(&self, l: usize) -> MinMaxSum<f64> {
+        MinMaxSum {
+            min: self.min.0[l],
+            max: self.max.0[l],
+            sum: self.sum.0[l],
+        }
+    }
+}
+
+impl MinMaxSum<f64> {
     fn half_range(&self) -> f64 {
         0.5 * (self.max - self.min)
     }
 }
 
-/// What a sweep measures over the final window of one speed's run.
+/// What a sweep measures over the final window of one speed's run (`T = Lanes`: of several).
 ///
 /// Shared by the scalar and the batched sweep, so both give the same bits.
 #[derive(Clone, Copy, Debug)]
-pub struct SweepWindow {
+pub struct SweepWindow<T: Real = f64> {
     n: u64,
-    collector: MinMaxSum,
-    acc: MinMaxSum,
-    midspan: [MinMaxSum; 2],
-    brush_min: [f64; 2],
-    lost: u64,
+    collector: MinMaxSum<T>,
+    acc: MinMaxSum<T>,
+    midspan: [MinMaxSum<T>; 2],
+    brush_min: [T; 2],
+    /// Steps with contact lost at either brush (a count; exact in f64 to 2⁵³).
+    lost: T,
 }
 
-impl Default for SweepWindow {
+impl<T: Real> Default for SweepWindow<T> {
     fn default() -> Self {
         SweepWindow {
             n: 0,
-            collector: MinMaxSum::EMPTY,
-            acc: MinMaxSum::EMPTY,
-            midspan: [MinMaxSum::EMPTY; 2],
-            brush_min: [f64::INFINITY; 2],
-            lost: 0,
+            collector: MinMaxSum::empty(),
+            acc: MinMaxSum::empty(),
+            midspan: [MinMaxSum::empty(); 2],
+            brush_min: [T::from(f64::INFINITY); 2],
+            lost: T::zero(),
         }
     }
 }
 
-impl SweepWindow {
+impl<T: Real> SweepWindow<T> {
     /// Add one step's collector displacement and acceleration, rail midspans, brush pressures.
     #[inline(always)]
-    pub fn push(&mut self, collector: f64, acc: f64, midspan: [f64; 2], pressure: [f64; 2]) {
+    pub fn push(&mut self, collector: T, acc: T, midspan: [T; 2], pressure: [T; 2]) {
         self.n += 1;
         self.collector.push(collector);
         self.acc.push(acc);
         for i in 0..2 {
             self.midspan[i].push(midspan[i]);
-            self.brush_min[i] = self.brush_min[i].min(pressure[i]);
+            self.brush_min[i] = self.brush_min[i].zip_with(pressure[i], f64::min);
         }
-        self.lost += (pressure[UPPER] <= 0.0 || pressure[LOWER] <= 0.0) as u64;
+        self.lost += pressure[UPPER].zip_with(pressure[LOWER], |upper, lower| {
+            f64::from(u8::from(upper <= 0.0 || lower <= 0.0))
+        });
     }
+}
 
+impl<const L: usize> SweepWindow<Lanes<L>> {
+    /// The window of lane `l`.
+    pub fn lane(&self, l: usize) -> SweepWindow {
+        SweepWindow {
+            n: self.n,
+            collector: self.collector.lane(l),
+            acc: self.acc.lane(l),
+            midspan: [self.midspan[0].lane(l), self.midspan[1].lane(l)],
+            brush_min: [self.brush_min[0].0[l], self.brush_min[1].0[l]],
+            lost: self.lost.0[l],
+        }
+    }
+}
+
+impl SweepWindow {
     /// The sweep point at `speed`.
     pub fn point(&self, speed: f64) -> SweepPoint {
         let n = self.n.max(1) as f64;
@@ -263,7 +297,7 @@ impl SweepWindow {
             rail_midspan_osc: [self.midspan[0].half_range(), self.midspan[1].half_range()],
             rail_midspan_dc: [self.midspan[0].sum / n, self.midspan[1].sum / n],
             brush_min: self.brush_min,
-            contact_lost_percent: 100.0 * self.lost as f64 / n,
+            contact_lost_percent: 100.0 * self.lost / n,
         }
     }
 }

@@ -39,14 +39,16 @@ fn parallel_sweep_is_byte_identical_to_itself() {
 #[test]
 fn batched_sweep_equals_scalar_model_bit_for_bit() {
     use collector_hil::simulate::sweep_point;
-    for (overrides, speeds) in [
+    for (file, overrides, speeds) in [
         (
+            "tacrv-1972.toml",
             vec![],
             vec![
                 5.0, 52.5, 104.5, 133.3, 200.0, 271.0, 299.5, 300.0, 17.5, 26.5, 88.0,
             ],
         ),
         (
+            "tacrv-1972.toml",
             vec![
                 "rails.modes=3",
                 "collector.damping_ratio=0.1",
@@ -55,19 +57,23 @@ fn batched_sweep_equals_scalar_model_bit_for_bit() {
             vec![40.0, 150.0, 290.0],
         ),
         (
+            "tacrv-1972.toml",
             vec![
                 "collector.brush_mass=\"0.5 kg\"",
                 "model.convective_term=true",
             ],
             vec![60.0, 250.0],
         ),
+        // Single-sided preload loads the rails; the collector weight on them too.
+        ("aerotrain-preload.toml", vec![], vec![30.0, 120.0, 280.0]),
+        ("collector-sag.toml", vec![], vec![45.0, 210.0]),
     ] {
-        let cfg = preset("tacrv-1972.toml", &overrides);
+        let cfg = preset(file, &overrides);
         let speeds: Vec<f64> = speeds.iter().map(|s| s * MPH).collect();
         let batched = sweep(&cfg.model, cfg.integration, &speeds, 0.6, 0.3, &|| {});
         for (p, &v) in batched.iter().zip(&speeds) {
             let scalar = sweep_point(&cfg.model, cfg.integration, v, 0.6, 0.3);
-            assert_eq!(*p, scalar, "{overrides:?} at {v} m/s");
+            assert_eq!(*p, scalar, "{file} {overrides:?} at {v} m/s");
         }
     }
 }
