@@ -351,6 +351,21 @@ pub struct Ids {
     pub speed_command: u16,
 }
 
+impl Ids {
+    /// The id of the message called `name`, if it is one of the contract's.
+    pub fn of(&self, name: &str) -> Option<u16> {
+        Some(match name {
+            "PlantForces" => self.plant_forces,
+            "PlantMotion" => self.plant_motion,
+            "PlantRails" => self.plant_rails,
+            "PlantStatus" => self.plant_status,
+            "DamperCommand" => self.damper_command,
+            "SpeedCommand" => self.speed_command,
+            _ => return None,
+        })
+    }
+}
+
 impl Default for Ids {
     fn default() -> Ids {
         Ids {

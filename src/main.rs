@@ -23,6 +23,59 @@ use collector_hil::{analysis, plot, study};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Log format: `auto` is journald under systemd, colour text on a terminal, plain text otherwise.
+    #[arg(long, global = true, value_enum, default_value_t = LogFormat::Auto)]
+    log_format: LogFormat,
+}
+
+/// Where and how logs are written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum LogFormat {
+    /// journald when run by systemd, else text (colour only on a terminal).
+    Auto,
+    /// Human-readable lines on stderr.
+    Text,
+    /// One JSON object per line on stderr.
+    Json,
+    /// The journal's native protocol (fields, priorities), via /run/systemd/journal/socket.
+    Journald,
+}
+
+/// Install the log subscriber for `format`.
+fn init_logging(format: LogFormat) -> Result<()> {
+    use std::io::IsTerminal;
+    use tracing_subscriber::prelude::*;
+    let under_systemd = std::env::var_os("JOURNAL_STREAM").is_some();
+    let format = match format {
+        LogFormat::Auto if under_systemd => match tracing_journald::layer() {
+            Ok(layer) => {
+                tracing_subscriber::registry().with(layer).init();
+                return Ok(());
+            }
+            // The stream is still the journal: plain lines, it adds the timestamps.
+            Err(_) => LogFormat::Text,
+        },
+        LogFormat::Auto => LogFormat::Text,
+        f => f,
+    };
+    let stderr = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal());
+    match format {
+        LogFormat::Journald => {
+            let layer = tracing_journald::layer().map_err(|e| {
+                anyhow::anyhow!(
+                    "--log-format journald: cannot open the journal socket \
+                     /run/systemd/journal/socket: {e}"
+                )
+            })?;
+            tracing_subscriber::registry().with(layer).init();
+        }
+        LogFormat::Json => stderr.json().with_ansi(false).init(),
+        _ if under_systemd => stderr.without_time().init(),
+        _ => stderr.init(),
+    }
+    Ok(())
 }
 
 #[derive(Args)]
@@ -218,8 +271,12 @@ enum Command {
         #[arg(long, default_value_t = 10_000)]
         ticks: u64,
     },
-    /// Print the DBC of the CAN contract (hil-config/collector-hil.dbc is this text).
-    Dbc,
+    /// Print the DBC of the CAN contract for a config's ids and rate (for the default
+    /// config this is hil-config/collector-hil.dbc).
+    Dbc {
+        #[command(flatten)]
+        config: ConfigArgs,
+    },
     /// Reproduce the report in one go: analyze, sweeps (undamped, damped, rail damping only), study.
     Reproduce {
         #[command(flatten)]
@@ -582,7 +639,17 @@ fn run(cli: Cli) -> Result<()> {
             let cfg = config.load()?;
             print!("{}", collector_hil::daemon::bench_loop(&cfg, ticks)?);
         }
-        Command::Dbc => print!("{}", collector_hil::dbc::dbc_text()),
+        Command::Dbc { config } => {
+            let plant = config.load()?.hil.plant;
+            print!(
+                "{}",
+                collector_hil::dbc::dbc_text(&collector_hil::dbc::Layout {
+                    ids: plant.ids,
+                    rate_hz: plant.rate_hz,
+                    status_every: plant.status_every,
+                })
+            );
+        }
         Command::Reproduce {
             config,
             grid,
@@ -703,16 +770,9 @@ fn reproduce(
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    // Logs to stderr; under systemd (JOURNAL_STREAM set) without colour or timestamps,
-    // which the journal adds itself.
-    let journal = std::env::var_os("JOURNAL_STREAM").is_some();
-    let builder = tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_ansi(!journal);
-    if journal {
-        builder.without_time().init();
-    } else {
-        builder.init();
+    if let Err(e) = init_logging(cli.log_format) {
+        eprintln!("error: {e:#}");
+        return ExitCode::from(2);
     }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,

@@ -194,3 +194,59 @@ fn dbc_command_prints_the_committed_contract() {
     .unwrap();
     assert_eq!(String::from_utf8_lossy(&out.stdout), committed);
 }
+
+#[test]
+fn dbc_command_writes_the_configured_ids() {
+    let out = bin()
+        .args(["dbc", "-c", "hil-config/closed-loop-demo.toml"])
+        .args(["--set", "hil.ids.damper_command=0x321"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("BO_ 801 DamperCommand: 8 Controller"),
+        "{text}"
+    );
+    assert!(!text.contains("BO_ 512 "), "{text}");
+}
+
+#[test]
+fn log_format_json_writes_one_object_per_line() {
+    let out = bin()
+        .args(["--log-format", "json", "run", "--interface", "inprocess"])
+        .args(["--ticks", "20"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<serde_json::Value> = stderr
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect();
+    assert!(
+        lines
+            .iter()
+            .any(|v| v["level"] == "INFO" && v["fields"]["message"] == "plant ready"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn log_format_journald_needs_the_journal_socket() {
+    let out = bin()
+        .args(["--log-format", "journald", "check-config"])
+        .arg("hil-config/tacrv-1972.toml")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if std::path::Path::new("/run/systemd/journal/socket").exists() {
+        assert!(out.status.success(), "{stderr}");
+    } else {
+        assert_eq!(out.status.code(), Some(2));
+        assert!(
+            stderr.contains("journald") && stderr.contains("/run/systemd/journal/socket"),
+            "{stderr}"
+        );
+    }
+}

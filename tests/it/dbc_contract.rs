@@ -19,7 +19,7 @@ fn num(v: &NumericValue) -> f64 {
 fn committed_dbc_is_what_the_codec_writes() {
     assert_eq!(
         DBC,
-        collector_hil::dbc::dbc_text(),
+        collector_hil::dbc::dbc_text(&Default::default()),
         "regenerate with `collector-hil dbc > hil-config/collector-hil.dbc`"
     );
 }
@@ -80,6 +80,52 @@ fn every_signal_in_the_dbc_matches_the_codec() {
     }
     assert!(
         dbc.value_descriptions_for_signal(MessageId::Standard(0x200), "Mode")
+            .is_some()
+    );
+}
+
+#[test]
+fn dbc_for_a_config_carries_its_ids_rate_and_status_interval() {
+    let cfg = super::preset(
+        "closed-loop-demo.toml",
+        &[
+            "hil.rate=\"500 Hz\"",
+            "hil.status_every_ticks=25",
+            "hil.ids.damper_command=0x321",
+            "hil.ids.plant_status=0x1F0",
+        ],
+    );
+    let plant = &cfg.hil.plant;
+    let layout = collector_hil::dbc::Layout {
+        ids: plant.ids,
+        rate_hz: plant.rate_hz,
+        status_every: plant.status_every,
+    };
+    let text = collector_hil::dbc::dbc_text(&layout);
+    let dbc = Dbc::try_from(text.as_str()).expect("the DBC parses");
+    let cycle = |id: u16| match dbc.message_attribute(MessageId::Standard(id), "GenMsgCycleTime") {
+        Some(AttributeValue::Uint(ms)) => *ms as i64,
+        Some(AttributeValue::Int(ms)) => *ms,
+        other => panic!("{id:#x}: GenMsgCycleTime {other:?}"),
+    };
+    let by_id = |id: u16| {
+        dbc.messages
+            .iter()
+            .find(|m| m.id == MessageId::Standard(id))
+            .map(|m| m.name.as_str())
+    };
+    assert_eq!(by_id(0x321), Some("DamperCommand"));
+    assert_eq!(by_id(0x1F0), Some("PlantStatus"));
+    assert_eq!(by_id(0x200), None, "the default DamperCommand id is gone");
+    assert_eq!(cycle(0x1F0), 50, "25 ticks at 500 Hz");
+    assert_eq!(cycle(plant.ids.plant_forces), 2, "every tick at 500 Hz");
+    assert_eq!(cycle(0x321), 2, "a command every tick at 500 Hz");
+    assert!(
+        dbc.value_descriptions_for_signal(MessageId::Standard(0x321), "Mode")
+            .is_some()
+    );
+    assert!(
+        dbc.value_descriptions_for_signal(MessageId::Standard(0x1F0), "State")
             .is_some()
     );
 }

@@ -13,6 +13,16 @@ use super::preset;
 
 const IFACE: &str = "vcan0";
 
+/// A child process that is killed if the test fails before waiting for it.
+struct KillOnDrop(std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// Controller end on its own socket; waits (bounded) for each tick's frames so the
 /// test depends on behaviour, not on timing.
 struct VcanBench {
@@ -20,6 +30,8 @@ struct VcanBench {
     controller: SkyhookController,
     ids: collector_hil::can::Ids,
     active: fn(u64) -> bool,
+    /// Commands come from another process on the bus: wait for one after each tick.
+    external: bool,
     max_disp: f64,
     stale_seen: Vec<(u64, bool)>,
 }
@@ -50,7 +62,20 @@ impl TickHook for VcanBench {
                 .max_disp
                 .max(self.controller.observed().collector_disp.abs());
         }
-        if (self.active)(tick) {
+        if self.external {
+            // Lock-step with the outside controller: its answer is on the bus before the next tick.
+            let deadline = Instant::now() + Duration::from_secs(20);
+            loop {
+                match self.bus.try_recv().unwrap() {
+                    Some(f) if f.id == self.ids.damper_command => break,
+                    Some(_) => {}
+                    None if Instant::now() < deadline => {
+                        std::thread::sleep(Duration::from_micros(50))
+                    }
+                    None => panic!("no DamperCommand from the outside controller at tick {tick}"),
+                }
+            }
+        } else if (self.active)(tick) {
             let f = self.controller.command(&self.ids);
             self.bus.send(&f).unwrap();
         }
@@ -58,6 +83,10 @@ impl TickHook for VcanBench {
 }
 
 fn run_on_vcan(active: fn(u64) -> bool, ticks: u64) -> (Plant<1>, VcanBench) {
+    run_on_vcan_with(active, false, ticks)
+}
+
+fn run_on_vcan_with(active: fn(u64) -> bool, external: bool, ticks: u64) -> (Plant<1>, VcanBench) {
     let cfg = preset("tacrv-1972.toml", &["run.speed=\"52.5 mph\""]);
     let h = &cfg.hil;
     let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
@@ -67,6 +96,7 @@ fn run_on_vcan(active: fn(u64) -> bool, ticks: u64) -> (Plant<1>, VcanBench) {
         controller: SkyhookController::new(2000.0, h.plant.actuator.max_force),
         ids: h.plant.ids,
         active,
+        external,
         max_disp: 0.0,
         stale_seen: Vec::new(),
     };
@@ -101,6 +131,51 @@ fn vcan_closed_loop_removes_the_resonance() {
     );
     assert!(plant.counters().commands_received > 9000);
     assert!(passive.max_disp / active.max_disp > 5.0);
+}
+
+#[test]
+#[ignore = "needs vcan0, python-can and cantools: run scripts/vcan-test"]
+fn vcan_python_cantools_controller_from_the_readme_closes_the_loop() {
+    let ticks = 10_000;
+    let python = std::env::var("COLLECTOR_HIL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let root = env!("CARGO_MANIFEST_DIR");
+    let started = Instant::now();
+    let mut controller = KillOnDrop(
+        Command::new(&python)
+            .arg(format!("{root}/scripts/python-controller.py"))
+            .args(["--channel", IFACE, "--count", &ticks.to_string()])
+            .arg("--dbc")
+            .arg(format!("{root}/hil-config/collector-hil.dbc"))
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("{python} scripts/python-controller.py: {e}")),
+    );
+    // Its first line says its socket is open (imports take seconds in an emulated VM).
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(controller.0.stdout.take().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    assert!(
+        line.contains("listening"),
+        "python controller did not start (python-can and cantools installed?): {line:?}"
+    );
+    let (plant, python_run) = run_on_vcan_with(|_| false, true, ticks);
+    let status = controller.0.wait().unwrap();
+    let (_, passive) = run_on_vcan(|_| false, ticks);
+    println!(
+        "vcan0: passive {:.2} mm, python skyhook {:.2} mm ({:.0} s)",
+        passive.max_disp * 1e3,
+        python_run.max_disp * 1e3,
+        started.elapsed().as_secs_f64()
+    );
+    assert!(status.success(), "python controller: {status}");
+    let c = plant.counters();
+    assert!(c.commands_received >= ticks - 1, "{c:?}");
+    assert_eq!(c.rejected_commands(), 0, "{c:?}");
+    assert_eq!(c.watchdog_fallbacks, 0, "{c:?}");
+    assert!(passive.max_disp / python_run.max_disp > 5.0);
 }
 
 #[test]
