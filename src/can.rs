@@ -13,7 +13,8 @@ use std::fmt;
 pub struct Frame {
     /// 11-bit standard identifier.
     pub id: u16,
-    /// Data length (0..=8).
+    /// Data length in bytes: 0..=8, or up to 64 for a received CAN FD frame (only the
+    /// first 8 are kept; no message of the contract is longer, so the plant rejects it).
     pub len: u8,
     /// Payload; bytes past `len` are zero.
     pub data: [u8; 8],
@@ -25,9 +26,21 @@ impl Frame {
         Frame { id, len: 8, data }
     }
 
-    /// The payload bytes.
+    /// A frame as received: `id`, the payload's true length, its first 8 bytes.
+    pub fn received(id: u32, payload: &[u8]) -> Frame {
+        let mut data = [0u8; 8];
+        let kept = payload.len().min(8);
+        data[..kept].copy_from_slice(&payload[..kept]);
+        Frame {
+            id: id as u16,
+            len: payload.len() as u8,
+            data,
+        }
+    }
+
+    /// The payload (at most the 8 bytes kept).
     pub fn payload(&self) -> &[u8] {
-        &self.data[..self.len as usize]
+        &self.data[..(self.len as usize).min(8)]
     }
 }
 
@@ -401,6 +414,17 @@ pub enum BusError {
         /// Cause.
         source: std::io::Error,
     },
+    /// CAN FD asked of an interface that cannot carry it.
+    #[error(
+        "CAN interface {interface} has MTU {mtu}, not 72: it cannot carry CAN FD \
+         (vcan: `ip link set {interface} mtu 72`; hardware: `ip link set {interface} type can ... fd on`)"
+    )]
+    NotFd {
+        /// Interface name.
+        interface: String,
+        /// Its MTU.
+        mtu: u32,
+    },
     /// The peer of an in-process bus is gone.
     #[error("in-process bus: peer disconnected")]
     Disconnected,
@@ -458,85 +482,172 @@ impl Bus for InProcessBus {
 
 /// A Linux SocketCAN raw socket (classical CAN), non-blocking.
 pub struct SocketCanBus {
-    socket: socketcan::CanSocket,
+    socket: Socket,
     interface: String,
 }
 
+/// A classical socket, or a CAN FD one that sends with bit-rate switching.
+enum Socket {
+    Classical(socketcan::CanSocket),
+    Fd(socketcan::CanFdSocket),
+}
+
+/// Interface MTU of a CAN FD capable device (`struct canfd_frame`).
+const CANFD_MTU: u32 = 72;
+
 impl SocketCanBus {
-    /// Open `interface` (e.g. `vcan0`, `can0`) non-blocking.
+    /// Open `interface` (e.g. `vcan0`, `can0`) non-blocking, classical CAN.
     pub fn open(interface: &str) -> Result<SocketCanBus, BusError> {
-        use socketcan::Socket;
-        let io = |source: std::io::Error| BusError::Io {
+        use socketcan::Socket as _;
+        let io = |source| BusError::Io {
             interface: interface.to_string(),
             source,
         };
         let socket = socketcan::CanSocket::open(interface).map_err(io)?;
         socket.set_nonblocking(true).map_err(io)?;
         Ok(SocketCanBus {
-            socket,
+            socket: Socket::Classical(socket),
             interface: interface.to_string(),
         })
+    }
+
+    /// Open `interface` non-blocking for CAN FD: frames go out as FD frames with
+    /// bit-rate switching; classical and FD frames are received.
+    pub fn open_fd(interface: &str) -> Result<SocketCanBus, BusError> {
+        use socketcan::Socket as _;
+        let io = |source| BusError::Io {
+            interface: interface.to_string(),
+            source,
+        };
+        let mtu_path = format!("/sys/class/net/{interface}/mtu");
+        let mtu = std::fs::read_to_string(&mtu_path)
+            .map_err(io)?
+            .trim()
+            .parse::<u32>()
+            .unwrap_or(0);
+        if mtu < CANFD_MTU {
+            return Err(BusError::NotFd {
+                interface: interface.to_string(),
+                mtu,
+            });
+        }
+        let socket = socketcan::CanFdSocket::open(interface).map_err(io)?;
+        socket.set_nonblocking(true).map_err(io)?;
+        Ok(SocketCanBus {
+            socket: Socket::Fd(socket),
+            interface: interface.to_string(),
+        })
+    }
+
+    /// Whether frames are sent as CAN FD.
+    pub fn is_fd(&self) -> bool {
+        matches!(self.socket, Socket::Fd(_))
+    }
+
+    fn io_error(&self, source: std::io::Error) -> BusError {
+        BusError::Io {
+            interface: self.interface.clone(),
+            source,
+        }
     }
 }
 
 impl Bus for SocketCanBus {
     fn send(&mut self, frame: &Frame) -> Result<bool, BusError> {
-        use socketcan::{EmbeddedFrame, Socket, StandardId};
+        use socketcan::{EmbeddedFrame, Socket as _, StandardId};
         let id = StandardId::new(frame.id).expect("ids are validated to 11 bits");
-        let f = socketcan::CanFrame::new(id, frame.payload()).expect("payload is at most 8 bytes");
-        match self.socket.write_frame(&f) {
+        let sent = match &self.socket {
+            Socket::Classical(s) => {
+                let f = socketcan::CanFrame::new(id, frame.payload())
+                    .expect("payload is at most 8 bytes");
+                s.write_frame(&f)
+            }
+            Socket::Fd(s) => {
+                let f = socketcan::CanFdFrame::with_flags(
+                    id,
+                    frame.payload(),
+                    socketcan::frame::FdFlags::BRS,
+                )
+                .expect("payload is at most 8 bytes");
+                s.write_frame(&f)
+            }
+        };
+        match sent {
             Ok(()) => Ok(true),
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Ok(false),
             Err(e) if e.raw_os_error() == Some(libc::ENOBUFS) => Ok(false),
-            Err(source) => Err(BusError::Io {
-                interface: self.interface.clone(),
-                source,
-            }),
+            Err(source) => Err(self.io_error(source)),
         }
     }
 
     fn try_recv(&mut self) -> Result<Option<Frame>, BusError> {
-        use socketcan::{EmbeddedFrame, Frame as _, Socket};
+        use socketcan::{CanAnyFrame, EmbeddedFrame, Frame as _, Socket as _};
         loop {
-            match self.socket.read_frame() {
-                Ok(f) => {
-                    if f.is_extended() || f.is_remote_frame() || f.is_error_frame() {
-                        continue;
+            // Remote, error and extended-id frames are not part of the contract: skipped.
+            let read = match &self.socket {
+                Socket::Classical(s) => s.read_frame().map(|f| {
+                    (!(f.is_extended() || f.is_remote_frame() || f.is_error_frame()))
+                        .then(|| Frame::received(f.raw_id(), f.data()))
+                }),
+                Socket::Fd(s) => s.read_frame().map(|f| match f {
+                    CanAnyFrame::Normal(f) if !f.is_extended() => {
+                        Some(Frame::received(f.raw_id(), f.data()))
                     }
-                    let mut data = [0u8; 8];
-                    let payload = f.data();
-                    data[..payload.len()].copy_from_slice(payload);
-                    return Ok(Some(Frame {
-                        id: f.raw_id() as u16,
-                        len: payload.len() as u8,
-                        data,
-                    }));
-                }
+                    CanAnyFrame::Fd(f) if !f.is_extended() => {
+                        Some(Frame::received(f.raw_id(), f.data()))
+                    }
+                    _ => None,
+                }),
+            };
+            match read {
+                Ok(Some(frame)) => return Ok(Some(frame)),
+                Ok(None) => continue,
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return Ok(None),
-                Err(source) => {
-                    return Err(BusError::Io {
-                        interface: self.interface.clone(),
-                        source,
-                    });
-                }
+                Err(source) => return Err(self.io_error(source)),
             }
         }
     }
 
     fn describe(&self) -> String {
-        format!("SocketCAN {}", self.interface)
+        let kind = if self.is_fd() { "CAN FD" } else { "CAN" };
+        format!("SocketCAN {} ({kind})", self.interface)
     }
 }
 
 /// Worst-case bits on the wire for a classical 8-byte standard frame, with stuffing.
 pub const BITS_PER_FRAME: f64 = 135.0;
 
-/// Bus load (0..) for a plant at `rate_hz` on a bus of `bitrate` bit/s: plant frames,
-/// one `DamperCommand` per tick, and a `SpeedCommand` per tick when that is the speed source.
-pub fn bus_load(rate_hz: f64, bitrate: f64, status_every: u32, speed_frames: bool) -> f64 {
+/// Worst-case bits of an 8-byte CAN FD frame (11-bit id, bit-rate switch) sent at
+/// the nominal rate: arbitration (17 bits, 4 stuff bits), then CRC delimiter, ACK,
+/// EOF and intermission (13).
+pub const FD_NOMINAL_BITS: f64 = 34.0;
+
+/// Worst-case bits of the same frame at the data rate: ESI, DLC and 64 data bits
+/// (69, 17 stuff bits), stuff count and CRC-17 (21, 6 fixed stuff bits).
+pub const FD_DATA_BITS: f64 = 113.0;
+
+/// Seconds on the wire per 8-byte frame: classical at `bitrate`, or CAN FD with the
+/// data phase at `data_bitrate`.
+pub fn frame_time(bitrate: f64, data_bitrate: Option<f64>) -> f64 {
+    match data_bitrate {
+        None => BITS_PER_FRAME / bitrate,
+        Some(data) => FD_NOMINAL_BITS / bitrate + FD_DATA_BITS / data,
+    }
+}
+
+/// Bus load (0..) for a plant at `rate_hz` on a bus of `bitrate` bit/s (CAN FD when
+/// `data_bitrate` is given): plant frames, one `DamperCommand` per tick, and a
+/// `SpeedCommand` per tick when that is the speed source.
+pub fn bus_load(
+    rate_hz: f64,
+    bitrate: f64,
+    data_bitrate: Option<f64>,
+    status_every: u32,
+    speed_frames: bool,
+) -> f64 {
     let per_tick =
         3.0 + 1.0 / status_every.max(1) as f64 + 1.0 + if speed_frames { 1.0 } else { 0.0 };
-    per_tick * rate_hz * BITS_PER_FRAME / bitrate
+    per_tick * rate_hz * frame_time(bitrate, data_bitrate)
 }
 
 #[cfg(test)]
@@ -588,7 +699,19 @@ mod tests {
 
     #[test]
     fn load_at_1khz_fits_and_10khz_does_not() {
-        assert!(bus_load(1000.0, 1e6, 10, false) < 0.7);
-        assert!(bus_load(10000.0, 1e6, 10, false) > 1.0);
+        assert!(bus_load(1000.0, 1e6, None, 10, false) < 0.7);
+        assert!(bus_load(10000.0, 1e6, None, 10, false) > 1.0);
+    }
+
+    #[test]
+    fn can_fd_carries_2khz_where_classical_cannot() {
+        let classical = bus_load(2000.0, 1e6, None, 10, false);
+        let fd = bus_load(2000.0, 1e6, Some(5e6), 10, false);
+        assert!(
+            classical > 0.7 && fd < 0.7,
+            "classical {classical}, FD {fd}"
+        );
+        // With the data phase at the nominal rate, FD costs more than classical (longer CRC).
+        assert!(frame_time(1e6, Some(1e6)) > frame_time(1e6, None));
     }
 }

@@ -158,6 +158,8 @@ struct RawHil {
     rate: Option<toml::Value>,
     interface: Option<String>,
     bitrate_bit_per_s: Option<i64>,
+    can_fd: Option<bool>,
+    data_bitrate_bit_per_s: Option<i64>,
     status_every_ticks: Option<i64>,
     watchdog: Option<toml::Value>,
     resync_commands: Option<i64>,
@@ -278,8 +280,10 @@ pub struct HilConfig {
     pub integration: IntegrationParameters,
     /// CAN interface name.
     pub interface: String,
-    /// Bus bit rate, bit/s.
+    /// Bus bit rate (the nominal rate for CAN FD), bit/s.
     pub bitrate: f64,
+    /// CAN FD with bit-rate switching at this data rate, bit/s; `None` is classical CAN.
+    pub data_bitrate: Option<f64>,
     /// Bus load of the configuration (0..1).
     pub bus_load: f64,
     /// Overrun policy.
@@ -292,6 +296,14 @@ pub struct HilConfig {
     pub cpu: Option<usize>,
     /// Telemetry channel capacity, records.
     pub telemetry_capacity: usize,
+}
+
+/// `1000000 bit/s`, or `CAN FD 1000000/2000000 bit/s`.
+pub fn describe_bitrate(bitrate: f64, data_bitrate: Option<f64>) -> String {
+    match data_bitrate {
+        None => format!("{bitrate} bit/s"),
+        Some(d) => format!("CAN FD {bitrate}/{d} bit/s"),
+    }
 }
 
 /// Largest bus load accepted.
@@ -849,6 +861,27 @@ fn validate_hil(
             "must be within 10000..=8000000",
         ));
     }
+    let data_bitrate = match (h.can_fd.unwrap_or(false), h.data_bitrate_bit_per_s) {
+        (false, None) => None,
+        (false, Some(d)) => {
+            return Err(ctx.err(
+                "hil.data_bitrate_bit_per_s",
+                d,
+                "is a CAN FD setting: set hil.can_fd = true, or remove it",
+            ));
+        }
+        (true, d) => {
+            let d = d.unwrap_or(2_000_000);
+            if !(bitrate..=10_000_000).contains(&d) {
+                return Err(ctx.err(
+                    "hil.data_bitrate_bit_per_s",
+                    d,
+                    format!("must be within {bitrate}..=10000000 (at least hil.bitrate_bit_per_s)"),
+                ));
+            }
+            Some(d as f64)
+        }
+    };
     let status_every = h.status_every_ticks.unwrap_or(10);
     if !(1..=10_000).contains(&status_every) {
         return Err(ctx.err(
@@ -875,15 +908,21 @@ fn validate_hil(
         }
     };
     let speed_frames = speed == crate::plant::SpeedSource::Bus;
-    let bus_load = crate::can::bus_load(rate_hz, bitrate as f64, status_every as u32, speed_frames);
+    let bus_load = crate::can::bus_load(
+        rate_hz,
+        bitrate as f64,
+        data_bitrate,
+        status_every as u32,
+        speed_frames,
+    );
     if bus_load > MAX_BUS_LOAD {
         return Err(ctx.err(
             "hil.rate",
             format!("{rate_hz} Hz"),
             format!(
-                "bus load {:.1} % on {} bit/s exceeds the {:.0} % limit by {:.1} points: lower hil.rate, raise hil.bitrate_bit_per_s, or send status less often",
+                "bus load {:.1} % on {} exceeds the {:.0} % limit by {:.1} points: lower hil.rate, raise hil.bitrate_bit_per_s, use CAN FD (hil.can_fd), or send status less often",
                 bus_load * 100.0,
-                bitrate,
+                describe_bitrate(bitrate as f64, data_bitrate),
                 MAX_BUS_LOAD * 100.0,
                 (bus_load - MAX_BUS_LOAD) * 100.0
             ),
@@ -1027,6 +1066,7 @@ fn validate_hil(
         integration: hil_integration,
         interface: h.interface.clone().unwrap_or_else(|| "vcan0".into()),
         bitrate: bitrate as f64,
+        data_bitrate,
         bus_load,
         overrun,
         fifo_priority,

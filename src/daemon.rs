@@ -19,16 +19,27 @@ use crate::rt::{self, Clock, LoopParams, MonotonicClock, TelemetryRecord, TickHo
 
 /// Open the configured bus: a SocketCAN interface, or `inprocess`: a bus with no peer
 /// (nothing is received; once its queue is full, sent frames are dropped and counted).
-pub fn open_bus(interface: &str) -> Result<Box<dyn Bus>> {
+pub fn open_bus(interface: &str, fd: bool) -> Result<Box<dyn Bus>> {
     if interface == "inprocess" {
         let (a, b) = InProcessBus::pair(1 << 16);
         std::mem::forget(b);
         return Ok(Box::new(a));
     }
-    SocketCanBus::open(interface).map(|b| Box::new(b) as Box<dyn Bus>).with_context(|| {
+    let bus = if fd {
+        SocketCanBus::open_fd(interface)
+    } else {
+        SocketCanBus::open(interface)
+    };
+    let mtu = if fd {
+        format!(" && sudo ip link set {interface} mtu 72")
+    } else {
+        String::new()
+    };
+    bus.map(|b| Box::new(b) as Box<dyn Bus>).with_context(|| {
         format!(
             "cannot open CAN interface `{interface}`; for a virtual bus: \
-             sudo modprobe vcan && sudo ip link add dev {interface} type vcan && sudo ip link set {interface} up"
+             sudo modprobe vcan && sudo ip link add dev {interface} type vcan{} && sudo ip link set {interface} up",
+            mtu
         )
     })
 }
@@ -103,7 +114,7 @@ fn run_n<const N: usize>(
     max_ticks: Option<u64>,
 ) -> Result<()> {
     let h = &cfg.hil;
-    let mut bus = open_bus(&h.interface)?;
+    let mut bus = open_bus(&h.interface, h.data_bitrate.is_some())?;
     let stop = rt::stop_on_signal().context("installing the SIGINT/SIGTERM handler")?;
     let (tx, rx) = crossbeam_channel::bounded::<TelemetryRecord>(h.telemetry_capacity);
     let csv_path = telemetry_csv.map(|p| p.to_path_buf());
@@ -241,7 +252,7 @@ pub fn controller(
     stop: Arc<AtomicBool>,
 ) -> Result<SkyhookController> {
     let ids = cfg.hil.plant.ids;
-    let mut bus = open_bus(&cfg.hil.interface)?;
+    let mut bus = open_bus(&cfg.hil.interface, cfg.hil.data_bitrate.is_some())?;
     let mut ctl = SkyhookController::new(c, cfg.hil.plant.actuator.max_force);
     let mut clock = MonotonicClock;
     let period = rt::period_ns(cfg.hil.plant.rate_hz);
@@ -268,7 +279,7 @@ pub fn replay_profile(
     stop: Arc<AtomicBool>,
 ) -> Result<u64> {
     let id = cfg.hil.plant.ids.speed_command;
-    let mut bus = open_bus(&cfg.hil.interface)?;
+    let mut bus = open_bus(&cfg.hil.interface, cfg.hil.data_bitrate.is_some())?;
     let mut clock = MonotonicClock;
     let period = rt::period_ns(rate_hz);
     let start = clock.now();
@@ -433,7 +444,11 @@ fn demo_n<const N: usize>(cfg: &Config, out: &std::path::Path, seconds: f64) -> 
     );
     let buses = || -> Result<(Box<dyn Bus>, Box<dyn Bus>)> {
         if vcan {
-            Ok((open_bus(&cfg.hil.interface)?, open_bus(&cfg.hil.interface)?))
+            let fd = cfg.hil.data_bitrate.is_some();
+            Ok((
+                open_bus(&cfg.hil.interface, fd)?,
+                open_bus(&cfg.hil.interface, fd)?,
+            ))
         } else {
             let (a, b) = InProcessBus::pair(1 << 16);
             Ok((Box::new(a), Box::new(b)))

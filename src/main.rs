@@ -571,9 +571,9 @@ fn run(cli: Cli) -> Result<()> {
                 h.plant.rate_hz, h.integration.substeps, h.overrun
             );
             println!(
-                "  bus: {} at {:.0} bit/s, load {:.1} % (limit {:.0} %)",
+                "  bus: {} at {}, load {:.1} % (limit {:.0} %)",
                 h.interface,
-                h.bitrate,
+                collector_hil::config::describe_bitrate(h.bitrate, h.data_bitrate),
                 h.bus_load * 100.0,
                 collector_hil::config::MAX_BUS_LOAD * 100.0
             );

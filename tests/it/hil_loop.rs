@@ -318,3 +318,44 @@ fn damping_mode_sets_the_brush_damping_and_passive_mode_clears_it() {
         "passive: the configured C_i"
     );
 }
+
+#[test]
+fn can_fd_carries_a_rate_classical_can_refuses_and_bad_fd_settings_are_named() {
+    let load = |overrides: &[&str]| {
+        Config::load_with_overrides(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/tacrv-1972.toml"),
+            &overrides.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+        )
+        .map_err(|e| e.to_string())
+    };
+    let classical = load(&["hil.rate=\"2 kHz\""]).unwrap_err();
+    assert!(classical.contains("use CAN FD"), "{classical}");
+    let fd = load(&[
+        "hil.rate=\"2 kHz\"",
+        "hil.can_fd=true",
+        "hil.data_bitrate_bit_per_s=5000000",
+    ])
+    .unwrap();
+    assert_eq!(fd.hil.data_bitrate, Some(5e6));
+    assert!(
+        (0.40..0.50).contains(&fd.hil.bus_load),
+        "{}",
+        fd.hil.bus_load
+    );
+    let default_fd = load(&["hil.can_fd=true"]).unwrap();
+    assert_eq!(
+        default_fd.hil.data_bitrate,
+        Some(2e6),
+        "2 Mbit/s by default"
+    );
+    let orphan = load(&["hil.data_bitrate_bit_per_s=5000000"]).unwrap_err();
+    assert!(
+        orphan.contains("hil.data_bitrate_bit_per_s") && orphan.contains("hil.can_fd"),
+        "{orphan}"
+    );
+    let slow = load(&["hil.can_fd=true", "hil.data_bitrate_bit_per_s=500000"]).unwrap_err();
+    assert!(
+        slow.contains("hil.data_bitrate_bit_per_s") && slow.contains("500000"),
+        "{slow}"
+    );
+}

@@ -83,16 +83,31 @@ impl TickHook for VcanBench {
 }
 
 fn run_on_vcan(active: fn(u64) -> bool, ticks: u64) -> (Plant<1>, VcanBench) {
-    run_on_vcan_with(active, false, ticks)
+    run_on_vcan_with(active, false, false, ticks)
 }
 
-fn run_on_vcan_with(active: fn(u64) -> bool, external: bool, ticks: u64) -> (Plant<1>, VcanBench) {
+/// Open `IFACE` classical or CAN FD.
+fn open(fd: bool) -> SocketCanBus {
+    let bus = if fd {
+        SocketCanBus::open_fd(IFACE)
+    } else {
+        SocketCanBus::open(IFACE)
+    };
+    bus.expect("vcan0 exists (scripts/vcan-test)")
+}
+
+fn run_on_vcan_with(
+    active: fn(u64) -> bool,
+    external: bool,
+    fd: bool,
+    ticks: u64,
+) -> (Plant<1>, VcanBench) {
     let cfg = preset("tacrv-1972.toml", &["run.speed=\"52.5 mph\""]);
     let h = &cfg.hil;
     let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
-    let mut plant_bus = SocketCanBus::open(IFACE).expect("vcan0 exists (scripts/vcan-test)");
+    let mut plant_bus = open(fd);
     let mut bench = VcanBench {
-        bus: SocketCanBus::open(IFACE).unwrap(),
+        bus: open(fd),
         controller: SkyhookController::new(2000.0, h.plant.actuator.max_force),
         ids: h.plant.ids,
         active,
@@ -161,7 +176,7 @@ fn vcan_python_cantools_controller_from_the_readme_closes_the_loop() {
         line.contains("listening"),
         "python controller did not start (python-can and cantools installed?): {line:?}"
     );
-    let (plant, python_run) = run_on_vcan_with(|_| false, true, ticks);
+    let (plant, python_run) = run_on_vcan_with(|_| false, true, false, ticks);
     let status = controller.0.wait().unwrap();
     let (_, passive) = run_on_vcan(|_| false, ticks);
     println!(
@@ -176,6 +191,49 @@ fn vcan_python_cantools_controller_from_the_readme_closes_the_loop() {
     assert_eq!(c.rejected_commands(), 0, "{c:?}");
     assert_eq!(c.watchdog_fallbacks, 0, "{c:?}");
     assert!(passive.max_disp / python_run.max_disp > 5.0);
+}
+
+#[test]
+#[ignore = "needs vcan0 with MTU 72: run scripts/vcan-test"]
+fn vcan_can_fd_closed_loop_sends_fd_frames_with_bit_rate_switch() {
+    use socketcan::{CanAnyFrame, EmbeddedFrame, Socket};
+    let spy = socketcan::CanFdSocket::open(IFACE).unwrap();
+    spy.set_nonblocking(true).unwrap();
+    let (plant, active) = run_on_vcan_with(|_| true, false, true, 10_000);
+    let (_, passive) = run_on_vcan_with(|_| false, false, true, 10_000);
+    println!(
+        "vcan0 CAN FD: passive {:.2} mm, skyhook {:.2} mm",
+        passive.max_disp * 1e3,
+        active.max_disp * 1e3
+    );
+    let c = plant.counters();
+    assert!(c.commands_received > 9000, "{c:?}");
+    assert_eq!(c.rejected_commands(), 0, "{c:?}");
+    assert!(passive.max_disp / active.max_disp > 5.0);
+    let mut fd_frames = 0;
+    while let Ok(f) = spy.read_frame() {
+        match f {
+            CanAnyFrame::Fd(f) => {
+                assert!(f.is_brs(), "bit-rate switch set");
+                assert_eq!(f.data().len(), 8);
+                fd_frames += 1;
+            }
+            other => panic!("a classical frame on the CAN FD loop: {other:?}"),
+        }
+    }
+    // The spy is read after the runs: its receive buffer holds the first few hundred.
+    assert!(fd_frames >= 100, "{fd_frames} FD frames seen");
+}
+
+#[test]
+#[ignore = "needs vcan1 with the classical MTU: run scripts/vcan-test"]
+fn can_fd_on_a_classical_interface_is_refused_naming_the_mtu() {
+    let err = SocketCanBus::open_fd("vcan1").err().expect("refused");
+    let text = err.to_string();
+    assert!(
+        text.contains("vcan1") && text.contains("MTU 16") && text.contains("mtu 72"),
+        "{text}"
+    );
 }
 
 #[test]
