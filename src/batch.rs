@@ -155,7 +155,7 @@ impl<const N: usize> Batch<N> {
             }
         }
         self.pos = Lanes::select(mask, L::splat(0.0), self.pos);
-        self.phase = select_phase(mask, (L::splat(0.0), L::splat(1.0)), self.phase);
+        self.phase = select_phase(mask, zero_phase(), self.phase);
         self.here = evaluate(&self.coef, &self.state, self.phase, &self.drive);
     }
 }
@@ -186,7 +186,7 @@ fn kernel<const N: usize>(
             L::splat(params.brushes[1].damping),
         ],
     };
-    let phase = (L::splat(0.0), L::splat(1.0));
+    let phase = zero_phase();
     let here = evaluate(&coef, &state, phase, &drive);
     let mut b = Batch {
         coef,
@@ -201,13 +201,7 @@ fn kernel<const N: usize>(
     let span = params.span;
     let h = integration.h();
     let hl = L::splat(h);
-    let adv_full = half_step_advances(
-        [true; LANES],
-        w1,
-        &speeds,
-        [h; LANES],
-        (L::splat(0.0), L::splat(1.0)),
-    );
+    let adv_full = half_step_advances([true; LANES], w1, &speeds, [h; LANES], zero_phase());
     let (steps, first_measured) = sweep_steps(integration, duration, window);
     let mut window_stats = SweepWindow::<L>::default();
     // Whole steps that no lane can finish at or past a support: they skip the per-lane test.
@@ -243,7 +237,7 @@ fn kernel<const N: usize>(
             // The rest of the step in the new span; zero length (identity) for the others.
             let rest: [f64; LANES] =
                 std::array::from_fn(|l| if cross[l] { h - tau[l] } else { 0.0 });
-            let adv = half_step_advances(cross, w1, &speeds, rest, (L::splat(0.0), L::splat(1.0)));
+            let adv = half_step_advances(cross, w1, &speeds, rest, zero_phase());
             let before = (b.state, b.phase, b.here);
             b.integrate(Lanes(rest), adv);
             // Lanes that did not cross keep their bits exactly (a zero step could turn -0 into +0).
@@ -276,6 +270,11 @@ fn kernel<const N: usize>(
         }
     }
     std::array::from_fn(|l| window_stats.lane(l).point(speeds[l]))
+}
+
+/// Phase 0 in every lane: `(sin, cos) = (0, 1)`, also the advance of a zero-length step.
+fn zero_phase() -> Phase<L> {
+    (L::splat(0.0), L::splat(1.0))
 }
 
 /// Steps of length `h` that every lane can take from `pos` without reaching `span`.

@@ -498,43 +498,44 @@ const CANFD_MTU: u32 = 72;
 impl SocketCanBus {
     /// Open `interface` (e.g. `vcan0`, `can0`) non-blocking, classical CAN.
     pub fn open(interface: &str) -> Result<SocketCanBus, BusError> {
-        use socketcan::Socket as _;
-        let io = |source| BusError::Io {
-            interface: interface.to_string(),
-            source,
-        };
-        let socket = socketcan::CanSocket::open(interface).map_err(io)?;
-        socket.set_nonblocking(true).map_err(io)?;
-        Ok(SocketCanBus {
-            socket: Socket::Classical(socket),
-            interface: interface.to_string(),
-        })
+        Self::open_with(interface, false)
     }
 
     /// Open `interface` non-blocking for CAN FD: frames go out as FD frames with
     /// bit-rate switching; classical and FD frames are received.
     pub fn open_fd(interface: &str) -> Result<SocketCanBus, BusError> {
+        Self::open_with(interface, true)
+    }
+
+    /// Open `interface` non-blocking, CAN FD when `fd` (the interface must have MTU 72).
+    pub fn open_with(interface: &str, fd: bool) -> Result<SocketCanBus, BusError> {
         use socketcan::Socket as _;
         let io = |source| BusError::Io {
             interface: interface.to_string(),
             source,
         };
-        let mtu_path = format!("/sys/class/net/{interface}/mtu");
-        let mtu = std::fs::read_to_string(&mtu_path)
-            .map_err(io)?
-            .trim()
-            .parse::<u32>()
-            .unwrap_or(0);
-        if mtu < CANFD_MTU {
-            return Err(BusError::NotFd {
-                interface: interface.to_string(),
-                mtu,
-            });
-        }
-        let socket = socketcan::CanFdSocket::open(interface).map_err(io)?;
-        socket.set_nonblocking(true).map_err(io)?;
+        let socket = if fd {
+            let mtu = std::fs::read_to_string(format!("/sys/class/net/{interface}/mtu"))
+                .map_err(io)?
+                .trim()
+                .parse::<u32>()
+                .unwrap_or(0);
+            if mtu < CANFD_MTU {
+                return Err(BusError::NotFd {
+                    interface: interface.to_string(),
+                    mtu,
+                });
+            }
+            let socket = socketcan::CanFdSocket::open(interface).map_err(io)?;
+            socket.set_nonblocking(true).map_err(io)?;
+            Socket::Fd(socket)
+        } else {
+            let socket = socketcan::CanSocket::open(interface).map_err(io)?;
+            socket.set_nonblocking(true).map_err(io)?;
+            Socket::Classical(socket)
+        };
         Ok(SocketCanBus {
-            socket: Socket::Fd(socket),
+            socket,
             interface: interface.to_string(),
         })
     }

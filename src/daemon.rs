@@ -25,11 +25,7 @@ pub fn open_bus(interface: &str, fd: bool) -> Result<Box<dyn Bus>> {
         std::mem::forget(b);
         return Ok(Box::new(a));
     }
-    let bus = if fd {
-        SocketCanBus::open_fd(interface)
-    } else {
-        SocketCanBus::open(interface)
-    };
+    let bus = SocketCanBus::open_with(interface, fd);
     let mtu = if fd {
         format!(" && sudo ip link set {interface} mtu 72")
     } else {

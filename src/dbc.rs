@@ -9,6 +9,7 @@
 use std::fmt::Write as _;
 
 use crate::can::{DAMPER_COMMAND, Ids, Kind, MESSAGES, Message, PLANT_STATUS, Sender};
+use crate::plant::PlantParams;
 
 fn node(s: Sender) -> &'static str {
     match s {
@@ -65,6 +66,15 @@ impl Default for Layout {
 }
 
 impl Layout {
+    /// The layout a plant with `plant`'s parameters uses.
+    pub fn of(plant: &PlantParams) -> Layout {
+        Layout {
+            ids: plant.ids,
+            rate_hz: plant.rate_hz,
+            status_every: plant.status_every,
+        }
+    }
+
     /// The id of message `m` in this layout.
     pub fn id(&self, m: &Message) -> u16 {
         self.ids.of(m.name).unwrap_or(m.default_id)

@@ -640,15 +640,8 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", collector_hil::daemon::bench_loop(&cfg, ticks)?);
         }
         Command::Dbc { config } => {
-            let plant = config.load()?.hil.plant;
-            print!(
-                "{}",
-                collector_hil::dbc::dbc_text(&collector_hil::dbc::Layout {
-                    ids: plant.ids,
-                    rate_hz: plant.rate_hz,
-                    status_every: plant.status_every,
-                })
-            );
+            use collector_hil::dbc::{Layout, dbc_text};
+            print!("{}", dbc_text(&Layout::of(&config.load()?.hil.plant)));
         }
         Command::Reproduce {
             config,

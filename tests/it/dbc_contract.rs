@@ -96,12 +96,7 @@ fn dbc_for_a_config_carries_its_ids_rate_and_status_interval() {
         ],
     );
     let plant = &cfg.hil.plant;
-    let layout = collector_hil::dbc::Layout {
-        ids: plant.ids,
-        rate_hz: plant.rate_hz,
-        status_every: plant.status_every,
-    };
-    let text = collector_hil::dbc::dbc_text(&layout);
+    let text = collector_hil::dbc::dbc_text(&collector_hil::dbc::Layout::of(plant));
     let dbc = Dbc::try_from(text.as_str()).expect("the DBC parses");
     let cycle = |id: u16| match dbc.message_attribute(MessageId::Standard(id), "GenMsgCycleTime") {
         Some(AttributeValue::Uint(ms)) => *ms as i64,

@@ -86,16 +86,6 @@ fn run_on_vcan(active: fn(u64) -> bool, ticks: u64) -> (Plant<1>, VcanBench) {
     run_on_vcan_with(active, false, false, ticks)
 }
 
-/// Open `IFACE` classical or CAN FD.
-fn open(fd: bool) -> SocketCanBus {
-    let bus = if fd {
-        SocketCanBus::open_fd(IFACE)
-    } else {
-        SocketCanBus::open(IFACE)
-    };
-    bus.expect("vcan0 exists (scripts/vcan-test)")
-}
-
 fn run_on_vcan_with(
     active: fn(u64) -> bool,
     external: bool,
@@ -105,9 +95,10 @@ fn run_on_vcan_with(
     let cfg = preset("tacrv-1972.toml", &["run.speed=\"52.5 mph\""]);
     let h = &cfg.hil;
     let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
-    let mut plant_bus = open(fd);
+    let open = || SocketCanBus::open_with(IFACE, fd).expect("vcan0 exists (scripts/vcan-test)");
+    let mut plant_bus = open();
     let mut bench = VcanBench {
-        bus: open(fd),
+        bus: open(),
         controller: SkyhookController::new(2000.0, h.plant.actuator.max_force),
         ids: h.plant.ids,
         active,
