@@ -5,7 +5,7 @@ use std::path::Path;
 
 use collector_hil::config::Config;
 use collector_hil::model::{Model, StepInputs};
-use collector_hil::simulate::sweep;
+use collector_hil::offline::sweep::sweep;
 use collector_hil::units::MPH;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 

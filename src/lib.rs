@@ -2,27 +2,23 @@
 //! collectors, built on the collector–rail model of the 1972 report
 //! "Simulation of power collection dynamics for simply supported power rail".
 //!
-//! Layers, each depending only on those above it in this list:
-//! [`units`] and [`config`] (parse → validate → SI), [`integrator`], [`lanes`] and
-//! [`model`] (pure physics), [`analysis`] (the report's closed-form results), the
-//! offline drivers [`simulate`], [`batch`], [`study`] with [`plot`] output, and
-//! the real-time side: [`can`] (contract, codec, buses), [`plant`] (pure,
-//! tick-driven), [`rt`] (the executive) and [`daemon`] (threads, systemd, commands).
+//! One folder per layer; imports point down this list only:
+//! - [`hil`] — the real-time side: plant, actuator, executive, telemetry, daemon;
+//!   [`offline`] — analysis, simulation, sweeps, study;
+//! - [`controller`] — reference controllers for tests and the demo;
+//! - [`config`] — TOML → validated, typed SI values (builds the types of the layers
+//!   below; nothing below imports it);
+//! - [`can`] — frames, contract, codec, buses; [`report`] — plots and file output;
+//! - [`model`] — the pure physics; [`units`] — quantities with dimensions.
+//!
+//! The command line (`src/cli`, in the binary) sits on top and is the only place
+//! that uses `anyhow`.
 
-pub mod analysis;
-pub mod batch;
 pub mod can;
 pub mod config;
-pub mod daemon;
-pub mod dbc;
-pub mod integrator;
-pub mod lanes;
+pub mod controller;
+pub mod hil;
 pub mod model;
-pub mod plant;
-pub mod plot;
-pub mod profile;
-pub mod rt;
-pub mod simulate;
-pub mod stats;
-pub mod study;
+pub mod offline;
+pub mod report;
 pub mod units;

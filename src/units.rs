@@ -16,6 +16,10 @@ pub const INCH: f64 = 0.0254;
 pub const LBF: f64 = 4.448_221_615_260_5;
 /// One mile per hour in m/s.
 pub const MPH: f64 = 0.447_04;
+/// Millimetres per metre (the CAN contract carries displacements in mm).
+pub const MM_PER_M: f64 = 1000.0;
+/// km/h per m/s (the CAN contract carries speeds in km/h).
+pub const KMH_PER_M_PER_S: f64 = 3.6;
 
 /// Exponents of mass, length, time and angle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -36,7 +40,7 @@ impl Dim {
 
 /// A kind of quantity a configuration key expects.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kind {
+pub enum Quantity {
     /// m
     Length,
     /// N
@@ -61,37 +65,37 @@ pub enum Kind {
     Rate,
 }
 
-impl Kind {
+impl Quantity {
     fn dim(self) -> Dim {
         match self {
-            Kind::Length => Dim::new(0, 1, 0, 0),
-            Kind::Force => Dim::new(1, 1, -2, 0),
-            Kind::Mass => Dim::new(1, 0, 0, 0),
-            Kind::MassPerLength => Dim::new(1, -1, 0, 0),
-            Kind::Stiffness => Dim::new(1, 0, -2, 0),
-            Kind::DampingCoefficient => Dim::new(1, 0, -1, 0),
-            Kind::Speed => Dim::new(0, 1, -1, 0),
-            Kind::AngularFrequency => Dim::new(0, 0, -1, 1),
-            Kind::Time => Dim::new(0, 0, 1, 0),
-            Kind::ForceRate => Dim::new(1, 1, -3, 0),
-            Kind::Rate => Dim::new(0, 0, -1, 1),
+            Quantity::Length => Dim::new(0, 1, 0, 0),
+            Quantity::Force => Dim::new(1, 1, -2, 0),
+            Quantity::Mass => Dim::new(1, 0, 0, 0),
+            Quantity::MassPerLength => Dim::new(1, -1, 0, 0),
+            Quantity::Stiffness => Dim::new(1, 0, -2, 0),
+            Quantity::DampingCoefficient => Dim::new(1, 0, -1, 0),
+            Quantity::Speed => Dim::new(0, 1, -1, 0),
+            Quantity::AngularFrequency => Dim::new(0, 0, -1, 1),
+            Quantity::Time => Dim::new(0, 0, 1, 0),
+            Quantity::ForceRate => Dim::new(1, 1, -3, 0),
+            Quantity::Rate => Dim::new(0, 0, -1, 1),
         }
     }
 
     /// What the kind is called in error messages, with example units.
     pub fn describe(self) -> &'static str {
         match self {
-            Kind::Length => "a length (m, mm, in, ft)",
-            Kind::Force => "a force (N, kN, lbf)",
-            Kind::Mass => "a mass (kg, lbf*s^2/in)",
-            Kind::MassPerLength => "a mass per length (kg/m, lbf*s^2/in^2)",
-            Kind::Stiffness => "a spring rate (N/m, N/mm, lbf/in)",
-            Kind::DampingCoefficient => "a damping coefficient (N*s/m, lbf*s/in)",
-            Kind::Speed => "a speed (m/s, km/h, mph, ft/s)",
-            Kind::AngularFrequency => "an angular frequency (rad/s, Hz)",
-            Kind::Time => "a time (s, ms, us)",
-            Kind::ForceRate => "a force rate (N/s, kN/s)",
-            Kind::Rate => "a rate (Hz, kHz)",
+            Quantity::Length => "a length (m, mm, in, ft)",
+            Quantity::Force => "a force (N, kN, lbf)",
+            Quantity::Mass => "a mass (kg, lbf*s^2/in)",
+            Quantity::MassPerLength => "a mass per length (kg/m, lbf*s^2/in^2)",
+            Quantity::Stiffness => "a spring rate (N/m, N/mm, lbf/in)",
+            Quantity::DampingCoefficient => "a damping coefficient (N*s/m, lbf*s/in)",
+            Quantity::Speed => "a speed (m/s, km/h, mph, ft/s)",
+            Quantity::AngularFrequency => "an angular frequency (rad/s, Hz)",
+            Quantity::Time => "a time (s, ms, us)",
+            Quantity::ForceRate => "a force rate (N/s, kN/s)",
+            Quantity::Rate => "a rate (Hz, kHz)",
         }
     }
 }
@@ -207,7 +211,7 @@ fn parse_unit(expr: &str) -> Result<(f64, Dim), UnitError> {
 }
 
 /// Read `"NUMBER UNIT"` as a quantity of `kind`, returning its SI value.
-pub fn parse_quantity(text: &str, kind: Kind) -> Result<f64, UnitError> {
+pub fn parse_quantity(text: &str, kind: Quantity) -> Result<f64, UnitError> {
     let text = text.trim();
     let split = text
         .char_indices()
@@ -241,19 +245,19 @@ pub fn parse_quantity(text: &str, kind: Kind) -> Result<f64, UnitError> {
     Ok(value * scale)
 }
 
-fn example_unit(kind: Kind) -> &'static str {
+fn example_unit(kind: Quantity) -> &'static str {
     match kind {
-        Kind::Length => "m",
-        Kind::Force => "N",
-        Kind::Mass => "kg",
-        Kind::MassPerLength => "kg/m",
-        Kind::Stiffness => "N/m",
-        Kind::DampingCoefficient => "N*s/m",
-        Kind::Speed => "km/h",
-        Kind::AngularFrequency => "rad/s",
-        Kind::Time => "s",
-        Kind::ForceRate => "N/s",
-        Kind::Rate => "Hz",
+        Quantity::Length => "m",
+        Quantity::Force => "N",
+        Quantity::Mass => "kg",
+        Quantity::MassPerLength => "kg/m",
+        Quantity::Stiffness => "N/m",
+        Quantity::DampingCoefficient => "N*s/m",
+        Quantity::Speed => "km/h",
+        Quantity::AngularFrequency => "rad/s",
+        Quantity::Time => "s",
+        Quantity::ForceRate => "N/s",
+        Quantity::Rate => "Hz",
     }
 }
 
@@ -287,50 +291,53 @@ mod tests {
     #[test]
     fn report_units_convert() {
         assert!(close(
-            parse_quantity("200 lbf/in", Kind::Stiffness).unwrap(),
+            parse_quantity("200 lbf/in", Quantity::Stiffness).unwrap(),
             200.0 * LBF / INCH
         ));
         assert!(close(
-            parse_quantity("200 lb/inch", Kind::Stiffness).unwrap(),
+            parse_quantity("200 lb/inch", Quantity::Stiffness).unwrap(),
             200.0 * LBF / INCH
         ));
-        let rho_a = parse_quantity("0.0053 lb-sec^2/inch^2", Kind::MassPerLength).unwrap();
+        let rho_a = parse_quantity("0.0053 lb-sec^2/inch^2", Quantity::MassPerLength).unwrap();
         assert!(close(rho_a, 0.0053 * LBF / (INCH * INCH)));
         assert!(close(
-            parse_quantity("0.259 lbf*s^2/in", Kind::Mass).unwrap(),
+            parse_quantity("0.259 lbf*s^2/in", Quantity::Mass).unwrap(),
             0.259 * LBF / INCH
         ));
         assert!(close(
-            parse_quantity("300 mph", Kind::Speed).unwrap(),
+            parse_quantity("300 mph", Quantity::Speed).unwrap(),
             134.112
         ));
         assert!(close(
-            parse_quantity("100 km/h", Kind::Speed).unwrap(),
+            parse_quantity("100 km/h", Quantity::Speed).unwrap(),
             100.0 / 3.6
         ));
         assert!(close(
-            parse_quantity("12.5 ft", Kind::Length).unwrap(),
+            parse_quantity("12.5 ft", Quantity::Length).unwrap(),
             3.81
         ));
-        assert!(close(parse_quantity("0.1 ms", Kind::Time).unwrap(), 1e-4));
         assert!(close(
-            parse_quantity("1 Hz", Kind::AngularFrequency).unwrap(),
+            parse_quantity("0.1 ms", Quantity::Time).unwrap(),
+            1e-4
+        ));
+        assert!(close(
+            parse_quantity("1 Hz", Quantity::AngularFrequency).unwrap(),
             std::f64::consts::TAU
         ));
         assert!(close(
-            parse_quantity("100 rad/s", Kind::AngularFrequency).unwrap(),
+            parse_quantity("100 rad/s", Quantity::AngularFrequency).unwrap(),
             100.0
         ));
         assert!(close(
-            parse_quantity("5 N·s/m", Kind::DampingCoefficient).unwrap(),
+            parse_quantity("5 N·s/m", Quantity::DampingCoefficient).unwrap(),
             5.0
         ));
         assert!(close(
-            parse_quantity("1.5e3 N", Kind::Force).unwrap(),
+            parse_quantity("1.5e3 N", Quantity::Force).unwrap(),
             1500.0
         ));
         assert!(close(
-            parse_quantity("-2 mm", Kind::Length).unwrap(),
+            parse_quantity("-2 mm", Quantity::Length).unwrap(),
             -0.002
         ));
     }
@@ -338,20 +345,23 @@ mod tests {
     #[test]
     fn bad_quantities_are_named() {
         assert!(matches!(
-            parse_quantity("200", Kind::Stiffness),
+            parse_quantity("200", Quantity::Stiffness),
             Err(UnitError::MissingUnit(..))
         ));
         assert_eq!(
-            parse_quantity("200 furlong", Kind::Length),
+            parse_quantity("200 furlong", Quantity::Length),
             Err(UnitError::UnknownUnit("furlong".into()))
         );
         assert!(matches!(
-            parse_quantity("200 lbf", Kind::Stiffness),
+            parse_quantity("200 lbf", Quantity::Stiffness),
             Err(UnitError::WrongDimension { .. })
         ));
-        assert_eq!(parse_quantity("lbf", Kind::Force), Err(UnitError::NoNumber));
+        assert_eq!(
+            parse_quantity("lbf", Quantity::Force),
+            Err(UnitError::NoNumber)
+        );
         assert!(matches!(
-            parse_quantity("3 s^x", Kind::Time),
+            parse_quantity("3 s^x", Quantity::Time),
             Err(UnitError::BadPower(_))
         ));
     }

@@ -3,7 +3,7 @@
 use can_dbc::{
     AttributeValue, ByteOrder, Dbc, MessageId, NumericValue, SignalExtendedValueType, ValueType,
 };
-use collector_hil::can::{Kind, MESSAGES};
+use collector_hil::can::{MESSAGES, SignalType};
 
 const DBC: &str = include_str!("../../hil-config/collector-hil.dbc");
 
@@ -19,7 +19,7 @@ fn num(v: &NumericValue) -> f64 {
 fn committed_dbc_is_what_the_codec_writes() {
     assert_eq!(
         DBC,
-        collector_hil::dbc::dbc_text(&Default::default()),
+        collector_hil::can::dbc::dbc_text(&Default::default()),
         "regenerate with `collector-hil dbc > hil-config/collector-hil.dbc`"
     );
 }
@@ -58,12 +58,12 @@ fn every_signal_in_the_dbc_matches_the_codec() {
             assert_eq!(ds.size, s.len as u64, "{what} size");
             assert_eq!(ds.byte_order, ByteOrder::LittleEndian, "{what}");
             let signed = ds.value_type == ValueType::Signed;
-            assert_eq!(signed, s.kind == Kind::Signed, "{what} sign");
+            assert_eq!(signed, s.kind == SignalType::Signed, "{what} sign");
             let float = matches!(
                 dbc.extended_value_type_for_signal(id, s.name),
                 Some(SignalExtendedValueType::IEEEfloat32Bit)
             );
-            assert_eq!(float, s.kind == Kind::Float32, "{what} float");
+            assert_eq!(float, s.kind == SignalType::Float32, "{what} float");
             assert!(
                 (ds.factor - s.factor).abs() <= 1e-15 * s.factor.abs(),
                 "{what} factor {} vs {}",
@@ -96,7 +96,7 @@ fn dbc_for_a_config_carries_its_ids_rate_and_status_interval() {
         ],
     );
     let plant = &cfg.hil.plant;
-    let text = collector_hil::dbc::dbc_text(&collector_hil::dbc::Layout::of(plant));
+    let text = collector_hil::can::dbc::dbc_text(&plant.layout());
     let dbc = Dbc::try_from(text.as_str()).expect("the DBC parses");
     let cycle = |id: u16| match dbc.message_attribute(MessageId::Standard(id), "GenMsgCycleTime") {
         Some(AttributeValue::Uint(ms)) => *ms as i64,

@@ -1,7 +1,8 @@
 //! Same config, same inputs → byte-identical outputs.
 
-use collector_hil::profile::SpeedProfile;
-use collector_hil::simulate::{simulate, sweep, write_sweep_csv};
+use collector_hil::model::SpeedProfile;
+use collector_hil::offline::simulate::simulate;
+use collector_hil::offline::sweep::{sweep, write_sweep_csv};
 use collector_hil::units::MPH;
 
 use super::preset;
@@ -38,7 +39,7 @@ fn parallel_sweep_is_byte_identical_to_itself() {
 
 #[test]
 fn batched_sweep_equals_scalar_model_bit_for_bit() {
-    use collector_hil::simulate::sweep_point;
+    use collector_hil::offline::sweep::sweep_point;
     for (file, overrides, speeds) in [
         (
             "tacrv-1972.toml",

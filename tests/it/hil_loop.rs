@@ -3,10 +3,12 @@
 
 use std::sync::atomic::AtomicBool;
 
+use collector_hil::can::damper_command;
 use collector_hil::can::{Bus, Frame, InProcessBus};
 use collector_hil::config::Config;
-use collector_hil::plant::{Plant, SkyhookController, damper_command};
-use collector_hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
+use collector_hil::controller::SkyhookController;
+use collector_hil::hil::plant::Plant;
+use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
 
 use super::preset;
 
@@ -125,7 +127,7 @@ fn watchdog_falls_back_to_passive_and_recovers() {
     assert_eq!(plant.counters().watchdog_fallbacks, 1);
     // The status frames say so: stale within the watchdog time after the silence, and clear after.
     let stale_at: Vec<(u64, bool)> = {
-        let mut obs = collector_hil::plant::Observed::default();
+        let mut obs = collector_hil::controller::Observed::default();
         bench
             .seen
             .iter()
@@ -242,12 +244,15 @@ fn overruns_are_counted_rephased_and_trip_the_fault_policy() {
         .rev()
         .find(|f| f.id == ids.plant_status)
         .unwrap();
-    let s = collector_hil::can::PLANT_STATUS.signals;
     assert_eq!(
-        collector_hil::can::decode(&s[0], &status.data) as u8,
+        collector_hil::can::decode(collector_hil::can::signal::STATUS_STATE, &status.data) as u8,
         collector_hil::can::STATE_FAULT
     );
-    assert_eq!(collector_hil::can::decode(&s[6], &status.data) as u64, 3);
+    assert_eq!(
+        collector_hil::can::decode(collector_hil::can::signal::STATUS_OVERRUNS, &status.data)
+            as u64,
+        3
+    );
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! The model's right-hand side against eqs 19–21 written out term by term.
 
-use collector_hil::integrator::IntegrationParameters;
+use collector_hil::model::IntegrationParameters;
 use collector_hil::model::{BrushArrangement, Model, State, StepInputs};
 use collector_hil::units::G;
 
@@ -116,7 +116,7 @@ fn static_sag_modes_sum_to_eq_11() {
 
 #[test]
 fn tuned_brush_eq4_with_eq5_is_eq7() {
-    use collector_hil::analysis::{
+    use collector_hil::offline::analysis::{
         contact_fluctuation_eq4, contact_fluctuation_eq7, tuned_brush_mass,
     };
     let cfg = preset("tacrv-1972.toml", &[]);

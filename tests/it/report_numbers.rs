@@ -1,8 +1,9 @@
 //! Every number of design.md §2 that comes from the analysis, at the report's precision.
 
-use collector_hil::analysis::analyze;
-use collector_hil::profile::SpeedProfile;
-use collector_hil::simulate::{simulate, sweep_point};
+use collector_hil::model::SpeedProfile;
+use collector_hil::offline::analysis::analyze;
+use collector_hil::offline::simulate::simulate;
+use collector_hil::offline::sweep::sweep_point;
 use collector_hil::units::{MPH, to_inch};
 
 use super::preset;

@@ -1,8 +1,8 @@
 //! Integrator order through many span resets, exact span tracking under varying speed.
 
-use collector_hil::integrator::IntegrationParameters;
+use collector_hil::model::IntegrationParameters;
+use collector_hil::model::SpeedProfile;
 use collector_hil::model::{Model, StepInputs};
-use collector_hil::profile::SpeedProfile;
 use collector_hil::units::MPH;
 
 use super::preset;

@@ -1,8 +1,9 @@
 //! Figs 9–11 and section 5: resonances of the undamped collector and what damping does.
 
 use collector_hil::config::Config;
-use collector_hil::simulate::{SweepPoint, sweep};
-use collector_hil::study::{PEAK_HALF_WIDTH_MPH, PEAK_PROMINENCE, find_peaks, peak_near};
+use collector_hil::offline::study::{PEAK_HALF_WIDTH_MPH, PEAK_PROMINENCE, find_peaks, peak_near};
+use collector_hil::offline::sweep::sweep;
+use collector_hil::offline::window::SweepPoint;
 use collector_hil::units::to_inch;
 
 use super::preset;

@@ -6,8 +6,9 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use collector_hil::can::{Bus, Frame, SocketCanBus};
-use collector_hil::plant::{Plant, SkyhookController};
-use collector_hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
+use collector_hil::controller::SkyhookController;
+use collector_hil::hil::plant::Plant;
+use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
 
 use super::preset;
 
@@ -274,7 +275,7 @@ fn vcan_candump_and_cansend_round_trip_through_the_dbc_layout() {
     for (k, b) in data.iter_mut().enumerate() {
         *b = u8::from_str_radix(&hex[2 * k..2 * k + 2], 16).unwrap();
     }
-    let upper = collector_hil::can::decode(&collector_hil::can::PLANT_FORCES.signals[0], &data);
+    let upper = collector_hil::can::decode(collector_hil::can::signal::BRUSH_FORCE_UPPER, &data);
     assert!(
         (upper - plant.outputs().brush_pressure[0]).abs() <= 0.05,
         "candump {upper} vs plant {}",

@@ -8,14 +8,58 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use anyhow::{Context, Result};
 use tracing::{info, warn};
 
+use super::Setup as Config;
 use crate::can::{Bus, InProcessBus, SocketCanBus};
-use crate::config::Config;
-use crate::plant::{Plant, SkyhookController, speed_command};
-use crate::profile::SpeedProfile;
-use crate::rt::{self, Clock, LoopParams, MonotonicClock, TelemetryRecord, TickHook, Timing};
+use crate::can::{BusError, speed_command};
+use crate::controller::SkyhookController;
+use crate::hil::plant::Plant;
+use crate::hil::rt::{self, Clock, LoopParams, MonotonicClock, TelemetryRecord, TickHook, Timing};
+use crate::model::SpeedProfile;
+
+/// Why a daemon command failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    /// The CAN interface could not be opened.
+    #[error("cannot open CAN interface `{interface}`: {source}; for a virtual bus: {hint}")]
+    Open {
+        /// Interface name.
+        interface: String,
+        /// Commands that create it.
+        hint: String,
+        /// The OS error.
+        source: BusError,
+    },
+    /// The bus failed while running.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// The loop stopped with an error.
+    #[error(transparent)]
+    Loop(#[from] rt::LoopError),
+    /// A file or thread could not be created or written.
+    #[error("{what}: {source}")]
+    Io {
+        /// What was being done.
+        what: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The signal handler could not be installed.
+    #[error("installing the SIGINT/SIGTERM handler: {0}")]
+    Signal(#[from] ctrlc::Error),
+    /// A worker thread panicked.
+    #[error("the {0} thread panicked")]
+    Panicked(&'static str),
+}
+
+/// Result of a daemon command.
+pub type Result<T, E = DaemonError> = std::result::Result<T, E>;
+
+fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> DaemonError {
+    let what = what.into();
+    move |source| DaemonError::Io { what, source }
+}
 
 /// Open the configured bus: a SocketCAN interface, or `inprocess`: a bus with no peer
 /// (nothing is received; once its queue is full, sent frames are dropped and counted).
@@ -25,19 +69,21 @@ pub fn open_bus(interface: &str, fd: bool) -> Result<Box<dyn Bus>> {
         std::mem::forget(b);
         return Ok(Box::new(a));
     }
-    let bus = SocketCanBus::open_with(interface, fd);
     let mtu = if fd {
         format!(" && sudo ip link set {interface} mtu 72")
     } else {
         String::new()
     };
-    bus.map(|b| Box::new(b) as Box<dyn Bus>).with_context(|| {
-        format!(
-            "cannot open CAN interface `{interface}`; for a virtual bus: \
-             sudo modprobe vcan && sudo ip link add dev {interface} type vcan{} && sudo ip link set {interface} up",
-            mtu
-        )
-    })
+    match SocketCanBus::open_with(interface, fd) {
+        Ok(b) => Ok(Box::new(b)),
+        Err(source) => Err(DaemonError::Open {
+            interface: interface.to_string(),
+            hint: format!(
+                "sudo modprobe vcan && sudo ip link add dev {interface} type vcan{mtu} && sudo ip link set {interface} up"
+            ),
+            source,
+        }),
+    }
 }
 
 /// systemd's notification socket (`NOTIFY_SOCKET`), if the daemon runs under `Type=notify`.
@@ -111,7 +157,7 @@ fn run_n<const N: usize>(
 ) -> Result<()> {
     let h = &cfg.hil;
     let mut bus = open_bus(&h.interface, h.data_bitrate.is_some())?;
-    let stop = rt::stop_on_signal().context("installing the SIGINT/SIGTERM handler")?;
+    let stop = rt::stop_on_signal()?;
     let (tx, rx) = crossbeam_channel::bounded::<TelemetryRecord>(h.telemetry_capacity);
     let csv_path = telemetry_csv.map(|p| p.to_path_buf());
     let rate = h.plant.rate_hz;
@@ -151,7 +197,7 @@ fn run_n<const N: usize>(
             w.flush()?;
         }
         Ok(n)
-    })?;
+    }).map_err(io("starting the telemetry thread"))?;
 
     let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
     let notifier = Notifier::from_env();
@@ -202,15 +248,16 @@ fn run_n<const N: usize>(
                     n.notify("STOPPING=1");
                 }
                 r.map(|t| (t, plant))
-            })?
+            })
+            .map_err(io("starting the real-time loop thread"))?
     };
     let (timing, plant) = loop_thread
         .join()
-        .map_err(|_| anyhow::anyhow!("the real-time loop panicked"))??;
+        .map_err(|_| DaemonError::Panicked("real-time loop"))??;
     let records = telemetry
         .join()
-        .map_err(|_| anyhow::anyhow!("the telemetry thread panicked"))?
-        .context("writing telemetry")?;
+        .map_err(|_| DaemonError::Panicked("telemetry"))?
+        .map_err(io("writing telemetry"))?;
     let c = plant.counters();
     let [up, lo] = plant.contact_summary();
     println!(
@@ -348,7 +395,7 @@ fn bench_loop_n<const N: usize>(cfg: &Config, ticks: u64) -> Result<String> {
 /// One demo run: (speed m/s, collector displacement m) per tick, contact statistics, timing.
 struct DemoRun {
     trace: Vec<(f64, f64)>,
-    contact: [crate::stats::ContactSummary; 2],
+    contact: [crate::model::ContactSummary; 2],
     timing: Timing,
 }
 
@@ -406,11 +453,11 @@ fn demo_run<const N: usize>(
     drop(tx);
     if let Some(t) = ctl {
         t.join()
-            .map_err(|_| anyhow::anyhow!("controller thread panicked"))??;
+            .map_err(|_| DaemonError::Panicked("controller"))??;
     }
     let trace = collector
         .join()
-        .map_err(|_| anyhow::anyhow!("telemetry thread panicked"))?;
+        .map_err(|_| DaemonError::Panicked("telemetry"))?;
     Ok(DemoRun {
         trace,
         contact: plant.contact_summary(),
@@ -458,7 +505,7 @@ fn demo_n<const N: usize>(cfg: &Config, out: &std::path::Path, seconds: f64) -> 
     let active_run = demo_run::<N>(cfg, p, Some(c), ticks)?;
     let (passive, active) = (&passive_run.trace, &active_run.trace);
     let inch = crate::units::INCH;
-    let series = |name: &str, t: &[(f64, f64)]| crate::plot::Series {
+    let series = |name: &str, t: &[(f64, f64)]| crate::report::plot::Series {
         name: name.to_string(),
         points: t
             .iter()
@@ -467,7 +514,7 @@ fn demo_n<const N: usize>(cfg: &Config, out: &std::path::Path, seconds: f64) -> 
             .collect(),
         markers: false,
     };
-    let chart = crate::plot::Chart {
+    let chart = crate::report::plot::Chart {
         title: format!(
             "Closed loop at {:.0} Hz: collector displacement through the speed profile",
             cfg.hil.plant.rate_hz
@@ -496,12 +543,14 @@ fn demo_n<const N: usize>(cfg: &Config, out: &std::path::Path, seconds: f64) -> 
         active_run.contact[0],
         active_run.timing.summary()
     );
-    crate::simulate::write_atomically(&out.join("demo.svg"), |w| {
+    crate::report::output::write_atomically(&out.join("demo.svg"), |w| {
         w.write_all(chart.to_svg().as_bytes())
-    })?;
-    crate::simulate::write_atomically(&out.join("summary.md"), |w| {
+    })
+    .map_err(io(format!("writing {}", out.join("demo.svg").display())))?;
+    crate::report::output::write_atomically(&out.join("summary.md"), |w| {
         w.write_all(summary.as_bytes())
-    })?;
+    })
+    .map_err(io(format!("writing {}", out.join("summary.md").display())))?;
     println!("{summary}\nwrote {}/demo.svg and summary.md", out.display());
     Ok(())
 }

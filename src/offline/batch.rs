@@ -4,20 +4,20 @@
 //! Each lane does the same IEEE operations in the same order as
 //! [`Model`](crate::model::Model) does for that speed (the split at a support, the
 //! reset, the phase rotation, the first-same-as-last stage), so a lane's result
-//! equals the scalar [`sweep_point`](crate::simulate::sweep_point) bit for bit; a
+//! equals the scalar [`sweep_point`](crate::offline::sweep::sweep_point) bit for bit; a
 //! test holds it to that. Only the layout differs: lanes let the compiler use
 //! vector registers, and on x86-64 the kernel is compiled a second time for AVX2
 //! and picked at run time.
 
 use nalgebra::{SVector, Vector2};
 
-use crate::integrator::{IntegrationParameters, Rates, Stage, rk4_step};
-use crate::lanes::Lanes;
+use crate::model::Lanes;
 use crate::model::{
     Coefficients, Drive, Evaluation, LOWER, ModelParams, Phase, State, UPPER, evaluate,
     half_step_advance, initial_collector_disp, midspan, rotate, span_entry_state,
 };
-use crate::simulate::{SweepPoint, SweepWindow, sweep_steps};
+use crate::model::{IntegrationParameters, Rates, Stage, rk4_step};
+use crate::offline::window::{SweepPoint, SweepWindow, sweep_steps};
 
 /// Speeds per batch.
 pub const LANES: usize = 8;

@@ -8,8 +8,7 @@
 
 use std::fmt::Write as _;
 
-use crate::can::{DAMPER_COMMAND, Ids, Kind, MESSAGES, Message, PLANT_STATUS, Sender};
-use crate::plant::PlantParams;
+use super::contract::{DAMPER_COMMAND, Ids, MESSAGES, Message, PLANT_STATUS, Sender, SignalType};
 
 fn node(s: Sender) -> &'static str {
     match s {
@@ -66,15 +65,6 @@ impl Default for Layout {
 }
 
 impl Layout {
-    /// The layout a plant with `plant`'s parameters uses.
-    pub fn of(plant: &PlantParams) -> Layout {
-        Layout {
-            ids: plant.ids,
-            rate_hz: plant.rate_hz,
-            status_every: plant.status_every,
-        }
-    }
-
     /// The id of message `m` in this layout.
     pub fn id(&self, m: &Message) -> u16 {
         self.ids.of(m.name).unwrap_or(m.default_id)
@@ -107,7 +97,11 @@ pub fn dbc_text(layout: &Layout) -> String {
         };
         let _ = writeln!(s, "BO_ {} {}: 8 {}", layout.id(m), m.name, node(m.sender));
         for g in m.signals {
-            let sign = if g.kind == Kind::Signed { '-' } else { '+' };
+            let sign = if g.kind == SignalType::Signed {
+                '-'
+            } else {
+                '+'
+            };
             let _ = writeln!(
                 s,
                 " SG_ {} : {}|{}@1{} ({},{}) [{}|{}] \"{}\" {}",
@@ -147,7 +141,7 @@ pub fn dbc_text(layout: &Layout) -> String {
         layout.id(&PLANT_STATUS)
     );
     for m in MESSAGES.iter() {
-        for g in m.signals.iter().filter(|g| g.kind == Kind::Float32) {
+        for g in m.signals.iter().filter(|g| g.kind == SignalType::Float32) {
             let _ = writeln!(s, "SIG_VALTYPE_ {} {} : 1;", layout.id(m), g.name);
         }
     }

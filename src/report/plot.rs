@@ -14,7 +14,7 @@ pub struct Series {
 }
 
 /// A shaded vertical band, e.g. a predicted resonant speed range.
-pub struct Band {
+pub struct ShadedBand {
     /// Legend text.
     pub name: String,
     /// x range.
@@ -36,7 +36,7 @@ pub struct Chart {
     /// Lines.
     pub series: Vec<Series>,
     /// Shaded x bands.
-    pub bands: Vec<Band>,
+    pub bands: Vec<ShadedBand>,
 }
 
 const COLORS: [&str; 6] = [
@@ -278,7 +278,7 @@ mod tests {
                     markers: false,
                 },
             ],
-            bands: vec![Band {
+            bands: vec![ShadedBand {
                 name: "band".into(),
                 from: 1.2,
                 to: 1.4,

@@ -7,21 +7,7 @@
 //! ```
 //! Lines starting with `#` and blank lines are skipped. Times must increase.
 
-use std::path::{Path, PathBuf};
-
-use crate::units::{Kind, parse_quantity};
-
-/// A profile file problem, naming file, line and value.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{}:{line}: {problem}", file.display())]
-pub struct ProfileError {
-    /// The file.
-    pub file: PathBuf,
-    /// 1-based line number (0 for the whole file).
-    pub line: usize,
-    /// What is wrong.
-    pub problem: String,
-}
+use crate::units::{Quantity, parse_quantity};
 
 /// A piecewise-linear speed profile, SI (s, m/s).
 #[derive(Clone, Debug, PartialEq)]
@@ -68,18 +54,6 @@ impl SpeedProfile {
         }
     }
 
-    /// Read a CSV profile file.
-    pub fn load(path: &Path) -> Result<SpeedProfile, ProfileError> {
-        let err = |line: usize, problem: String| ProfileError {
-            file: path.to_path_buf(),
-            line,
-            problem,
-        };
-        let text =
-            std::fs::read_to_string(path).map_err(|e| err(0, format!("cannot read: {e}")))?;
-        SpeedProfile::parse(&text).map_err(|(line, p)| err(line, p))
-    }
-
     /// Parse CSV text; errors carry the 1-based line.
     pub fn parse(text: &str) -> Result<SpeedProfile, (usize, String)> {
         let mut lines = text
@@ -97,7 +71,7 @@ impl SpeedProfile {
                 ),
             ));
         }
-        let unit = |c: &str, kind: Kind, what: &str| -> Result<f64, (usize, String)> {
+        let unit = |c: &str, kind: Quantity, what: &str| -> Result<f64, (usize, String)> {
             let u = column_unit(c).ok_or((
                 hline,
                 format!("column `{c}`: no unit; write e.g. `{what}_s` or `{what} (km/h)`"),
@@ -105,8 +79,8 @@ impl SpeedProfile {
             parse_quantity(&format!("1 {u}"), kind)
                 .map_err(|e| (hline, format!("column `{c}`: {e}")))
         };
-        let t_scale = unit(cols[0], Kind::Time, "time")?;
-        let v_scale = unit(cols[1], Kind::Speed, "speed")?;
+        let t_scale = unit(cols[0], Quantity::Time, "time")?;
+        let v_scale = unit(cols[1], Quantity::Speed, "speed")?;
         let mut points: Vec<(f64, f64)> = Vec::new();
         for (n, line) in lines {
             let f: Vec<&str> = line.split(',').collect();

@@ -8,12 +8,13 @@
 
 use crate::can::{
     self, DAMPER_COMMAND, Frame, Ids, MODE_DAMPING, MODE_FORCE, MODE_PASSIVE, PLANT_FORCES,
-    PLANT_MOTION, PLANT_RAILS, PLANT_STATUS, SPEED_COMMAND, encode_message,
+    PLANT_MOTION, PLANT_RAILS, PLANT_STATUS, encode_message,
 };
-use crate::integrator::IntegrationParameters;
+use crate::model::IntegrationParameters;
+use crate::model::SpeedProfile;
+use crate::model::{ContactSummary, Running};
 use crate::model::{LOWER, Model, ModelParams, Outputs, StepInputs, UPPER};
-use crate::profile::SpeedProfile;
-use crate::stats::{ContactSummary, Running};
+use crate::units::{KMH_PER_M_PER_S, MM_PER_M};
 
 /// The actuator between the damper command and the plant.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -60,6 +61,17 @@ pub struct PlantParams {
     pub actuator: ActuatorParams,
     /// Speed source.
     pub speed: SpeedSource,
+}
+
+impl PlantParams {
+    /// The CAN layout (ids, rate, status interval) this plant uses, for the DBC.
+    pub fn layout(&self) -> crate::can::dbc::Layout {
+        crate::can::dbc::Layout {
+            ids: self.ids,
+            rate_hz: self.rate_hz,
+            status_every: self.status_every,
+        }
+    }
 }
 
 /// Why commands were refused, and other events the status frame and summary report.
@@ -187,8 +199,8 @@ impl<const N: usize> Plant<N> {
                 self.counters.speed_rejected += 1;
                 return;
             }
-            let kmh = can::decode(&SPEED_COMMAND.signals[0], &f.data);
-            self.bus_speed = kmh / 3.6;
+            let kmh = can::decode(can::signal::SPEED_COMMAND_SPEED, &f.data);
+            self.bus_speed = kmh / KMH_PER_M_PER_S;
         } else {
             self.counters.unknown_frames += 1;
         }
@@ -346,8 +358,8 @@ impl<const N: usize> Plant<N> {
                 &PLANT_MOTION,
                 ids.plant_motion,
                 &[
-                    o.collector_disp * 1e3,
-                    o.collector_vel * 1e3,
+                    o.collector_disp * MM_PER_M,
+                    o.collector_vel * MM_PER_M,
                     o.collector_acc,
                 ],
             ),
@@ -358,10 +370,10 @@ impl<const N: usize> Plant<N> {
                 &PLANT_RAILS,
                 ids.plant_rails,
                 &[
-                    o.rail_under[UPPER] * 1e3,
-                    o.rail_under[LOWER] * 1e3,
+                    o.rail_under[UPPER] * MM_PER_M,
+                    o.rail_under[LOWER] * MM_PER_M,
                     o.span_phase,
-                    o.speed * 3.6,
+                    o.speed * KMH_PER_M_PER_S,
                 ],
             ),
         );
@@ -428,92 +440,5 @@ impl<const N: usize> Plant<N> {
             self.contact[UPPER].contact_summary(),
             self.contact[LOWER].contact_summary(),
         ]
-    }
-}
-
-/// Build a `DamperCommand` frame (for controllers and tests).
-pub fn damper_command(id: u16, mode: u8, counter: u8, force: f64, coefficient: f64) -> Frame {
-    encode_message(
-        &DAMPER_COMMAND,
-        id,
-        &[mode as f64, counter as f64, coefficient, force],
-    )
-    .0
-}
-
-/// Build a `SpeedCommand` frame, speed in m/s.
-pub fn speed_command(id: u16, speed: f64, counter: u8) -> Frame {
-    encode_message(&SPEED_COMMAND, id, &[speed * 3.6, counter as f64]).0
-}
-
-/// Plant outputs decoded from its frames, as a controller sees them.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Observed {
-    /// `PlantMotion.CollectorVel`, m/s.
-    pub collector_vel: f64,
-    /// `PlantMotion.CollectorDisp`, m.
-    pub collector_disp: f64,
-    /// `PlantForces.Tick`.
-    pub tick: u64,
-    /// `PlantStatus.CommandStale`, if a status frame was seen.
-    pub command_stale: Option<bool>,
-    /// `PlantStatus.RejectedCommands`.
-    pub rejected: Option<u64>,
-}
-
-impl Observed {
-    /// Update from one plant frame.
-    pub fn update(&mut self, ids: &Ids, f: &Frame) {
-        if f.id == ids.plant_motion {
-            self.collector_disp = can::decode(&PLANT_MOTION.signals[0], &f.data) * 1e-3;
-            self.collector_vel = can::decode(&PLANT_MOTION.signals[1], &f.data) * 1e-3;
-        } else if f.id == ids.plant_forces {
-            self.tick = can::decode(&PLANT_FORCES.signals[2], &f.data) as u64;
-        } else if f.id == ids.plant_status {
-            self.command_stale = Some(can::decode(&PLANT_STATUS.signals[2], &f.data) > 0.5);
-            self.rejected = Some(can::decode(&PLANT_STATUS.signals[7], &f.data) as u64);
-        }
-    }
-}
-
-/// The reference controller: skyhook damping on the collector velocity,
-/// `DamperForce = −c · CollectorVel`, with an advancing counter.
-#[derive(Clone, Debug)]
-pub struct SkyhookController {
-    /// Damping coefficient, N·s/m.
-    pub c: f64,
-    /// Force limit, N.
-    pub max_force: f64,
-    counter: u8,
-    observed: Observed,
-}
-
-impl SkyhookController {
-    /// A controller with coefficient `c` and force limit `max_force`.
-    pub fn new(c: f64, max_force: f64) -> SkyhookController {
-        SkyhookController {
-            c,
-            max_force,
-            counter: 0,
-            observed: Observed::default(),
-        }
-    }
-
-    /// Take one plant frame.
-    pub fn on_frame(&mut self, ids: &Ids, f: &Frame) {
-        self.observed.update(ids, f);
-    }
-
-    /// What the controller has seen.
-    pub fn observed(&self) -> &Observed {
-        &self.observed
-    }
-
-    /// The next command frame.
-    pub fn command(&mut self, ids: &Ids) -> Frame {
-        let force = (-self.c * self.observed.collector_vel).clamp(-self.max_force, self.max_force);
-        let f = damper_command(ids.damper_command, MODE_FORCE, self.counter, force, 0.0);
-        self.counter = self.counter.wrapping_add(1);
-        f
     }
 }

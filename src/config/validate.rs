@@ -1,321 +1,33 @@
-//! Configuration: TOML → raw structs (serde, unknown keys refused) → validated SI parameters.
-//!
-//! Every dimensional value is a string with its unit (`"200 lbf/in"`); see
-//! [`crate::units`]. Brush and rail properties given at `[collector]` / `[rails]`
-//! apply to both sides; `[collector.upper]`, `[rails.lower]`, … override one side.
+//! Raw → validated: units, ranges and cross-checks, each failure a named [`ConfigError`].
 
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use serde::Deserialize;
-
-use crate::integrator::IntegrationParameters;
+use super::error::ConfigError;
+use super::raw::{RawConfig, RawHil};
+use super::{Config, RunParams, RunSpeed, SweepParams};
+use super::{MAX_BUS_LOAD, describe_bitrate};
+use crate::hil::HilParams;
+use crate::hil::plant::{ActuatorParams, PlantParams, SpeedSource as PlantSpeed};
+use crate::hil::rt::OverrunPolicy;
 use crate::model::{
-    BrushArrangement, BrushParams, CollectorInitial, MAX_MODES, ModelParams, RailInitial,
-    RailParams,
+    BrushArrangement, BrushParams, CollectorInitial, IntegrationParameters, MAX_MODES, ModelParams,
+    RailInitial, RailParams,
 };
-use crate::plant::PlantParams;
-use crate::units::{G, Kind, parse_quantity};
-
-/// A configuration problem, naming the file, the key and the value.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ConfigError {
-    /// The file (or `<overrides>`).
-    pub file: PathBuf,
-    /// Dotted key path, empty for whole-file problems.
-    pub key: String,
-    /// The offending value as written, empty if none.
-    pub value: String,
-    /// What is wrong.
-    pub problem: String,
-}
-
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: ", self.file.display())?;
-        if !self.key.is_empty() {
-            write!(f, "`{}`", self.key)?;
-            if !self.value.is_empty() {
-                write!(f, " = {}", self.value)?;
-            }
-            write!(f, ": ")?;
-        }
-        write!(f, "{}", self.problem)
-    }
-}
-
-impl std::error::Error for ConfigError {}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawBrush {
-    spring_rate: Option<toml::Value>,
-    damping_ratio: Option<f64>,
-    damping: Option<toml::Value>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawCollector {
-    mass: Option<toml::Value>,
-    weight: Option<toml::Value>,
-    weight_fraction_on_rails: Option<f64>,
-    brushes: Option<String>,
-    preload: Option<toml::Value>,
-    brush_mass: Option<toml::Value>,
-    vehicle_damping: Option<toml::Value>,
-    initial: Option<toml::Value>,
-    spring_rate: Option<toml::Value>,
-    damping_ratio: Option<f64>,
-    damping: Option<toml::Value>,
-    #[serde(default)]
-    upper: RawBrush,
-    #[serde(default)]
-    lower: RawBrush,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawRail {
-    natural_frequency: Option<toml::Value>,
-    mass_per_length: Option<toml::Value>,
-    damping_ratio: Option<f64>,
-    initial_modes: Option<Vec<toml::Value>>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawRails {
-    span: Option<toml::Value>,
-    modes: Option<i64>,
-    gravity: Option<bool>,
-    initial: Option<String>,
-    natural_frequency: Option<toml::Value>,
-    mass_per_length: Option<toml::Value>,
-    damping_ratio: Option<f64>,
-    #[serde(default)]
-    upper: RawRail,
-    #[serde(default)]
-    lower: RawRail,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawModel {
-    convective_term: Option<bool>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawIntegrator {
-    step: Option<toml::Value>,
-    substeps: Option<i64>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawRun {
-    speed: Option<toml::Value>,
-    profile: Option<String>,
-    duration: Option<toml::Value>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawSweep {
-    from: Option<toml::Value>,
-    to: Option<toml::Value>,
-    step: Option<toml::Value>,
-    duration: Option<toml::Value>,
-    window: Option<toml::Value>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawIds {
-    plant_forces: Option<i64>,
-    plant_motion: Option<i64>,
-    plant_rails: Option<i64>,
-    plant_status: Option<i64>,
-    damper_command: Option<i64>,
-    speed_command: Option<i64>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawActuator {
-    max_force: Option<toml::Value>,
-    rate_limit: Option<toml::Value>,
-    lag: Option<toml::Value>,
-    delay: Option<toml::Value>,
-    max_coefficient: Option<toml::Value>,
-    command_force_limit: Option<toml::Value>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawHil {
-    rate: Option<toml::Value>,
-    interface: Option<String>,
-    bitrate_bit_per_s: Option<i64>,
-    can_fd: Option<bool>,
-    data_bitrate_bit_per_s: Option<i64>,
-    status_every_ticks: Option<i64>,
-    watchdog: Option<toml::Value>,
-    resync_commands: Option<i64>,
-    speed_source: Option<String>,
-    overrun_policy: Option<String>,
-    overrun_fault_count: Option<i64>,
-    overrun_window: Option<toml::Value>,
-    fifo_priority: Option<i64>,
-    mlockall: Option<bool>,
-    cpu: Option<i64>,
-    telemetry_capacity: Option<i64>,
-    #[serde(default)]
-    ids: RawIds,
-    #[serde(default)]
-    actuator: RawActuator,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawConfig {
-    description: Option<String>,
-    #[serde(default)]
-    collector: RawCollector,
-    #[serde(default)]
-    rails: RawRails,
-    #[serde(default)]
-    model: RawModel,
-    #[serde(default)]
-    integrator: RawIntegrator,
-    #[serde(default)]
-    run: RawRun,
-    #[serde(default)]
-    sweep: RawSweep,
-    #[serde(default)]
-    hil: RawHil,
-}
-
-/// Where a single simulation's speed comes from.
-#[derive(Clone, Debug, PartialEq)]
-pub enum SpeedSource {
-    /// A constant speed, m/s.
-    Constant(f64),
-    /// A speed profile file (time, speed), relative to the config file's folder.
-    Profile(PathBuf),
-}
-
-/// Settings of a single `simulate` run.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RunParams {
-    /// The speed source.
-    pub speed: SpeedSource,
-    /// Simulated duration, s; `None` means the profile's length.
-    pub duration: Option<f64>,
-}
-
-/// Settings of a speed sweep (figs 9–11).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SweepParams {
-    /// Lowest speed, m/s.
-    pub from: f64,
-    /// Highest speed, m/s.
-    pub to: f64,
-    /// Speed increment, m/s.
-    pub step: f64,
-    /// Simulated time per speed, s.
-    pub duration: f64,
-    /// Final window over which amplitudes are measured, s.
-    pub window: f64,
-}
-
-impl SweepParams {
-    /// The speed grid, from `from` to `to` inclusive.
-    pub fn speeds(&self) -> Vec<f64> {
-        let n = ((self.to - self.from) / self.step + 1e-9).floor() as usize + 1;
-        (0..n).map(|k| self.from + k as f64 * self.step).collect()
-    }
-}
-
-/// A validated configuration.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Config {
-    /// The file it came from.
-    pub source: PathBuf,
-    /// Free text from the file.
-    pub description: String,
-    /// Physical model.
-    pub model: ModelParams,
-    /// Step sizes.
-    pub integration: IntegrationParameters,
-    /// Single run settings.
-    pub run: RunParams,
-    /// Sweep settings.
-    pub sweep: SweepParams,
-    /// Real-time HIL settings.
-    pub hil: HilConfig,
-}
-
-/// What to do when the loop misses deadlines.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum OverrunPolicy {
-    /// Count and carry on.
-    Continue,
-    /// Fault (passive damper, `State = Fault`) after `count` overruns within `window_ticks`.
-    Fault {
-        /// Overruns that trip the fault.
-        count: u32,
-        /// Window, ticks.
-        window_ticks: u64,
-    },
-}
-
-/// Validated real-time settings: the plant, the bus and the loop.
-#[derive(Clone, Debug, PartialEq)]
-pub struct HilConfig {
-    /// Plant parameters (rate, ids, watchdog, actuator, speed source).
-    pub plant: PlantParams,
-    /// The plant step: one tick, RK4 substeps so each is at most `integrator.step`.
-    pub integration: IntegrationParameters,
-    /// CAN interface name.
-    pub interface: String,
-    /// Bus bit rate (the nominal rate for CAN FD), bit/s.
-    pub bitrate: f64,
-    /// CAN FD with bit-rate switching at this data rate, bit/s; `None` is classical CAN.
-    pub data_bitrate: Option<f64>,
-    /// Bus load of the configuration (0..1).
-    pub bus_load: f64,
-    /// Overrun policy.
-    pub overrun: OverrunPolicy,
-    /// SCHED_FIFO priority for the loop thread, if asked.
-    pub fifo_priority: Option<i32>,
-    /// Lock memory (mlockall).
-    pub mlockall: bool,
-    /// Pin the loop thread to this CPU.
-    pub cpu: Option<usize>,
-    /// Telemetry channel capacity, records.
-    pub telemetry_capacity: usize,
-}
-
-/// `1000000 bit/s`, or `CAN FD 1000000/2000000 bit/s`.
-pub fn describe_bitrate(bitrate: f64, data_bitrate: Option<f64>) -> String {
-    match data_bitrate {
-        None => format!("{bitrate} bit/s"),
-        Some(d) => format!("CAN FD {bitrate}/{d} bit/s"),
-    }
-}
-
-/// Largest bus load accepted.
-pub const MAX_BUS_LOAD: f64 = 0.70;
+use crate::units::{G, Quantity, parse_quantity};
 
 /// Builds errors that carry the file name.
-struct Ctx<'a> {
-    file: &'a Path,
+pub(super) struct Ctx<'a> {
+    pub(super) file: &'a Path,
 }
 
 impl Ctx<'_> {
-    fn err(&self, key: &str, value: impl fmt::Display, problem: impl Into<String>) -> ConfigError {
+    pub(super) fn err(
+        &self,
+        key: &str,
+        value: impl fmt::Display,
+        problem: impl Into<String>,
+    ) -> ConfigError {
         ConfigError {
             file: self.file.to_path_buf(),
             key: key.to_string(),
@@ -324,7 +36,7 @@ impl Ctx<'_> {
         }
     }
 
-    fn quantity(&self, key: &str, value: &toml::Value, kind: Kind) -> Result<f64, ConfigError> {
+    fn quantity(&self, key: &str, value: &toml::Value, kind: Quantity) -> Result<f64, ConfigError> {
         match value {
             toml::Value::String(s) => {
                 parse_quantity(s, kind).map_err(|e| self.err(key, value, e.to_string()))
@@ -350,7 +62,7 @@ impl Ctx<'_> {
         &self,
         key: &str,
         value: &Option<toml::Value>,
-        kind: Kind,
+        kind: Quantity,
     ) -> Result<Option<f64>, ConfigError> {
         value
             .as_ref()
@@ -362,7 +74,7 @@ impl Ctx<'_> {
         &self,
         key: &str,
         value: &Option<toml::Value>,
-        kind: Kind,
+        kind: Quantity,
     ) -> Result<f64, ConfigError> {
         self.opt_quantity(key, value, kind)?
             .ok_or_else(|| self.err(key, "", format!("missing: give {}", kind.describe())))
@@ -411,79 +123,7 @@ pub const MAX_BRUSH_DAMPING_RATIO: f64 = 10.0;
 /// Largest rail modal damping ratio accepted (critical).
 pub const MAX_RAIL_DAMPING_RATIO: f64 = 1.0;
 
-impl Config {
-    /// Read, parse and validate a configuration file.
-    pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        Config::load_with_overrides(path, &[])
-    }
-
-    /// As [`Config::load`], with `key=value` overrides applied before validation.
-    pub fn load_with_overrides(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
-            file: path.to_path_buf(),
-            key: String::new(),
-            value: String::new(),
-            problem: format!("cannot read: {e}"),
-        })?;
-        Config::parse_with_overrides(&text, path, overrides)
-    }
-
-    /// Parse and validate TOML text; `path` names it in errors and anchors relative paths.
-    pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
-        Config::parse_with_overrides(text, path, &[])
-    }
-
-    /// Parse, apply `key=value` overrides (dotted keys, TOML values or bare strings), validate.
-    pub fn parse_with_overrides(
-        text: &str,
-        path: &Path,
-        overrides: &[String],
-    ) -> Result<Config, ConfigError> {
-        let ctx = Ctx { file: path };
-        let mut table: toml::Table = text
-            .parse()
-            .map_err(|e: toml::de::Error| ctx.err("", "", e.to_string().trim().to_string()))?;
-        for o in overrides {
-            apply_override(&mut table, o).map_err(|p| ConfigError {
-                file: PathBuf::from("<--set>"),
-                key: o.clone(),
-                value: String::new(),
-                problem: p,
-            })?;
-        }
-        let raw: RawConfig = table
-            .try_into()
-            .map_err(|e: toml::de::Error| ctx.err("", "", e.to_string().trim().to_string()))?;
-        validate(raw, &ctx)
-    }
-}
-
-/// Set a dotted key in a TOML table from `key=value`.
-fn apply_override(table: &mut toml::Table, text: &str) -> Result<(), String> {
-    let (key, value) = text
-        .split_once('=')
-        .ok_or_else(|| "expected KEY=VALUE".to_string())?;
-    let value_text = value.trim();
-    let value: toml::Value = format!("v = {value_text}")
-        .parse::<toml::Table>()
-        .ok()
-        .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| toml::Value::String(value_text.to_string()));
-    let parts: Vec<&str> = key.trim().split('.').collect();
-    let mut cur = table;
-    for part in &parts[..parts.len() - 1] {
-        let entry = cur
-            .entry(part.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        cur = entry
-            .as_table_mut()
-            .ok_or_else(|| format!("`{part}` is not a table"))?;
-    }
-    cur.insert(parts[parts.len() - 1].to_string(), value);
-    Ok(())
-}
-
-fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
+pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
     let c = &raw.collector;
     let collector_mass = match (&c.mass, &c.weight) {
         (Some(_), Some(_)) => {
@@ -494,11 +134,11 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
             ));
         }
         (Some(_), None) => {
-            let m = ctx.required("collector.mass", &c.mass, Kind::Mass)?;
+            let m = ctx.required("collector.mass", &c.mass, Quantity::Mass)?;
             ctx.positive("collector.mass", &c.mass, m)?
         }
         (None, Some(_)) => {
-            let w = ctx.required("collector.weight", &c.weight, Kind::Force)?;
+            let w = ctx.required("collector.weight", &c.weight, Quantity::Force)?;
             ctx.positive("collector.weight", &c.weight, w)? / G
         }
         (None, None) => {
@@ -525,18 +165,18 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
         }
     };
     let preload = ctx
-        .opt_quantity("collector.preload", &c.preload, Kind::Force)?
+        .opt_quantity("collector.preload", &c.preload, Quantity::Force)?
         .unwrap_or(0.0);
     ctx.non_negative("collector.preload", &c.preload, preload)?;
     let brush_mass = ctx
-        .opt_quantity("collector.brush_mass", &c.brush_mass, Kind::Mass)?
+        .opt_quantity("collector.brush_mass", &c.brush_mass, Quantity::Mass)?
         .unwrap_or(0.0);
     ctx.non_negative("collector.brush_mass", &c.brush_mass, brush_mass)?;
     let vehicle_damping = ctx
         .opt_quantity(
             "collector.vehicle_damping",
             &c.vehicle_damping,
-            Kind::DampingCoefficient,
+            Quantity::DampingCoefficient,
         )?
         .unwrap_or(0.0);
     ctx.non_negative(
@@ -548,7 +188,7 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
         None => CollectorInitial::Static,
         Some(toml::Value::String(s)) if s == "static" => CollectorInitial::Static,
         Some(v) => CollectorInitial::Displacement(
-            ctx.quantity("collector.initial", v, Kind::Length)
+            ctx.quantity("collector.initial", v, Quantity::Length)
                 .map_err(|mut e| {
                     e.problem = format!("expected \"static\" or a displacement: {}", e.problem);
                     e
@@ -568,7 +208,7 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
             Some(_) => (format!("collector.{side}.spring_rate"), &b.spring_rate),
             None => ("collector.spring_rate".to_string(), &c.spring_rate),
         };
-        let k = ctx.required(&k_key, k_raw, Kind::Stiffness)?;
+        let k = ctx.required(&k_key, k_raw, Quantity::Stiffness)?;
         let k = ctx.positive(&k_key, k_raw, k)?;
         let (ratio, coef, key) = if b.damping_ratio.is_some() || b.damping.is_some() {
             (b.damping_ratio, &b.damping, format!("collector.{side}"))
@@ -589,7 +229,7 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
             }
             (None, Some(_)) => {
                 let dk = format!("{key}.damping");
-                let d = ctx.required(&dk, coef, Kind::DampingCoefficient)?;
+                let d = ctx.required(&dk, coef, Quantity::DampingCoefficient)?;
                 ctx.non_negative(&dk, coef, d)?
             }
             (None, None) => 0.0,
@@ -601,7 +241,7 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
     }
 
     let r = &raw.rails;
-    let span = ctx.required("rails.span", &r.span, Kind::Length)?;
+    let span = ctx.required("rails.span", &r.span, Quantity::Length)?;
     let span = ctx.positive("rails.span", &r.span, span)?;
     let modes = r.modes.unwrap_or(1);
     if !(1..=MAX_MODES as i64).contains(&modes) {
@@ -631,10 +271,10 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
             &r.natural_frequency,
             "natural_frequency",
         );
-        let omega1 = ctx.required(&wk, &wr, Kind::AngularFrequency)?;
+        let omega1 = ctx.required(&wk, &wr, Quantity::AngularFrequency)?;
         let omega1 = ctx.positive(&wk, &wr, omega1)?;
         let (mk, mr) = pick(&s.mass_per_length, &r.mass_per_length, "mass_per_length");
-        let rho_a = ctx.required(&mk, &mr, Kind::MassPerLength)?;
+        let rho_a = ctx.required(&mk, &mr, Quantity::MassPerLength)?;
         let rho_a = ctx.positive(&mk, &mr, rho_a)?;
         let (xk, xi) = match s.damping_ratio {
             Some(x) => (format!("rails.{side}.damping_ratio"), x),
@@ -659,7 +299,7 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
                 ));
             }
             for (n, v) in list.iter().enumerate() {
-                given[i].push(ctx.quantity(&format!("{key}[{n}]"), v, Kind::Length)?);
+                given[i].push(ctx.quantity(&format!("{key}[{n}]"), v, Quantity::Length)?);
             }
         }
     }
@@ -686,7 +326,7 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
 
     let i = &raw.integrator;
     let dt = ctx
-        .opt_quantity("integrator.step", &i.step, Kind::Time)?
+        .opt_quantity("integrator.step", &i.step, Quantity::Time)?
         .unwrap_or(1e-4);
     let dt = ctx.positive("integrator.step", &i.step, dt)?;
     let substeps = i.substeps.unwrap_or(1);
@@ -715,7 +355,7 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
         convective_term: raw.model.convective_term.unwrap_or(false),
     };
 
-    let margin = crate::analysis::rk4_stability_margin(&model, integration.h());
+    let margin = crate::model::rk4_stability_margin(&model, integration.h());
     if margin < 1.0 {
         return Err(ctx.err(
             "integrator.step",
@@ -741,16 +381,16 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
         }
         (_, Some(p)) => {
             let base = ctx.file.parent().unwrap_or(Path::new("."));
-            SpeedSource::Profile(base.join(p))
+            RunSpeed::Profile(base.join(p))
         }
         (s, None) => {
             let v = ctx
-                .opt_quantity("run.speed", s, Kind::Speed)?
+                .opt_quantity("run.speed", s, Quantity::Speed)?
                 .unwrap_or(300.0 * crate::units::MPH);
-            SpeedSource::Constant(ctx.non_negative("run.speed", s, v)?)
+            RunSpeed::Constant(ctx.non_negative("run.speed", s, v)?)
         }
     };
-    let duration = ctx.opt_quantity("run.duration", &run.duration, Kind::Time)?;
+    let duration = ctx.opt_quantity("run.duration", &run.duration, Quantity::Time)?;
     if let Some(d) = duration {
         ctx.positive("run.duration", &run.duration, d)?;
     }
@@ -760,19 +400,19 @@ fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError> {
     let mph = crate::units::MPH;
     let sweep = SweepParams {
         from: ctx
-            .opt_quantity("sweep.from", &s.from, Kind::Speed)?
+            .opt_quantity("sweep.from", &s.from, Quantity::Speed)?
             .unwrap_or(5.0 * mph),
         to: ctx
-            .opt_quantity("sweep.to", &s.to, Kind::Speed)?
+            .opt_quantity("sweep.to", &s.to, Quantity::Speed)?
             .unwrap_or(300.0 * mph),
         step: ctx
-            .opt_quantity("sweep.step", &s.step, Kind::Speed)?
+            .opt_quantity("sweep.step", &s.step, Quantity::Speed)?
             .unwrap_or(0.5 * mph),
         duration: ctx
-            .opt_quantity("sweep.duration", &s.duration, Kind::Time)?
+            .opt_quantity("sweep.duration", &s.duration, Quantity::Time)?
             .unwrap_or(10.0),
         window: ctx
-            .opt_quantity("sweep.window", &s.window, Kind::Time)?
+            .opt_quantity("sweep.window", &s.window, Quantity::Time)?
             .unwrap_or(2.0),
     };
     validate_sweep(&sweep).map_err(|(key, problem)| ctx.err(key, "", problem))?;
@@ -818,11 +458,12 @@ fn validate_hil(
     model: &ModelParams,
     integration: IntegrationParameters,
     run: &RunParams,
-) -> Result<HilConfig, ConfigError> {
+) -> Result<HilParams, ConfigError> {
     let rate_hz = match &h.rate {
         // Hz arrive as rad/s; round away the 2π round trip.
         Some(v) => {
-            (ctx.quantity("hil.rate", v, Kind::Rate)? / std::f64::consts::TAU * 1e6).round() / 1e6
+            (ctx.quantity("hil.rate", v, Quantity::Rate)? / std::f64::consts::TAU * 1e6).round()
+                / 1e6
         }
         None => 1000.0,
     };
@@ -842,7 +483,7 @@ fn validate_hil(
         dt: period,
         substeps: substeps as u32,
     };
-    let margin = crate::analysis::rk4_stability_margin(model, hil_integration.h());
+    let margin = crate::model::rk4_stability_margin(model, hil_integration.h());
     if margin < 1.0 {
         return Err(ctx.err(
             "hil.rate",
@@ -892,13 +533,13 @@ fn validate_hil(
     }
     let speed = match h.speed_source.as_deref().unwrap_or("run") {
         "run" => match &run.speed {
-            SpeedSource::Constant(v) => crate::plant::SpeedSource::Constant(*v),
-            SpeedSource::Profile(p) => crate::plant::SpeedSource::Profile(
-                crate::profile::SpeedProfile::load(p)
+            RunSpeed::Constant(v) => PlantSpeed::Constant(*v),
+            RunSpeed::Profile(p) => PlantSpeed::Profile(
+                super::profile::load_profile(p)
                     .map_err(|e| ctx.err("run.profile", p.display(), e.to_string()))?,
             ),
         },
-        "bus" => crate::plant::SpeedSource::Bus,
+        "bus" => PlantSpeed::Bus,
         other => {
             return Err(ctx.err(
                 "hil.speed_source",
@@ -907,7 +548,7 @@ fn validate_hil(
             ));
         }
     };
-    let speed_frames = speed == crate::plant::SpeedSource::Bus;
+    let speed_frames = speed == PlantSpeed::Bus;
     let bus_load = crate::can::bus_load(
         rate_hz,
         bitrate as f64,
@@ -929,7 +570,7 @@ fn validate_hil(
         ));
     }
     let watchdog = ctx
-        .opt_quantity("hil.watchdog", &h.watchdog, Kind::Time)?
+        .opt_quantity("hil.watchdog", &h.watchdog, Quantity::Time)?
         .unwrap_or(0.010);
     ctx.positive("hil.watchdog", &h.watchdog, watchdog)?;
     let resync = h.resync_commands.unwrap_or(2);
@@ -975,28 +616,28 @@ fn validate_hil(
     let a = &h.actuator;
     let q = |key: &str,
              v: &Option<toml::Value>,
-             kind: Kind,
+             kind: Quantity,
              default: f64|
      -> Result<f64, ConfigError> {
         let full = format!("hil.actuator.{key}");
         let x = ctx.opt_quantity(&full, v, kind)?.unwrap_or(default);
         ctx.non_negative(&full, v, x)
     };
-    let actuator = crate::plant::ActuatorParams {
-        max_force: q("max_force", &a.max_force, Kind::Force, 2000.0)?,
-        rate_limit: q("rate_limit", &a.rate_limit, Kind::ForceRate, 1.0e6)?,
-        lag: q("lag", &a.lag, Kind::Time, 0.0)?,
-        delay_ticks: (q("delay", &a.delay, Kind::Time, 0.0)? * rate_hz).round() as u32,
+    let actuator = ActuatorParams {
+        max_force: q("max_force", &a.max_force, Quantity::Force, 2000.0)?,
+        rate_limit: q("rate_limit", &a.rate_limit, Quantity::ForceRate, 1.0e6)?,
+        lag: q("lag", &a.lag, Quantity::Time, 0.0)?,
+        delay_ticks: (q("delay", &a.delay, Quantity::Time, 0.0)? * rate_hz).round() as u32,
         max_coefficient: q(
             "max_coefficient",
             &a.max_coefficient,
-            Kind::DampingCoefficient,
+            Quantity::DampingCoefficient,
             65535.0,
         )?,
         command_force_limit: q(
             "command_force_limit",
             &a.command_force_limit,
-            Kind::Force,
+            Quantity::Force,
             10_000.0,
         )?,
     };
@@ -1019,7 +660,7 @@ fn validate_hil(
                 ));
             }
             let window = ctx
-                .opt_quantity("hil.overrun_window", &h.overrun_window, Kind::Time)?
+                .opt_quantity("hil.overrun_window", &h.overrun_window, Quantity::Time)?
                 .unwrap_or(1.0);
             ctx.positive("hil.overrun_window", &h.overrun_window, window)?;
             OverrunPolicy::Fault {
@@ -1053,7 +694,7 @@ fn validate_hil(
             "must be within 16..=10000000",
         ));
     }
-    Ok(HilConfig {
+    Ok(HilParams {
         plant: PlantParams {
             rate_hz,
             ids,

@@ -3,10 +3,10 @@
 
 use std::io::Write;
 
-use crate::analysis::{self, Analysis};
 use crate::model::ModelParams;
-use crate::plot;
-use crate::simulate::SweepPoint;
+use crate::offline::analysis::{self, Analysis};
+use crate::offline::window::SweepPoint;
+use crate::report::plot;
 use crate::units::{G, INCH, LBF, to_inch, to_mph};
 
 /// A parameter varied in Table 2.

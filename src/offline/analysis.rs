@@ -6,110 +6,21 @@
 
 use std::f64::consts::PI;
 
-use nalgebra::{Complex, DMatrix};
 use serde::Serialize;
 
-use crate::integrator::rk4_amplification;
-use crate::model::{LOWER, Model, ModelParams, State, StepInputs, UPPER};
+use crate::model::{LOWER, ModelParams, UPPER, frozen_frequencies};
 use crate::units::{to_inch, to_mph};
-
-fn system_matrix_n<const N: usize>(params: &ModelParams, phase: f64, speed: f64) -> DMatrix<f64> {
-    let mut p = params.clone();
-    p.modes = N;
-    let model = Model::<N>::new(
-        p,
-        crate::integrator::IntegrationParameters {
-            dt: 1e-3,
-            substeps: 1,
-        },
-    );
-    let inputs = StepInputs::passive(speed);
-    let zero = State::<N>::zeros();
-    let base = model.rates(&zero, phase, &inputs);
-    let dim = State::<N>::DIM;
-    let mut a = DMatrix::zeros(dim, dim);
-    for j in 0..dim {
-        let mut e = zero;
-        *e.component_mut(j) = 1.0;
-        let r = model.rates(&e, phase, &inputs);
-        for i in 0..dim {
-            a[(i, j)] = r.component(i) - base.component(i);
-        }
-    }
-    a
-}
-
-/// The linear system matrix `d(rates)/d(state)` at span phase `phase` (0..1) and `speed`.
-pub fn system_matrix(params: &ModelParams, phase: f64, speed: f64) -> DMatrix<f64> {
-    crate::dispatch_modes!(params.modes, system_matrix_n(params, phase, speed))
-}
-
-/// Undamped natural frequencies (rad/s, ascending) of the first-mode model frozen at `phase`.
-pub fn frozen_frequencies(params: &ModelParams, phase: f64) -> Vec<f64> {
-    let mut p = params.clone();
-    p.modes = 1;
-    p.vehicle_damping = 0.0;
-    p.convective_term = false;
-    for b in &mut p.brushes {
-        b.damping = 0.0;
-    }
-    for r in &mut p.rails {
-        r.damping_ratio = 0.0;
-    }
-    let a = system_matrix(&p, phase, 0.0);
-    let mut f: Vec<f64> = a
-        .complex_eigenvalues()
-        .iter()
-        .filter(|z| z.im > 0.0)
-        .map(|z| z.im)
-        .collect();
-    f.sort_by(f64::total_cmp);
-    f
-}
-
-/// Largest factor by which the RK4 step `h` could grow and stay stable (≥ 1 means stable).
-///
-/// Checks every eigenvalue of the linearised model at 17 span phases.
-pub fn rk4_stability_margin(params: &ModelParams, h: f64) -> f64 {
-    let mut eig: Vec<Complex<f64>> = Vec::new();
-    for k in 0..=16 {
-        let phase = k as f64 / 32.0;
-        eig.extend(
-            system_matrix(params, phase, 0.0)
-                .complex_eigenvalues()
-                .iter(),
-        );
-    }
-    let stable = |s: f64| {
-        eig.iter()
-            .all(|&l| rk4_amplification(l * (s * h)) <= 1.0 + 1e-12)
-    };
-    let (mut lo, mut hi) = (0.0, 1.0);
-    while stable(hi) && hi < 1e6 {
-        lo = hi;
-        hi *= 2.0;
-    }
-    for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
-        if stable(mid) {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    lo
-}
 
 /// A mode's frequency range over the span and the speed band it maps to (eqs 27–28).
 #[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct Band {
+pub struct SpeedBand {
     /// What mode this is: `collector`, `upper rail`, `lower rail`.
     pub mode: String,
     /// Frequency with the collector at a support, rad/s.
     pub omega_end: f64,
     /// Frequency with the collector at midspan, rad/s.
     pub omega_mid: f64,
-    /// Band of resonant speeds `v = λℓ/π`, mph (low, high).
+    /// SpeedBand of resonant speeds `v = λℓ/π`, mph (low, high).
     pub speed_mph: (f64, f64),
 }
 
@@ -159,7 +70,7 @@ pub struct Analysis {
     /// The same at the span ends, rad/s ascending.
     pub eigenvalues_span_end: Vec<f64>,
     /// Resonant speed bands (eq 28).
-    pub bands: Vec<Band>,
+    pub bands: Vec<SpeedBand>,
     /// Mathieu `a`, `b` per rail.
     pub mathieu: Vec<Mathieu>,
     /// Static first-mode sag of each rail at midspan, in.
@@ -209,7 +120,7 @@ pub fn analyze(p: &ModelParams, max_speed: f64, nominal_speed: f64) -> Analysis 
             } else {
                 (w_mid, w_end)
             };
-            Band {
+            SpeedBand {
                 mode: mode.to_string(),
                 omega_end: w_end,
                 omega_mid: w_mid,

@@ -14,9 +14,22 @@ use std::time::Duration;
 use hdrhistogram::Histogram;
 
 use crate::can::{Bus, BusError};
-use crate::config::OverrunPolicy;
+use crate::hil::plant::Plant;
 use crate::model::StepInputs;
-use crate::plant::Plant;
+
+/// What to do when the loop misses deadlines.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum OverrunPolicy {
+    /// Count and carry on.
+    Continue,
+    /// Fault (passive damper, `State = Fault`) after `count` overruns within `window_ticks`.
+    Fault {
+        /// Overruns that trip the fault.
+        count: u32,
+        /// Window, ticks.
+        window_ticks: u64,
+    },
+}
 
 /// Monotonic time in nanoseconds since an arbitrary origin.
 pub type Nanos = u64;

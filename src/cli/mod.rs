@@ -1,0 +1,139 @@
+//! The `collector-hil` command line: clap types, one function per command, exit codes.
+//! The only place that uses `anyhow`.
+
+mod args;
+mod hil;
+mod offline;
+
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+use args::*;
+
+#[derive(Parser)]
+#[command(
+    name = "collector-hil",
+    version,
+    about = "Power-rail current collector plant emulator (1972 report model)"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+    /// Log format: `auto` is journald under systemd, colour text on a terminal, plain text otherwise.
+    #[arg(long, global = true, value_enum, default_value_t = LogFormat::Auto)]
+    log_format: LogFormat,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// The report's analytic results for a config: frequencies, eigenvalues, bands, Mathieu a/b, tuned brush.
+    Analyze(AnalyzeArgs),
+    /// One run at constant speed or through a speed profile, written as a CSV time series.
+    Simulate(SimulateArgs),
+    /// Speed sweep (report figs 9–11): amplitude and dc offset versus speed, CSV and SVG.
+    Sweep(SweepArgs),
+    /// Parametric study of Table 2 (figs 12–15): resonant speed versus each parameter.
+    Study(StudyArgs),
+    /// Run the plant in real time on the configured CAN interface until SIGINT/SIGTERM.
+    Run(RunArgs),
+    /// Validate a config and print the derived figures (bus load, RK4 margin, ticks) without running.
+    CheckConfig(CheckConfigArgs),
+    /// Reference controller: skyhook damping force −c·CollectorVel over CAN.
+    Controller(ControllerArgs),
+    /// Play a speed profile CSV as SpeedCommand frames.
+    ReplayProfile(ReplayProfileArgs),
+    /// Closed-loop demo: plant + reference controller at 1 kHz through a speed profile, passive vs controlled.
+    Demo(DemoArgs),
+    /// Loop timing benchmark (cyclictest-style): wake-up latency and tick compute time.
+    BenchLoop(BenchLoopArgs),
+    /// Print the DBC of the CAN contract for a config's ids and rate (for the default
+    /// config this is hil-config/collector-hil.dbc).
+    Dbc(DbcArgs),
+    /// Reproduce the report in one go: analyze, sweeps (undamped, damped, rail damping only), study.
+    Reproduce(ReproduceArgs),
+}
+
+/// Where and how logs are written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum LogFormat {
+    /// journald when run by systemd, else text (colour only on a terminal).
+    Auto,
+    /// Human-readable lines on stderr.
+    Text,
+    /// One JSON object per line on stderr.
+    Json,
+    /// The journal's native protocol (fields, priorities), via /run/systemd/journal/socket.
+    Journald,
+}
+
+/// Install the log subscriber for `format`.
+fn init_logging(format: LogFormat) -> Result<()> {
+    use std::io::IsTerminal;
+    use tracing_subscriber::prelude::*;
+    let under_systemd = std::env::var_os("JOURNAL_STREAM").is_some();
+    let format = match format {
+        LogFormat::Auto if under_systemd => match tracing_journald::layer() {
+            Ok(layer) => {
+                tracing_subscriber::registry().with(layer).init();
+                return Ok(());
+            }
+            // The stream is still the journal: plain lines, it adds the timestamps.
+            Err(_) => LogFormat::Text,
+        },
+        LogFormat::Auto => LogFormat::Text,
+        f => f,
+    };
+    let stderr = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal());
+    match format {
+        LogFormat::Journald => {
+            let layer = tracing_journald::layer().map_err(|e| {
+                anyhow::anyhow!(
+                    "--log-format journald: cannot open the journal socket \
+                     /run/systemd/journal/socket: {e}"
+                )
+            })?;
+            tracing_subscriber::registry().with(layer).init();
+        }
+        LogFormat::Json => stderr.json().with_ansi(false).init(),
+        _ if under_systemd => stderr.without_time().init(),
+        _ => stderr.init(),
+    }
+    Ok(())
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Analyze(a) => offline::analyze(a),
+        Command::Simulate(a) => offline::simulate(a),
+        Command::Sweep(a) => offline::sweep(a),
+        Command::Study(a) => offline::study(a),
+        Command::Reproduce(a) => offline::reproduce(a),
+        Command::Run(a) => hil::run(a),
+        Command::CheckConfig(a) => hil::check_config(a),
+        Command::Controller(a) => hil::controller(a),
+        Command::ReplayProfile(a) => hil::replay_profile(a),
+        Command::Demo(a) => hil::demo(a),
+        Command::BenchLoop(a) => hil::bench_loop(a),
+        Command::Dbc(a) => hil::dbc(a),
+    }
+}
+
+/// Parse arguments, install logging, run the command; errors exit 2.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Err(e) = init_logging(cli.log_format) {
+        eprintln!("error: {e:#}");
+        return ExitCode::from(2);
+    }
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,152 @@
+//! Configuration: TOML → raw structs (serde, unknown keys refused) → validated SI parameters.
+//!
+//! Every dimensional value is a string with its unit (`"200 lbf/in"`); see
+//! [`crate::units`]. Brush and rail properties given at `[collector]` / `[rails]`
+//! apply to both sides; `[collector.upper]`, `[rails.lower]`, … override one side.
+//!
+//! May import the types it builds: `model`, `can`, `hil` (params only), `units`.
+//! Nothing below the CLI imports this layer.
+
+mod error;
+mod overrides;
+pub mod profile;
+mod raw;
+mod validate;
+
+use std::path::{Path, PathBuf};
+
+pub use error::ConfigError;
+pub use profile::{ProfileError, load_profile};
+pub use validate::{MAX_BRUSH_DAMPING_RATIO, MAX_RAIL_DAMPING_RATIO, validate_sweep};
+
+use crate::hil::HilParams;
+use crate::model::{IntegrationParameters, ModelParams};
+use overrides::apply_override;
+use raw::RawConfig;
+use validate::{Ctx, validate};
+
+/// Where a single simulation's speed comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunSpeed {
+    /// A constant speed, m/s.
+    Constant(f64),
+    /// A speed profile file (time, speed), relative to the config file's folder.
+    Profile(PathBuf),
+}
+
+/// Settings of a single `simulate` run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunParams {
+    /// The speed source.
+    pub speed: RunSpeed,
+    /// Simulated duration, s; `None` means the profile's length.
+    pub duration: Option<f64>,
+}
+
+/// Settings of a speed sweep (figs 9–11).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SweepParams {
+    /// Lowest speed, m/s.
+    pub from: f64,
+    /// Highest speed, m/s.
+    pub to: f64,
+    /// Speed increment, m/s.
+    pub step: f64,
+    /// Simulated time per speed, s.
+    pub duration: f64,
+    /// Final window over which amplitudes are measured, s.
+    pub window: f64,
+}
+
+impl SweepParams {
+    /// The speed grid, from `from` to `to` inclusive.
+    pub fn speeds(&self) -> Vec<f64> {
+        let n = ((self.to - self.from) / self.step + 1e-9).floor() as usize + 1;
+        (0..n).map(|k| self.from + k as f64 * self.step).collect()
+    }
+}
+
+/// A validated configuration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// The file it came from.
+    pub source: PathBuf,
+    /// Free text from the file.
+    pub description: String,
+    /// Physical model.
+    pub model: ModelParams,
+    /// Step sizes.
+    pub integration: IntegrationParameters,
+    /// Single run settings.
+    pub run: RunParams,
+    /// Sweep settings.
+    pub sweep: SweepParams,
+    /// Real-time HIL settings.
+    pub hil: HilParams,
+}
+
+/// `1000000 bit/s`, or `CAN FD 1000000/2000000 bit/s`.
+pub fn describe_bitrate(bitrate: f64, data_bitrate: Option<f64>) -> String {
+    match data_bitrate {
+        None => format!("{bitrate} bit/s"),
+        Some(d) => format!("CAN FD {bitrate}/{d} bit/s"),
+    }
+}
+
+/// Largest bus load accepted.
+pub const MAX_BUS_LOAD: f64 = 0.70;
+
+impl Config {
+    /// The model and real-time settings the daemon runs with.
+    pub fn setup(&self) -> crate::hil::Setup {
+        crate::hil::Setup {
+            model: self.model.clone(),
+            hil: self.hil.clone(),
+        }
+    }
+
+    /// Read, parse and validate a configuration file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        Config::load_with_overrides(path, &[])
+    }
+
+    /// As [`Config::load`], with `key=value` overrides applied before validation.
+    pub fn load_with_overrides(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: path.to_path_buf(),
+            key: String::new(),
+            value: String::new(),
+            problem: format!("cannot read: {e}"),
+        })?;
+        Config::parse_with_overrides(&text, path, overrides)
+    }
+
+    /// Parse and validate TOML text; `path` names it in errors and anchors relative paths.
+    pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
+        Config::parse_with_overrides(text, path, &[])
+    }
+
+    /// Parse, apply `key=value` overrides (dotted keys, TOML values or bare strings), validate.
+    pub fn parse_with_overrides(
+        text: &str,
+        path: &Path,
+        overrides: &[String],
+    ) -> Result<Config, ConfigError> {
+        let ctx = Ctx { file: path };
+        let mut table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| ctx.err("", "", e.to_string().trim().to_string()))?;
+        for o in overrides {
+            apply_override(&mut table, o).map_err(|p| ConfigError {
+                file: PathBuf::from("<--set>"),
+                key: o.clone(),
+                value: String::new(),
+                problem: p,
+            })?;
+        }
+        let raw: RawConfig = table
+            .try_into()
+            .map_err(|e: toml::de::Error| ctx.err("", "", e.to_string().trim().to_string()))?;
+        validate(raw, &ctx)
+    }
+}

@@ -1,0 +1,51 @@
+//! The real-time side: the plant (model + command validation, watchdog, actuator,
+//! speed source, frames), the executive that moves frames between the bus and the
+//! plant at absolute deadlines, and the daemon around it (threads, signals,
+//! systemd, telemetry, summaries).
+//!
+//! May import: `model`, `can`, `controller`, `report`, `units`. Never `config`:
+//! the values it needs arrive as [`HilParams`] and [`ModelParams`](crate::model::ModelParams).
+
+pub mod daemon;
+pub mod plant;
+pub mod rt;
+
+use crate::model::{IntegrationParameters, ModelParams};
+use plant::PlantParams;
+use rt::OverrunPolicy;
+
+/// Validated real-time settings: the plant, the bus and the loop.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HilParams {
+    /// Plant parameters (rate, ids, watchdog, actuator, speed source).
+    pub plant: PlantParams,
+    /// The plant step: one tick, RK4 substeps so each is at most `integrator.step`.
+    pub integration: IntegrationParameters,
+    /// CAN interface name.
+    pub interface: String,
+    /// Bus bit rate (the nominal rate for CAN FD), bit/s.
+    pub bitrate: f64,
+    /// CAN FD with bit-rate switching at this data rate, bit/s; `None` is classical CAN.
+    pub data_bitrate: Option<f64>,
+    /// Bus load of the configuration (0..1).
+    pub bus_load: f64,
+    /// Overrun policy.
+    pub overrun: OverrunPolicy,
+    /// SCHED_FIFO priority for the loop thread, if asked.
+    pub fifo_priority: Option<i32>,
+    /// Lock memory (mlockall).
+    pub mlockall: bool,
+    /// Pin the loop thread to this CPU.
+    pub cpu: Option<usize>,
+    /// Telemetry channel capacity, records.
+    pub telemetry_capacity: usize,
+}
+
+/// What the daemon's commands need: the model and the real-time settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Setup {
+    /// Physical model.
+    pub model: ModelParams,
+    /// Real-time settings.
+    pub hil: HilParams,
+}

@@ -1,0 +1,29 @@
+//! The collector–rail model of the 1972 report, as a pure fixed-step simulator.
+//!
+//! State: collector displacement and velocity (eq 8/20) and, for each rail, `N`
+//! modal amplitudes and velocities of the span that holds the collector (eq 18;
+//! `N = 1` gives eqs 19 and 21 term by term). All quantities SI, displacements
+//! positive downward. `step` does no I/O, reads no clock and does not allocate.
+//!
+//! Pure: nothing here does I/O, reads a clock, or allocates in a step. May import
+//! `units` only; everything else imports this.
+
+pub mod equations;
+pub mod integrator;
+pub mod lanes;
+mod linear;
+mod params;
+pub mod profile;
+mod state;
+pub mod stats;
+mod stepper;
+
+pub use equations::*;
+pub use integrator::{IntegrationParameters, OdeState, Rates, Stage, rk4_amplification, rk4_step};
+pub use lanes::{Lanes, Real};
+pub use linear::*;
+pub use params::*;
+pub use profile::SpeedProfile;
+pub use state::*;
+pub use stats::{ContactSummary, Running};
+pub use stepper::*;

@@ -1,0 +1,11 @@
+//! Offline research: the report's closed-form analysis, single runs, the batched
+//! sweep kernel and its window statistics, speed sweeps and the Table 2 study.
+//!
+//! May import: `model`, `report`, `units`. Never the real-time layers or `config`.
+
+pub mod analysis;
+pub mod batch;
+pub mod simulate;
+pub mod study;
+pub mod sweep;
+pub mod window;
