@@ -292,7 +292,7 @@ pub mod signal {
 }
 
 /// The frame ids in use (from the config).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct Ids {
     /// `PlantForces`.
     pub plant_forces: u16,

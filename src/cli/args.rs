@@ -149,9 +149,29 @@ pub struct RunArgs {
     /// Write every tick's telemetry to this CSV.
     #[arg(long)]
     pub telemetry: Option<PathBuf>,
+    /// Record the run into this folder: bus.log (candump), frames.csv, ticks.csv,
+    /// ticks.mf4, manifest.json (docs/recording.md); `collector-hil replay DIR` re-runs it.
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
     /// Stop after this many ticks.
     #[arg(long)]
     pub ticks: Option<u64>,
+}
+
+/// Arguments of `replay`.
+#[derive(Args)]
+pub struct ReplayArgs {
+    /// The recording folder (`run --record DIR`).
+    pub dir: PathBuf,
+    /// Replay against this config instead of the recorded one.
+    #[arg(long, short)]
+    pub config: Option<PathBuf>,
+    /// Override a key of the (recorded or given) config, e.g. `rails.natural_frequency="120 rad/s"`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Folder for replay.md, replay.json and the plots (default DIR/replay).
+    #[arg(long, short)]
+    pub output: Option<PathBuf>,
 }
 
 /// Arguments of `check-config`.

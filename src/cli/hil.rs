@@ -13,10 +13,14 @@ pub fn run(args: RunArgs) -> Result<()> {
         config,
         interface,
         telemetry,
+        record,
         ticks,
     } = args;
     let cfg = config.load_on(interface)?;
-    collector_hil::hil::daemon::run(&cfg.setup(), telemetry.as_deref(), ticks)?;
+    let record = record
+        .map(|dir| super::replay::record_request(&config, &cfg, dir, "run"))
+        .transpose()?;
+    collector_hil::hil::daemon::run(&cfg.setup(), telemetry.as_deref(), ticks, record)?;
     Ok(())
 }
 

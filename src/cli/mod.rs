@@ -4,6 +4,7 @@
 mod args;
 mod hil;
 mod offline;
+mod replay;
 
 use std::process::ExitCode;
 
@@ -38,6 +39,9 @@ pub enum Command {
     Study(StudyArgs),
     /// Run the plant in real time on the configured CAN interface until SIGINT/SIGTERM.
     Run(RunArgs),
+    /// Re-run a recording (`run --record DIR`) offline and compare every output frame with
+    /// it; with `--config`/`--set`, the same inputs against changed parameters, side by side.
+    Replay(ReplayArgs),
     /// Validate a config and print the derived figures (bus load, RK4 margin, ticks) without running.
     CheckConfig(CheckConfigArgs),
     /// Reference controller: skyhook damping force −c·CollectorVel over CAN.
@@ -113,6 +117,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Study(a) => offline::study(a),
         Command::Reproduce(a) => offline::reproduce(a),
         Command::Run(a) => hil::run(a),
+        Command::Replay(a) => replay::replay(a),
         Command::CheckConfig(a) => hil::check_config(a),
         Command::Controller(a) => hil::controller(a),
         Command::ReplayProfile(a) => hil::replay_profile(a),
@@ -131,6 +136,11 @@ pub fn main() -> ExitCode {
     }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        // A replay that differs is a finding, not a usage error.
+        Err(e) if e.downcast_ref::<replay::ReplayDiffers>().is_some() => {
+            eprintln!("{e:#}");
+            ExitCode::from(1)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)

@@ -26,7 +26,7 @@ use raw::RawConfig;
 use validate::{Ctx, validate};
 
 /// Where a single simulation's speed comes from.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub enum RunSpeed {
     /// A constant speed, m/s.
     Constant(f64),
@@ -35,7 +35,7 @@ pub enum RunSpeed {
 }
 
 /// Settings of a single `simulate` run.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct RunParams {
     /// The speed source.
     pub speed: RunSpeed,
@@ -44,7 +44,7 @@ pub struct RunParams {
 }
 
 /// Settings of a speed sweep (figs 9–11).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct SweepParams {
     /// Lowest speed, m/s.
     pub from: f64,
@@ -67,7 +67,7 @@ impl SweepParams {
 }
 
 /// A validated configuration.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Config {
     /// The file it came from.
     pub source: PathBuf,

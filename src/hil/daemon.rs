@@ -15,7 +15,9 @@ use crate::can::{Bus, InProcessBus, SocketCanBus};
 use crate::can::{BusError, speed_command};
 use crate::controller::SkyhookController;
 use crate::hil::plant::Plant;
-use crate::hil::rt::{self, Clock, LoopParams, MonotonicClock, TelemetryRecord, TickHook, Timing};
+use crate::hil::recording::{ConfigSource, RecordError, Recorder, RunInfo, ScenarioSource};
+use crate::hil::ring::{self, Record, RecordSink};
+use crate::hil::rt::{self, Clock, LoopParams, MonotonicClock, TickHook, Timing};
 use crate::model::SpeedProfile;
 
 /// Why a daemon command failed.
@@ -48,6 +50,9 @@ pub enum DaemonError {
     /// The signal handler could not be installed.
     #[error("installing the SIGINT/SIGTERM handler: {0}")]
     Signal(#[from] ctrlc::Error),
+    /// The recording could not be written.
+    #[error(transparent)]
+    Record(#[from] RecordError),
     /// A worker thread panicked.
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
@@ -141,63 +146,168 @@ impl TickHook for SystemdHook {
     }
 }
 
+/// What `run --record DIR` (or `test`) asks to record; the caller builds the config
+/// part (it owns the config layer).
+#[derive(Clone, Debug)]
+pub struct RecordRequest {
+    /// The recording folder.
+    pub dir: std::path::PathBuf,
+    /// The command that records (`run`, `test`).
+    pub command: String,
+    /// The configuration (file, text, overrides, resolved values).
+    pub config: ConfigSource,
+    /// The scenario, if any.
+    pub scenario: Option<ScenarioSource>,
+}
+
+/// The telemetry consumer: periodic logs and systemd STATUS, and the `--telemetry` CSV.
+struct TelemetryLog {
+    csv: Option<(std::path::PathBuf, std::io::BufWriter<std::fs::File>)>,
+    records: u64,
+    window_max: u64,
+    log_every: u64,
+    rate: f64,
+    status: Option<Notifier>,
+}
+
+impl TelemetryLog {
+    fn new(csv_path: Option<&std::path::Path>, rate: f64) -> std::io::Result<TelemetryLog> {
+        let csv = match csv_path {
+            Some(p) => {
+                let mut w = std::io::BufWriter::new(std::fs::File::create(p)?);
+                writeln!(
+                    w,
+                    "tick,latency_ns,compute_ns,speed_m_per_s,damper_force_n,collector_disp_m,brush_upper_n,brush_lower_n"
+                )?;
+                Some((p.to_path_buf(), w))
+            }
+            None => None,
+        };
+        Ok(TelemetryLog {
+            csv,
+            records: 0,
+            window_max: 0,
+            log_every: ((5.0 * rate) as u64).max(1),
+            rate,
+            status: Notifier::from_env(),
+        })
+    }
+}
+
+impl RecordSink for TelemetryLog {
+    fn record(&mut self, r: &Record) -> std::io::Result<()> {
+        let Record::Tick(r) = r else { return Ok(()) };
+        self.records += 1;
+        self.window_max = self.window_max.max(r.compute_ns);
+        if let Some((_, w)) = self.csv.as_mut() {
+            writeln!(
+                w,
+                "{},{},{},{:.4},{:.3},{:.6e},{:.2},{:.2}",
+                r.tick,
+                r.latency_ns,
+                r.compute_ns,
+                r.applied.speed,
+                r.applied.damper_force,
+                r.outputs.collector_disp,
+                r.outputs.brush_pressure[0],
+                r.outputs.brush_pressure[1]
+            )?;
+        }
+        if r.tick.is_multiple_of(self.log_every) {
+            info!(
+                tick = r.tick,
+                overruns = r.overruns,
+                compute_max_us = self.window_max as f64 / 1e3,
+                latency_us = r.latency_ns as f64 / 1e3,
+                "running"
+            );
+            if let Some(s) = &self.status {
+                s.notify(&format!(
+                    "STATUS=running at {:.0} Hz, tick {}, overruns {}",
+                    self.rate, r.tick, r.overruns
+                ));
+            }
+            self.window_max = 0;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> std::io::Result<()> {
+        if let Some((_, w)) = self.csv.as_mut() {
+            w.flush()?;
+        }
+        Ok(())
+    }
+}
+
 /// Run the plant on the configured bus until SIGINT/SIGTERM or `max_ticks`; print the summary.
+/// With `record`, the run is recorded into a folder (`hil::recording`).
 pub fn run(
     cfg: &Config,
     telemetry_csv: Option<&std::path::Path>,
     max_ticks: Option<u64>,
+    record: Option<RecordRequest>,
 ) -> Result<()> {
-    crate::dispatch_modes!(cfg.model.modes, run_n(cfg, telemetry_csv, max_ticks))
+    crate::dispatch_modes!(
+        cfg.model.modes,
+        run_n(cfg, telemetry_csv, max_ticks, record)
+    )
 }
 
 fn run_n<const N: usize>(
     cfg: &Config,
     telemetry_csv: Option<&std::path::Path>,
     max_ticks: Option<u64>,
+    record: Option<RecordRequest>,
 ) -> Result<()> {
     let h = &cfg.hil;
     let mut bus = open_bus(&h.interface, h.data_bitrate.is_some())?;
     let stop = rt::stop_on_signal()?;
-    let (tx, rx) = crossbeam_channel::bounded::<TelemetryRecord>(h.telemetry_capacity);
-    let csv_path = telemetry_csv.map(|p| p.to_path_buf());
+    // The ring: about five records a tick (one tick record, ~four frames).
+    let (mut tx, rx) = ring::ring(h.telemetry_capacity);
     let rate = h.plant.rate_hz;
-    // Telemetry and periodic logs leave the loop through the channel, on this thread.
-    let telemetry = std::thread::Builder::new().name("telemetry".into()).spawn(move || -> std::io::Result<u64> {
-        let mut csv = match csv_path {
-            Some(p) => {
-                let mut w = std::io::BufWriter::new(std::fs::File::create(p)?);
-                writeln!(w, "tick,latency_ns,compute_ns,speed_m_per_s,damper_force_n,collector_disp_m,brush_upper_n,brush_lower_n")?;
-                Some(w)
-            }
-            None => None,
-        };
-        let mut n = 0u64;
-        let mut window_max = 0u64;
-        let log_every = (5.0 * rate) as u64;
-        let status = Notifier::from_env();
-        for r in rx {
-            n += 1;
-            window_max = window_max.max(r.compute_ns);
-            if let Some(w) = csv.as_mut() {
-                writeln!(
-                    w,
-                    "{},{},{},{:.4},{:.3},{:.6e},{:.2},{:.2}",
-                    r.tick, r.latency_ns, r.compute_ns, r.applied.speed, r.applied.damper_force, r.collector_disp, r.brush_pressure[0], r.brush_pressure[1]
-                )?;
-            }
-            if r.tick.is_multiple_of(log_every) {
-                info!(tick = r.tick, overruns = r.overruns, compute_max_us = window_max as f64 / 1e3, latency_us = r.latency_ns as f64 / 1e3, "running");
-                if let Some(s) = &status {
-                    s.notify(&format!("STATUS=running at {rate:.0} Hz, tick {}, overruns {}", r.tick, r.overruns));
-                }
-                window_max = 0;
-            }
+    let period = rt::period_ns(rate);
+    let mut log = TelemetryLog::new(telemetry_csv, rate).map_err(io(format!(
+        "creating the telemetry file {}",
+        telemetry_csv
+            .map(|p| p.display().to_string())
+            .unwrap_or_default()
+    )))?;
+    let recorder = match record {
+        Some(req) => {
+            let (start_unix_ns, clock_origin_ns) = RunInfo::now_pair();
+            Some(Recorder::create(
+                &req.dir,
+                RunInfo {
+                    command: req.command,
+                    interface: h.interface.clone(),
+                    can_fd: h.data_bitrate.is_some(),
+                    rate_hz: rate,
+                    period_ns: period,
+                    clock_origin_ns,
+                    start_unix_ns,
+                    config: req.config,
+                    scenario: req.scenario,
+                    ring_capacity: tx.capacity(),
+                },
+            )?)
         }
-        if let Some(mut w) = csv {
-            w.flush()?;
-        }
-        Ok(n)
-    }).map_err(io("starting the telemetry thread"))?;
+        None => None,
+    };
+    // Telemetry, periodic logs and the recording leave the loop through the ring, on this thread.
+    let telemetry = std::thread::Builder::new()
+        .name("telemetry".into())
+        .spawn(
+            move || -> (std::io::Result<u64>, TelemetryLog, Option<Recorder>) {
+                let mut recorder = recorder;
+                let n = match recorder.as_mut() {
+                    Some(r) => ring::drain(rx, &mut [&mut log, r]),
+                    None => ring::drain(rx, &mut [&mut log]),
+                };
+                (n, log, recorder)
+            },
+        )
+        .map_err(io("starting the telemetry thread"))?;
 
     let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
     let notifier = Notifier::from_env();
@@ -212,7 +322,7 @@ fn run_n<const N: usize>(
         ping_every,
     };
     let params = LoopParams {
-        period_ns: rt::period_ns(rate),
+        period_ns: period,
         overrun: h.overrun,
         max_ticks,
     };
@@ -240,24 +350,48 @@ fn run_n<const N: usize>(
                     &mut clock,
                     params,
                     &stop,
-                    Some(&tx),
+                    Some(&mut tx),
                     &mut hook,
                 );
+                let dropped = tx.dropped();
                 drop(tx);
                 if let Some(n) = &hook.notifier {
                     n.notify("STOPPING=1");
                 }
-                r.map(|t| (t, plant))
+                (r, plant, dropped)
             })
             .map_err(io("starting the real-time loop thread"))?
     };
-    let (timing, plant) = loop_thread
+    let (result, plant, dropped) = loop_thread
         .join()
-        .map_err(|_| DaemonError::Panicked("real-time loop"))??;
-    let records = telemetry
+        .map_err(|_| DaemonError::Panicked("real-time loop"))?;
+    let (written, log, recorder) = telemetry
         .join()
-        .map_err(|_| DaemonError::Panicked("telemetry"))?
-        .map_err(io("writing telemetry"))?;
+        .map_err(|_| DaemonError::Panicked("telemetry"))?;
+    let exit_reason = match &result {
+        Err(e) => format!("bus error: {e}"),
+        Ok(_) if max_ticks.is_some_and(|m| plant.ticks() >= m) => "ticks".to_string(),
+        Ok(_) => "signal".to_string(),
+    };
+    if let Some(r) = recorder {
+        let dir = r.dir().to_path_buf();
+        let m = r.close(
+            &exit_reason,
+            result.as_ref().ok(),
+            plant.counters(),
+            dropped,
+            plant.ticks(),
+        )?;
+        println!(
+            "recording: {} ({} ticks, {} frames, {} records dropped)",
+            dir.display(),
+            m.records.ticks_written,
+            m.records.frames_written,
+            m.records.dropped.total()
+        );
+    }
+    written.map_err(io("writing telemetry"))?;
+    let timing = result?;
     let c = plant.counters();
     let [up, lo] = plant.contact_summary();
     println!(
@@ -280,10 +414,19 @@ fn run_n<const N: usize>(
     );
     println!("upper brush: {up}");
     println!("lower brush: {lo}");
-    println!(
-        "telemetry: {records} records written, {} dropped",
-        timing.telemetry_dropped
-    );
+    if let Some((path, _)) = &log.csv {
+        println!(
+            "telemetry: {} records written to {}, {} ring records dropped",
+            log.records,
+            path.display(),
+            timing.telemetry_dropped
+        );
+    } else if timing.telemetry_dropped > 0 {
+        println!(
+            "telemetry: {} ring records dropped",
+            timing.telemetry_dropped
+        );
+    }
     Ok(())
 }
 
@@ -406,12 +549,21 @@ fn demo_run<const N: usize>(
     ticks: u64,
 ) -> Result<DemoRun> {
     let h = cfg.hil.clone();
-    let (tx, rx) = crossbeam_channel::bounded::<TelemetryRecord>(h.telemetry_capacity);
+    let (mut tx, rx) = ring::ring(h.telemetry_capacity);
     let stop = Arc::new(AtomicBool::new(false));
+    /// (speed, collector displacement) per tick record.
+    struct Trace(Vec<(f64, f64)>);
+    impl RecordSink for Trace {
+        fn record(&mut self, r: &Record) -> std::io::Result<()> {
+            if let Record::Tick(t) = r {
+                self.0.push((t.applied.speed, t.outputs.collector_disp));
+            }
+            Ok(())
+        }
+    }
     let collector = std::thread::spawn(move || {
-        rx.iter()
-            .map(|r| (r.applied.speed, r.collector_disp))
-            .collect::<Vec<_>>()
+        let mut t = Trace(Vec::new());
+        ring::drain(rx, &mut [&mut t]).map(|_| t.0)
     });
     let ctl = controller_bus.map(|mut bus| {
         let stop = stop.clone();
@@ -446,7 +598,7 @@ fn demo_run<const N: usize>(
         &mut MonotonicClock,
         params,
         &stop,
-        Some(&tx),
+        Some(&mut tx),
         &mut (),
     )?;
     stop.store(true, Ordering::Relaxed);
@@ -457,7 +609,8 @@ fn demo_run<const N: usize>(
     }
     let trace = collector
         .join()
-        .map_err(|_| DaemonError::Panicked("telemetry"))?;
+        .map_err(|_| DaemonError::Panicked("telemetry"))?
+        .map_err(io("collecting the demo trace"))?;
     Ok(DemoRun {
         trace,
         contact: plant.contact_summary(),

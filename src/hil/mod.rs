@@ -8,6 +8,9 @@
 
 pub mod daemon;
 pub mod plant;
+pub mod recording;
+pub mod replay;
+pub mod ring;
 pub mod rt;
 
 use crate::model::{IntegrationParameters, ModelParams};
@@ -15,7 +18,7 @@ use plant::PlantParams;
 use rt::OverrunPolicy;
 
 /// Validated real-time settings: the plant, the bus and the loop.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct HilParams {
     /// Plant parameters (rate, ids, watchdog, actuator, speed source).
     pub plant: PlantParams,

@@ -17,7 +17,7 @@ use crate::model::{LOWER, Model, ModelParams, Outputs, StepInputs, UPPER};
 use crate::units::{KMH_PER_M_PER_S, MM_PER_M};
 
 /// The actuator between the damper command and the plant.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct ActuatorParams {
     /// Force capacity, N; larger demands saturate (counted).
     pub max_force: f64,
@@ -34,7 +34,7 @@ pub struct ActuatorParams {
 }
 
 /// Where the vehicle speed comes from.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub enum SpeedSource {
     /// Constant, m/s.
     Constant(f64),
@@ -44,8 +44,31 @@ pub enum SpeedSource {
     Bus,
 }
 
+/// A live override of the speed source (the control socket's `speed-source` / `set-speed`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum SpeedOverride {
+    /// The configured source ([`PlantParams::speed`]).
+    #[default]
+    Config,
+    /// `SpeedCommand` frames.
+    Bus,
+    /// A constant speed, m/s.
+    Constant(f64),
+}
+
+impl SpeedOverride {
+    /// 0 config, 1 bus, 2 constant (for counters).
+    pub fn code(&self) -> u64 {
+        match self {
+            SpeedOverride::Config => 0,
+            SpeedOverride::Bus => 1,
+            SpeedOverride::Constant(_) => 2,
+        }
+    }
+}
+
 /// What the plant needs beyond the model: rate, ids, watchdog, actuator, speed.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct PlantParams {
     /// Tick rate, Hz.
     pub rate_hz: f64,
@@ -150,12 +173,14 @@ pub struct Plant<const N: usize> {
     coefficient: f64,
     // Speed from the bus.
     bus_speed: f64,
+    speed_override: SpeedOverride,
     // Reported.
     counters: Counters,
     contact: [Running; 2],
     overruns: u64,
     fault: bool,
     applied: StepInputs,
+    commanded_force: f64,
 }
 
 impl<const N: usize> Plant<N> {
@@ -181,11 +206,13 @@ impl<const N: usize> Plant<N> {
             force: 0.0,
             coefficient: 0.0,
             bus_speed: 0.0,
+            speed_override: SpeedOverride::Config,
             counters: Counters::default(),
             contact: [Running::default(); 2],
             overruns: 0,
             fault: false,
             applied: StepInputs::passive(0.0),
+            commanded_force: 0.0,
         }
     }
 
@@ -280,6 +307,11 @@ impl<const N: usize> Plant<N> {
                 coefficient: 0.0,
             },
         };
+        self.commanded_force = if command.mode == MODE_FORCE {
+            command.force
+        } else {
+            0.0
+        };
         let inputs = self.actuate(command);
         self.applied = inputs;
         self.model.step(&inputs);
@@ -320,10 +352,12 @@ impl<const N: usize> Plant<N> {
         };
         self.counters.actuator_saturations += saturated as u64;
         let t = self.tick as f64 * self.dt;
-        let speed = match &self.params.speed {
-            SpeedSource::Constant(v) => *v,
-            SpeedSource::Profile(p) => p.speed_at(t),
-            SpeedSource::Bus => self.bus_speed,
+        let speed = match (self.speed_override, &self.params.speed) {
+            (SpeedOverride::Constant(v), _) => v,
+            (SpeedOverride::Bus, _) => self.bus_speed,
+            (SpeedOverride::Config, SpeedSource::Constant(v)) => *v,
+            (SpeedOverride::Config, SpeedSource::Profile(p)) => p.speed_at(t),
+            (SpeedOverride::Config, SpeedSource::Bus) => self.bus_speed,
         };
         StepInputs {
             speed,
@@ -422,6 +456,21 @@ impl<const N: usize> Plant<N> {
     /// What the actuator applied in the last tick.
     pub fn applied(&self) -> StepInputs {
         self.applied
+    }
+
+    /// Force of the command in effect in the last tick, N (0 when passive, stale or in damping mode).
+    pub fn commanded_force(&self) -> f64 {
+        self.commanded_force
+    }
+
+    /// Override the speed source from the next tick on.
+    pub fn set_speed_override(&mut self, s: SpeedOverride) {
+        self.speed_override = s;
+    }
+
+    /// The speed source override in force.
+    pub fn speed_override(&self) -> SpeedOverride {
+        self.speed_override
     }
 
     /// Event counters.

@@ -2,8 +2,8 @@
 //!
 //! The loop only moves data between the bus and the plant. Each tick: sleep to the
 //! deadline, drain received frames (non-blocking), step the plant, send its
-//! frames, record timing, push one telemetry record (dropped and counted when the
-//! channel is full). `next += period`; a missed deadline is counted as an overrun
+//! frames, record timing, push every received and sent frame and one tick record
+//! into the wait-free ring (`hil::ring`; dropped and counted when it is full). `next += period`; a missed deadline is counted as an overrun
 //! and the schedule re-phases to the next future tick, with no catch-up burst.
 //! The clock is a trait so tests run the same loop on simulated time.
 
@@ -15,10 +15,10 @@ use hdrhistogram::Histogram;
 
 use crate::can::{Bus, BusError};
 use crate::hil::plant::Plant;
-use crate::model::StepInputs;
+use crate::hil::ring::{Direction, FrameRecord, Record, RecordTx, TickOutputs, TickRecord};
 
 /// What to do when the loop misses deadlines.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub enum OverrunPolicy {
     /// Count and carry on.
     Continue,
@@ -116,25 +116,6 @@ impl Clock for SimClock {
     }
 }
 
-/// One tick's record for the telemetry thread.
-#[derive(Clone, Copy, Debug)]
-pub struct TelemetryRecord {
-    /// Plant tick.
-    pub tick: u64,
-    /// Wake-up latency, ns.
-    pub latency_ns: u64,
-    /// Compute time (read + step + write), ns.
-    pub compute_ns: u64,
-    /// What the actuator applied.
-    pub applied: StepInputs,
-    /// Collector displacement, m.
-    pub collector_disp: f64,
-    /// Brush pressures, N.
-    pub brush_pressure: [f64; 2],
-    /// Overruns so far.
-    pub overruns: u64,
-}
-
 /// Timing statistics of a run.
 #[derive(Clone, Debug)]
 pub struct Timing {
@@ -146,7 +127,7 @@ pub struct Timing {
     pub overruns: u64,
     /// Ticks skipped by re-phasing after overruns.
     pub skipped_ticks: u64,
-    /// Telemetry records dropped because the channel was full.
+    /// Telemetry records (ticks and frames) dropped because the ring was full.
     pub telemetry_dropped: u64,
     /// Frames the bus would not take (queue full).
     pub tx_dropped: u64,
@@ -227,7 +208,7 @@ pub fn run_loop<const N: usize>(
     clock: &mut dyn Clock,
     params: LoopParams,
     stop: &AtomicBool,
-    telemetry: Option<&crossbeam_channel::Sender<TelemetryRecord>>,
+    mut telemetry: Option<&mut RecordTx>,
     hook: &mut dyn TickHook,
 ) -> Result<Timing, LoopError> {
     let mut timing = Timing::new();
@@ -248,16 +229,38 @@ pub fn run_loop<const N: usize>(
         while let Some(f) = bus.try_recv()? {
             timing.rx_frames += 1;
             plant.on_frame(&f);
+            if let Some(tx) = telemetry.as_deref_mut() {
+                tx.push(Record::Frame(FrameRecord {
+                    tick: plant.ticks() + 1,
+                    time_ns: wake,
+                    dir: Direction::Rx,
+                    sent: true,
+                    frame: f,
+                }));
+            }
         }
         // update
         let frames = plant.tick();
         // write
-        for f in frames.iter() {
+        let mut sent = [true; 4];
+        for (f, ok) in frames.iter().zip(sent.iter_mut()) {
             if !bus.send(f)? {
                 timing.tx_dropped += 1;
+                *ok = false;
             }
         }
         let done = clock.now();
+        if let Some(tx) = telemetry.as_deref_mut() {
+            for (f, ok) in frames.iter().zip(sent) {
+                tx.push(Record::Frame(FrameRecord {
+                    tick: plant.ticks(),
+                    time_ns: done,
+                    dir: Direction::Tx,
+                    sent: ok,
+                    frame: *f,
+                }));
+            }
+        }
         let compute = done.saturating_sub(wake);
         timing.latency.saturating_record(latency.max(1));
         timing.compute.saturating_record(compute.max(1));
@@ -284,20 +287,22 @@ pub fn run_loop<const N: usize>(
             }
         }
         plant.set_timing(timing.overruns, fault);
-        if let Some(tx) = telemetry {
-            let o = plant.outputs();
-            let rec = TelemetryRecord {
+        if let Some(tx) = telemetry.as_deref_mut() {
+            tx.push(Record::Tick(TickRecord {
                 tick: plant.ticks(),
+                wake_ns: wake,
                 latency_ns: latency,
                 compute_ns: compute,
-                applied: plant.applied(),
-                collector_disp: o.collector_disp,
-                brush_pressure: o.brush_pressure,
                 overruns: timing.overruns,
-            };
-            if tx.try_send(rec).is_err() {
-                timing.telemetry_dropped += 1;
-            }
+                fault,
+                command_stale: plant.command_stale(),
+                commanded_force: plant.commanded_force(),
+                faults: 0,
+                applied: plant.applied(),
+                outputs: TickOutputs::from(plant.outputs()),
+                counters: *plant.counters(),
+            }));
+            timing.telemetry_dropped = tx.dropped().total();
         }
         hook.after_tick(plant.ticks(), &timing);
     }

@@ -20,7 +20,7 @@ pub enum Stage {
 }
 
 /// Step sizes for the fixed-step integrator, in one place.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct IntegrationParameters {
     /// Plant step (one call of `step`), s.
     pub dt: f64,

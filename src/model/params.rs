@@ -8,7 +8,7 @@ pub const UPPER: usize = 0;
 pub const LOWER: usize = 1;
 
 /// One rail's first-mode properties; higher modes follow from the beam theory.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct RailParams {
     /// First-mode natural frequency `ω_i1`, rad/s (mode n has `n² ω_i1`).
     pub omega1: f64,
@@ -19,7 +19,7 @@ pub struct RailParams {
 }
 
 /// The spring and damper between the collector body and one brush.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct BrushParams {
     /// Spring rate `K_i`, N/m.
     pub spring_rate: f64,
@@ -28,7 +28,7 @@ pub struct BrushParams {
 }
 
 /// How the brush preload acts on the rails (report section 3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub enum BrushArrangement {
     /// French Aerotrain: the preload pushes the rails apart (eqs 19/21 `∓P0` terms).
     SingleSided,
@@ -37,7 +37,7 @@ pub enum BrushArrangement {
 }
 
 /// What the rail modes are set to when the collector enters a span.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub enum RailInitial {
     /// Static sag under the rail's own weight (eq 11 projected on the modes).
     StaticSag,
@@ -48,7 +48,7 @@ pub enum RailInitial {
 }
 
 /// Where the collector body starts.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub enum CollectorInitial {
     /// Static equilibrium of eq 8 with the rails undeflected (span start).
     Static,
@@ -57,7 +57,7 @@ pub enum CollectorInitial {
 }
 
 /// Physical parameters of the collector and the two rails, SI.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ModelParams {
     /// Collector body mass `M_c`, kg.
     pub collector_mass: f64,

@@ -10,7 +10,7 @@
 use crate::units::{Quantity, parse_quantity};
 
 /// A piecewise-linear speed profile, SI (s, m/s).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct SpeedProfile {
     points: Vec<(f64, f64)>,
 }

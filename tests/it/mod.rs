@@ -4,6 +4,7 @@ mod dbc_contract;
 mod determinism;
 mod hil_loop;
 mod model_equations;
+mod recording;
 mod report_numbers;
 mod span_and_order;
 mod sweep_resonances;

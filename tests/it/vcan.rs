@@ -93,6 +93,18 @@ fn run_on_vcan_with(
     fd: bool,
     ticks: u64,
 ) -> (Plant<1>, VcanBench) {
+    let (plant, bench, _) = run_on_vcan_recorded(active, external, fd, ticks, None);
+    (plant, bench)
+}
+
+/// As `run_on_vcan_with`, records pushed into `telemetry` when given.
+fn run_on_vcan_recorded(
+    active: fn(u64) -> bool,
+    external: bool,
+    fd: bool,
+    ticks: u64,
+    telemetry: Option<&mut collector_hil::hil::ring::RecordTx>,
+) -> (Plant<1>, VcanBench, Timing) {
     let cfg = preset("tacrv-1972.toml", &["run.speed=\"52.5 mph\""]);
     let h = &cfg.hil;
     let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
@@ -113,17 +125,17 @@ fn run_on_vcan_with(
         overrun: h.overrun,
         max_ticks: Some(ticks),
     };
-    run_loop(
+    let timing = run_loop(
         &mut plant,
         &mut plant_bus,
         &mut clock,
         params,
         &AtomicBool::new(false),
-        None,
+        telemetry,
         &mut bench,
     )
     .unwrap();
-    (plant, bench)
+    (plant, bench, timing)
 }
 
 #[test]
@@ -183,6 +195,119 @@ fn vcan_python_cantools_controller_from_the_readme_closes_the_loop() {
     assert_eq!(c.rejected_commands(), 0, "{c:?}");
     assert_eq!(c.watchdog_fallbacks, 0, "{c:?}");
     assert!(passive.max_disp / python_run.max_disp > 5.0);
+}
+
+/// Start the README's python-can + cantools controller on vcan0 for `ticks` commands.
+fn start_python_controller(ticks: u64) -> KillOnDrop {
+    let python = std::env::var("COLLECTOR_HIL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mut controller = KillOnDrop(
+        Command::new(&python)
+            .arg(format!("{root}/scripts/python-controller.py"))
+            .args(["--channel", IFACE, "--count", &ticks.to_string()])
+            .arg("--dbc")
+            .arg(format!("{root}/hil-config/collector-hil.dbc"))
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("{python} scripts/python-controller.py: {e}")),
+    );
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(controller.0.stdout.take().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    assert!(
+        line.contains("listening"),
+        "python controller did not start (python-can and cantools installed?): {line:?}"
+    );
+    controller
+}
+
+#[test]
+#[ignore = "needs vcan0, python-can and cantools: run scripts/vcan-test"]
+fn vcan_python_controller_run_recorded_replays_byte_identical() {
+    use collector_hil::hil::recording::{self, ConfigSource, Recorder, RunInfo};
+    let ticks = 3000;
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = preset("tacrv-1972.toml", &["run.speed=\"52.5 mph\""]);
+    let (mut tx, rx) = collector_hil::hil::ring::ring(1 << 16);
+    let recorder = Recorder::create(
+        dir.path(),
+        RunInfo {
+            command: "test".into(),
+            interface: IFACE.into(),
+            can_fd: false,
+            rate_hz: cfg.hil.plant.rate_hz,
+            period_ns: period_ns(cfg.hil.plant.rate_hz),
+            clock_origin_ns: 0,
+            start_unix_ns: 1_765_000_000_000_000_000,
+            config: ConfigSource {
+                source: cfg.source.clone(),
+                text: std::fs::read_to_string(&cfg.source).unwrap(),
+                overrides: vec!["run.speed=\"52.5 mph\"".into()],
+                resolved: serde_json::to_value(&cfg).unwrap(),
+            },
+            scenario: None,
+            ring_capacity: tx.capacity(),
+        },
+    )
+    .unwrap();
+    let writer = recording::spawn(rx, recorder).unwrap();
+    let mut controller = start_python_controller(ticks);
+    let (plant, _, timing) = run_on_vcan_recorded(|_| false, true, false, ticks, Some(&mut tx));
+    let dropped = tx.dropped();
+    drop(tx);
+    assert!(controller.0.wait().unwrap().success());
+    let (n, recorder) = writer.join().unwrap();
+    n.unwrap();
+    let m = recorder
+        .close(
+            "ticks",
+            Some(&timing),
+            plant.counters(),
+            dropped,
+            plant.ticks(),
+        )
+        .unwrap();
+    assert!(m.records.complete, "{:?}", m.records);
+    let c = plant.counters();
+    assert!(c.commands_received >= ticks - 1, "{c:?}");
+    assert_eq!(c.rejected_commands(), 0, "{c:?}");
+    let rec = recording::load_recording(dir.path()).unwrap();
+    let r = collector_hil::hil::replay::replay(
+        &rec,
+        cfg.model.clone(),
+        cfg.hil.integration,
+        cfg.hil.plant.clone(),
+    )
+    .unwrap();
+    println!(
+        "vcan0 python controller: {} ticks, {} frames replayed, identical: {}",
+        r.ticks,
+        r.frames_compared,
+        r.identical()
+    );
+    assert!(r.identical(), "{:?}", r.first_difference);
+    assert_eq!(r.ticks, ticks);
+    // The python controller's commands are in the recording and drove the replay.
+    assert!(rec.ticks.iter().any(|t| t.applied_force_n.abs() > 1.0));
+    // And the candump log of a real bus reads back with python-can and cantools.
+    let python = std::env::var("COLLECTOR_HIL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let root = env!("CARGO_MANIFEST_DIR");
+    let out = Command::new(&python)
+        .arg(format!("{root}/scripts/check-recording.py"))
+        .arg(dir.path())
+        .args(["--no-mdf", "--dbc"])
+        .arg(format!("{root}/hil-config/collector-hil.dbc"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]

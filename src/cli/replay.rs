@@ -1,0 +1,109 @@
+//! `replay` and what `run --record` keeps of the config.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use collector_hil::config::Config;
+use collector_hil::hil::daemon::RecordRequest;
+use collector_hil::hil::recording::{self, ConfigSource};
+use collector_hil::hil::replay;
+
+use super::args::{ConfigArgs, ReplayArgs};
+
+/// What a recording keeps of this config: file (absolute), text, overrides, every resolved value.
+pub fn record_request(
+    args: &ConfigArgs,
+    cfg: &Config,
+    dir: PathBuf,
+    command: &str,
+) -> Result<RecordRequest> {
+    let text = std::fs::read_to_string(&args.config)
+        .with_context(|| format!("reading {}", args.config.display()))?;
+    Ok(RecordRequest {
+        dir,
+        command: command.to_string(),
+        config: ConfigSource {
+            source: std::path::absolute(&args.config).unwrap_or_else(|_| args.config.clone()),
+            text,
+            overrides: args.overrides.clone(),
+            resolved: serde_json::to_value(cfg).context("serialising the resolved config")?,
+        },
+        scenario: None,
+    })
+}
+
+/// A replay that differs from its recording where it should not (exit status 1).
+#[derive(Debug, thiserror::Error)]
+#[error("replay differs from the recording: {0}")]
+pub struct ReplayDiffers(pub String);
+
+/// The config a replay runs: `--config FILE` with `--set`, or the recorded text with the
+/// recorded overrides and then `--set`, its relative paths anchored where it was recorded.
+fn replay_config(rec: &recording::Recording, args: &ReplayArgs) -> Result<Config> {
+    let m = &rec.manifest;
+    Ok(match &args.config {
+        Some(file) => Config::load_with_overrides(file, &args.overrides)?,
+        None => {
+            let path = rec.dir.join(&m.config.file);
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let mut all = m.config.overrides.clone();
+            all.extend(args.overrides.iter().cloned());
+            Config::parse_with_overrides(&text, Path::new(&m.config.source), &all)?
+        }
+    })
+}
+
+/// `replay DIR [--config FILE] [--set KEY=VALUE]… [-o OUT]`.
+pub fn replay(args: ReplayArgs) -> Result<()> {
+    let rec = recording::load_recording(&args.dir)?;
+    let changed = args.config.is_some() || !args.overrides.is_empty();
+    let cfg = replay_config(&rec, &args)?;
+    let rate = rec.manifest.rate_hz;
+    if (cfg.hil.plant.rate_hz - rate).abs() > 1e-9 * rate {
+        anyhow::bail!(
+            "the config runs at {} Hz, the recording at {rate} Hz: replay needs the recorded rate (hil.rate)",
+            cfg.hil.plant.rate_hz
+        );
+    }
+    let result = replay::replay(
+        &rec,
+        cfg.model.clone(),
+        cfg.hil.integration,
+        cfg.hil.plant.clone(),
+    )?;
+    let out = args.output.unwrap_or_else(|| args.dir.join("replay"));
+    let (names, title) = if changed {
+        (
+            ["recorded", "what-if (changed parameters)"],
+            format!("What-if replay of {}", args.dir.display()),
+        )
+    } else {
+        (
+            ["recorded", "replayed"],
+            format!("Replay of {}", args.dir.display()),
+        )
+    };
+    let recorded = replay::recorded_trace(&rec);
+    let files = replay::write_comparison(&out, &title, names, [&recorded, &result.trace], &result)
+        .with_context(|| format!("writing the comparison to {}", out.display()))?;
+    for w in &result.warnings {
+        println!("warning: {w}");
+    }
+    match &result.first_difference {
+        None => println!(
+            "identical: {} ticks, {} frames compared byte for byte",
+            result.ticks, result.frames_compared
+        ),
+        Some(d) => println!(
+            "differs: first at {d}; {} of {} ticks differ",
+            result.ticks_differing, result.ticks
+        ),
+    }
+    println!("wrote {} in {}", files.join(", "), out.display());
+    match &result.first_difference {
+        Some(d) if !changed => Err(ReplayDiffers(d.to_string()).into()),
+        _ => Ok(()),
+    }
+}

@@ -1,0 +1,109 @@
+//! `ticks.mf4`: the per-tick signals as ASAM MDF 4, written with the `mf4-rs`
+//! crate when a recording closes (MDF needs its block links and lengths patched at
+//! the end, so a file written during the run would be unreadable after a kill;
+//! the CSV tables are the crash-safe record, the MDF is made from `ticks.csv`).
+//!
+//! One channel group `plant`, master channel `time_s` (plant time), then one
+//! 64-bit float channel per numeric column of `ticks.csv`, named as the column
+//! (the unit is in the name, as in the CSV). `tests/it/recording.rs` reads it
+//! back with Python `asammdf`.
+
+use std::path::Path;
+
+use mf4_rs::blocks::common::DataType;
+use mf4_rs::writer::MdfWriter;
+
+use super::table::{TICK_COLUMNS, TickRow};
+
+/// Columns that go into the MDF besides the master (`time_s`): every column but
+/// `tick` and `time_s` themselves. Booleans are 0/1, an empty brush damping is NaN.
+fn values(r: &TickRow) -> [f64; TICK_COLUMNS.len() - 1] {
+    let b = |x: bool| x as u8 as f64;
+    [
+        r.tick as f64,
+        r.wall_ns as f64,
+        r.latency_ns as f64,
+        r.compute_ns as f64,
+        r.overruns as f64,
+        b(r.fault),
+        b(r.command_stale),
+        r.speed_m_per_s,
+        r.commanded_force_n,
+        r.applied_force_n,
+        r.brush_damping_n_s_per_m.unwrap_or(f64::NAN),
+        r.collector_disp_m,
+        r.collector_vel_m_per_s,
+        r.collector_acc_m_per_s2,
+        r.brush_upper_n,
+        r.brush_lower_n,
+        r.rail_upper_m,
+        r.rail_lower_m,
+        r.span_phase,
+        r.position_m,
+        b(r.contact_lost),
+        r.faults as f64,
+        r.rejected_commands as f64,
+        r.commands_received as f64,
+        r.rejected_length as f64,
+        r.rejected_counter as f64,
+        r.rejected_range as f64,
+        r.rejected_not_finite as f64,
+        r.watchdog_fallbacks as f64,
+        r.actuator_saturations as f64,
+        r.encode_saturations as f64,
+        r.contact_lost_ticks as f64,
+        r.speed_rejected as f64,
+        r.unknown_frames as f64,
+    ]
+}
+
+/// The channel names in the order of [`values`].
+fn names() -> impl Iterator<Item = &'static str> {
+    TICK_COLUMNS.iter().copied().filter(|c| *c != "time_s")
+}
+
+/// Write `out` (MDF 4) from the per-tick table `ticks_csv`.
+pub fn write_from_table(ticks_csv: &Path, out: &Path) -> Result<(), String> {
+    let text =
+        std::fs::read_to_string(ticks_csv).map_err(|e| format!("{}: {e}", ticks_csv.display()))?;
+    let whole = &text[..text.rfind('\n').map_or(0, |k| k + 1)];
+    let rows: Vec<TickRow> = csv::Reader::from_reader(whole.as_bytes())
+        .deserialize()
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{}: {e}", ticks_csv.display()))?;
+    let tmp = out.with_extension("mf4.tmp");
+    write_rows(&rows, &tmp).map_err(|e| format!("writing MDF 4 with mf4-rs: {e}"))?;
+    std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))
+}
+
+fn write_rows(rows: &[TickRow], path: &Path) -> Result<(), mf4_rs::error::MdfError> {
+    let mut w = MdfWriter::new(&path.to_string_lossy())?;
+    w.init_mdf_file()?;
+    let cg = w.add_channel_group(None, |_| {})?;
+    w.set_channel_group_name(&cg, "plant")?;
+    let f64_channel = |ch: &mut mf4_rs::blocks::channel_block::ChannelBlock, name: &str| {
+        ch.data_type = DataType::FloatLE;
+        ch.bit_count = 64;
+        ch.name = Some(name.to_string());
+    };
+    let time = w.add_channel(&cg, None, |ch| f64_channel(ch, "time_s"))?;
+    w.set_time_channel(&time)?;
+    let mut prev = time;
+    for name in names() {
+        prev = w.add_channel(&cg, Some(&prev), |ch| f64_channel(ch, name))?;
+    }
+    w.start_data_block_for_cg(&cg, 0)?;
+    let mut columns: Vec<Vec<f64>> = vec![Vec::with_capacity(rows.len()); TICK_COLUMNS.len()];
+    for r in rows {
+        columns[0].push(r.time_s);
+        for (c, v) in columns[1..].iter_mut().zip(values(r)) {
+            c.push(v);
+        }
+    }
+    let slices: Vec<&[f64]> = columns.iter().map(|c| c.as_slice()).collect();
+    if !rows.is_empty() {
+        w.write_columns_f64(&cg, &slices)?;
+    }
+    w.finish_data_block(&cg)?;
+    w.finalize()
+}

@@ -1,0 +1,301 @@
+//! The per-tick table (`ticks.csv`) and the frame table (`frames.csv`) of a
+//! recording: one serde struct per row, so writing and reading share one column
+//! list. Floats are written in Rust's shortest round-trip form (ryu), so a value
+//! read back is the same `f64` the loop had — replay depends on it.
+
+use serde::{Deserialize, Serialize};
+
+use crate::can::Frame;
+use crate::hil::ring::{Direction, FrameRecord, TickRecord};
+
+/// One row of `ticks.csv`: SI units, the unit in each column name.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TickRow {
+    /// Plant tick after the step (1 for the first tick).
+    pub tick: u64,
+    /// Plant time at the end of the tick, s (= tick × period).
+    pub time_s: f64,
+    /// Loop clock at the wake-up since the recording started, ns.
+    pub wall_ns: u64,
+    /// Wake-up latency, ns.
+    pub latency_ns: u64,
+    /// Compute time (read + step + write), ns.
+    pub compute_ns: u64,
+    /// Overruns so far.
+    pub overruns: u64,
+    /// Overrun policy tripped (plant passive, `State = Fault`).
+    pub fault: bool,
+    /// Commands stale: the watchdog holds the damper passive.
+    pub command_stale: bool,
+    /// Applied vehicle speed, m/s (an input of the tick; replay feeds it back).
+    pub speed_m_per_s: f64,
+    /// Force of the command in effect, N (0 when passive, stale or in damping mode).
+    pub commanded_force_n: f64,
+    /// Applied collector–vehicle damper force (actuator output), N.
+    pub applied_force_n: f64,
+    /// Applied collector–brush damping coefficient, N·s/m (empty: passive).
+    pub brush_damping_n_s_per_m: Option<f64>,
+    /// Collector displacement, m (positive down).
+    pub collector_disp_m: f64,
+    /// Collector velocity, m/s.
+    pub collector_vel_m_per_s: f64,
+    /// Collector acceleration, m/s².
+    pub collector_acc_m_per_s2: f64,
+    /// Upper brush contact pressure, N.
+    pub brush_upper_n: f64,
+    /// Lower brush contact pressure, N.
+    pub brush_lower_n: f64,
+    /// Upper rail displacement under the collector, m.
+    pub rail_upper_m: f64,
+    /// Lower rail displacement under the collector, m.
+    pub rail_lower_m: f64,
+    /// Position within the span, 0..1.
+    pub span_phase: f64,
+    /// Vehicle position, m.
+    pub position_m: f64,
+    /// Contact lost at either brush in this tick.
+    pub contact_lost: bool,
+    /// Active fault slots (bit mask).
+    pub faults: u32,
+    /// Damper commands rejected so far (all reasons).
+    pub rejected_commands: u64,
+    /// `DamperCommand` frames received so far.
+    pub commands_received: u64,
+    /// Rejected so far: wrong length.
+    pub rejected_length: u64,
+    /// Rejected so far: counter did not advance.
+    pub rejected_counter: u64,
+    /// Rejected so far: mode or value out of range.
+    pub rejected_range: u64,
+    /// Rejected so far: NaN or infinite force.
+    pub rejected_not_finite: u64,
+    /// Watchdog fallbacks so far.
+    pub watchdog_fallbacks: u64,
+    /// Actuator saturations so far (ticks).
+    pub actuator_saturations: u64,
+    /// Output signals saturated by the codec so far.
+    pub encode_saturations: u64,
+    /// Ticks with contact lost so far.
+    pub contact_lost_ticks: u64,
+    /// `SpeedCommand` frames refused so far.
+    pub speed_rejected: u64,
+    /// Frames with ids the plant does not read, so far.
+    pub unknown_frames: u64,
+}
+
+/// The column names of `ticks.csv`, in order.
+pub const TICK_COLUMNS: [&str; 35] = [
+    "tick",
+    "time_s",
+    "wall_ns",
+    "latency_ns",
+    "compute_ns",
+    "overruns",
+    "fault",
+    "command_stale",
+    "speed_m_per_s",
+    "commanded_force_n",
+    "applied_force_n",
+    "brush_damping_n_s_per_m",
+    "collector_disp_m",
+    "collector_vel_m_per_s",
+    "collector_acc_m_per_s2",
+    "brush_upper_n",
+    "brush_lower_n",
+    "rail_upper_m",
+    "rail_lower_m",
+    "span_phase",
+    "position_m",
+    "contact_lost",
+    "faults",
+    "rejected_commands",
+    "commands_received",
+    "rejected_length",
+    "rejected_counter",
+    "rejected_range",
+    "rejected_not_finite",
+    "watchdog_fallbacks",
+    "actuator_saturations",
+    "encode_saturations",
+    "contact_lost_ticks",
+    "speed_rejected",
+    "unknown_frames",
+];
+
+impl TickRow {
+    /// The row for a tick record; `period_s` gives plant time, `origin_ns` the loop
+    /// clock at the start of the recording.
+    pub fn of(r: &TickRecord, period_s: f64, origin_ns: u64) -> TickRow {
+        let o = &r.outputs;
+        let c = &r.counters;
+        TickRow {
+            tick: r.tick,
+            time_s: r.tick as f64 * period_s,
+            wall_ns: r.wake_ns.saturating_sub(origin_ns),
+            latency_ns: r.latency_ns,
+            compute_ns: r.compute_ns,
+            overruns: r.overruns,
+            fault: r.fault,
+            command_stale: r.command_stale,
+            speed_m_per_s: r.applied.speed,
+            commanded_force_n: r.commanded_force,
+            applied_force_n: r.applied.damper_force,
+            brush_damping_n_s_per_m: r.applied.brush_damping,
+            collector_disp_m: o.collector_disp,
+            collector_vel_m_per_s: o.collector_vel,
+            collector_acc_m_per_s2: o.collector_acc,
+            brush_upper_n: o.brush_pressure[0],
+            brush_lower_n: o.brush_pressure[1],
+            rail_upper_m: o.rail_under[0],
+            rail_lower_m: o.rail_under[1],
+            span_phase: o.span_phase,
+            position_m: o.position,
+            contact_lost: o.brush_pressure[0] <= 0.0 || o.brush_pressure[1] <= 0.0,
+            faults: r.faults,
+            rejected_commands: c.rejected_commands(),
+            commands_received: c.commands_received,
+            rejected_length: c.rejected_length,
+            rejected_counter: c.rejected_counter,
+            rejected_range: c.rejected_range,
+            rejected_not_finite: c.rejected_not_finite,
+            watchdog_fallbacks: c.watchdog_fallbacks,
+            actuator_saturations: c.actuator_saturations,
+            encode_saturations: c.encode_saturations,
+            contact_lost_ticks: c.contact_lost_ticks,
+            speed_rejected: c.speed_rejected,
+            unknown_frames: c.unknown_frames,
+        }
+    }
+}
+
+/// One row of `frames.csv`: every frame the loop received or sent, with its tick.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameRow {
+    /// The tick that applied (rx) or produced (tx) the frame.
+    pub tick: u64,
+    /// Loop clock since the recording started, ns.
+    pub time_ns: u64,
+    /// `rx` or `tx`.
+    pub dir: Direction,
+    /// Standard id, hex without `0x` (as in candump).
+    pub id: String,
+    /// Data length, bytes.
+    pub len: u8,
+    /// Sent as CAN FD.
+    pub fd: bool,
+    /// `false`: a tx frame the bus would not take (dropped, counted).
+    pub sent: bool,
+    /// Payload, hex (at most the 8 bytes the loop keeps).
+    pub data: String,
+}
+
+/// The column names of `frames.csv`, in order.
+pub const FRAME_COLUMNS: [&str; 8] = ["tick", "time_ns", "dir", "id", "len", "fd", "sent", "data"];
+
+/// Uppercase hex of `bytes`, no separators.
+pub fn hex(bytes: &[u8]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::with_capacity(2 * bytes.len());
+    for b in bytes {
+        let _ = write!(s, "{b:02X}");
+    }
+    s
+}
+
+/// Bytes from hex (even length, no separators).
+pub fn unhex(s: &str) -> Option<Vec<u8>> {
+    if !s.len().is_multiple_of(2) || !s.is_ascii() {
+        return None;
+    }
+    (0..s.len())
+        .step_by(2)
+        .map(|k| u8::from_str_radix(&s[k..k + 2], 16).ok())
+        .collect()
+}
+
+impl FrameRow {
+    /// The row for a frame record (`fd`: the bus sends CAN FD).
+    pub fn of(r: &FrameRecord, fd: bool, origin_ns: u64) -> FrameRow {
+        FrameRow {
+            tick: r.tick,
+            time_ns: r.time_ns.saturating_sub(origin_ns),
+            dir: r.dir,
+            id: format!("{:03X}", r.frame.id),
+            len: r.frame.len,
+            fd: fd && r.dir == Direction::Tx,
+            sent: r.sent,
+            data: hex(r.frame.payload()),
+        }
+    }
+
+    /// The frame back, or a description of what is wrong with the row.
+    pub fn frame(&self) -> Result<Frame, String> {
+        let id = u16::from_str_radix(&self.id, 16)
+            .ok()
+            .filter(|&i| i <= 0x7FF)
+            .ok_or_else(|| format!("id `{}` is not an 11-bit hex id", self.id))?;
+        let data =
+            unhex(&self.data).ok_or_else(|| format!("data `{}` is not hex bytes", self.data))?;
+        if data.len() > 8 || data.len() != (self.len as usize).min(8) {
+            return Err(format!(
+                "data `{}` does not match len {}",
+                self.data, self.len
+            ));
+        }
+        let mut f = Frame::received(id as u32, &data);
+        f.len = self.len;
+        Ok(f)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_column_list_is_the_serialised_header() {
+        let mut w = csv::Writer::from_writer(vec![]);
+        let r = TickRecord {
+            tick: 3,
+            wake_ns: 0,
+            latency_ns: 1,
+            compute_ns: 2,
+            overruns: 0,
+            fault: false,
+            command_stale: true,
+            commanded_force: 0.0,
+            faults: 0,
+            applied: crate::model::StepInputs::passive(0.1 + 0.2),
+            outputs: Default::default(),
+            counters: Default::default(),
+        };
+        w.serialize(TickRow::of(&r, 1e-3, 0)).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(text.lines().next().unwrap(), TICK_COLUMNS.join(","));
+        // Shortest round-trip floats: 0.1 + 0.2 comes back bit for bit.
+        let mut rd = csv::Reader::from_reader(text.as_bytes());
+        let back: TickRow = rd.deserialize().next().unwrap().unwrap();
+        assert_eq!(back.speed_m_per_s.to_bits(), (0.1f64 + 0.2).to_bits());
+        assert_eq!(back, TickRow::of(&r, 1e-3, 0));
+    }
+
+    #[test]
+    fn frame_rows_round_trip() {
+        let rec = FrameRecord {
+            tick: 7,
+            time_ns: 1500,
+            dir: Direction::Rx,
+            sent: true,
+            frame: Frame::new(0x200, [1, 2, 3, 4, 5, 6, 7, 0xAB]),
+        };
+        let row = FrameRow::of(&rec, false, 500);
+        assert_eq!(row.id, "200");
+        assert_eq!(row.data, "01020304050607AB");
+        assert_eq!(row.time_ns, 1000);
+        assert_eq!(row.frame().unwrap(), rec.frame);
+        let mut w = csv::Writer::from_writer(vec![]);
+        w.serialize(&row).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(text.lines().next().unwrap(), FRAME_COLUMNS.join(","));
+    }
+}

@@ -1,0 +1,502 @@
+//! Replay: re-run the plant offline from a recording's inputs and compare its
+//! output frames with the recorded ones.
+//!
+//! The inputs of tick n are exactly what the loop gave the plant: the frames it
+//! received before the step (in order, from `frames.csv`), the speed it applied
+//! (`ticks.csv`, fed through `SpeedOverride::Constant`, so a speed profile or bus
+//! speed is reproduced bit for bit), and after the step the loop's overrun count
+//! and fault flag (`Plant::set_timing`). Every frame the plant produces is then
+//! compared byte for byte with the frame the loop recorded for that tick; the
+//! first difference is reported by tick, message and signal.
+//!
+//! With changed parameters the same inputs drive a different plant ("what if this
+//! rail were stiffer"): the commands are the recorded ones, open loop — a
+//! controller that would have reacted to the changed plant is not re-run.
+
+use std::path::Path;
+
+use crate::can::{self, Frame, Ids, MESSAGES, Message};
+use crate::hil::plant::{Counters, Plant, PlantParams, SpeedOverride};
+use crate::hil::recording::{FrameRow, Recording, TickRow};
+use crate::hil::ring::Direction;
+use crate::model::IntegrationParameters;
+use crate::model::ModelParams;
+use crate::model::stats::{ContactSummary, Running};
+
+/// Where a replay first differs from the recording.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Difference {
+    /// Plant tick.
+    pub tick: u64,
+    /// Message name (or the id in hex when it is not one of the contract's).
+    pub message: String,
+    /// The first signal whose bits differ, when both frames are the same message.
+    pub signal: Option<String>,
+    /// The recorded value (physical, with unit), or the recorded frame.
+    pub recorded: String,
+    /// The replayed value, or the replayed frame.
+    pub replayed: String,
+}
+
+impl std::fmt::Display for Difference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.signal {
+            Some(s) => write!(
+                f,
+                "tick {}: {}.{}: recorded {}, replayed {}",
+                self.tick, self.message, s, self.recorded, self.replayed
+            ),
+            None => write!(
+                f,
+                "tick {}: {}: recorded {}, replayed {}",
+                self.tick, self.message, self.recorded, self.replayed
+            ),
+        }
+    }
+}
+
+/// One tick of a replayed (or recorded) run, for statistics and plots.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct TracePoint {
+    /// Plant time, s.
+    pub time_s: f64,
+    /// Applied speed, m/s.
+    pub speed_m_per_s: f64,
+    /// Collector displacement, m.
+    pub collector_disp_m: f64,
+    /// Brush pressures (upper, lower), N.
+    pub brush_n: [f64; 2],
+    /// Applied damper force, N.
+    pub applied_force_n: f64,
+}
+
+impl TracePoint {
+    /// From a recorded tick row.
+    pub fn of_row(r: &TickRow) -> TracePoint {
+        TracePoint {
+            time_s: r.time_s,
+            speed_m_per_s: r.speed_m_per_s,
+            collector_disp_m: r.collector_disp_m,
+            brush_n: [r.brush_upper_n, r.brush_lower_n],
+            applied_force_n: r.applied_force_n,
+        }
+    }
+}
+
+/// Statistics of one run (recorded or replayed).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RunStats {
+    /// Ticks.
+    pub ticks: u64,
+    /// Largest |collector displacement|, m.
+    pub max_abs_collector_disp_m: f64,
+    /// Half peak-to-peak of the collector displacement, m.
+    pub collector_osc_m: f64,
+    /// Contact-force statistics (upper, lower).
+    pub contact: [ContactSummary; 2],
+    /// Largest |applied damper force|, N.
+    pub max_abs_applied_force_n: f64,
+}
+
+impl RunStats {
+    /// Statistics of a trace.
+    pub fn of(trace: &[TracePoint]) -> RunStats {
+        let mut disp = Running::default();
+        let mut brush = [Running::default(); 2];
+        let mut force = 0.0f64;
+        for p in trace {
+            disp.push(p.collector_disp_m);
+            brush[0].push(p.brush_n[0]);
+            brush[1].push(p.brush_n[1]);
+            force = force.max(p.applied_force_n.abs());
+        }
+        RunStats {
+            ticks: trace.len() as u64,
+            max_abs_collector_disp_m: if trace.is_empty() {
+                0.0
+            } else {
+                disp.max().abs().max(disp.min().abs())
+            },
+            collector_osc_m: if trace.is_empty() {
+                0.0
+            } else {
+                disp.half_range()
+            },
+            contact: [brush[0].contact_summary(), brush[1].contact_summary()],
+            max_abs_applied_force_n: force,
+        }
+    }
+}
+
+/// What a replay found.
+#[derive(Clone, Debug)]
+pub struct ReplayResult {
+    /// Ticks replayed.
+    pub ticks: u64,
+    /// Recorded plant frames compared.
+    pub frames_compared: u64,
+    /// The first difference (`None`: every frame identical).
+    pub first_difference: Option<Difference>,
+    /// Ticks with at least one differing frame.
+    pub ticks_differing: u64,
+    /// The replayed run, tick by tick.
+    pub trace: Vec<TracePoint>,
+    /// The replayed plant's counters at the end.
+    pub counters: Counters,
+    /// Things the reader should know (dropped records, a cut-short recording, …).
+    pub warnings: Vec<String>,
+}
+
+impl ReplayResult {
+    /// Every compared frame identical.
+    pub fn identical(&self) -> bool {
+        self.first_difference.is_none()
+    }
+}
+
+/// A recording that cannot be replayed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// A frame row does not parse (the loader checks them, so only a hand-edited table).
+    #[error("{file}: frame row for tick {tick}: {problem}")]
+    Frame {
+        /// The file.
+        file: String,
+        /// Tick of the row.
+        tick: u64,
+        /// What is wrong.
+        problem: String,
+    },
+    /// Nothing to replay.
+    #[error("{0}: the recording has no ticks")]
+    Empty(String),
+}
+
+fn message_of(ids: &Ids, id: u16) -> Option<&'static Message> {
+    MESSAGES.iter().find(|m| ids.of(m.name) == Some(id))
+}
+
+fn show(v: f64, unit: &str) -> String {
+    if unit.is_empty() {
+        format!("{v}")
+    } else {
+        format!("{v} {unit}")
+    }
+}
+
+/// Describe how `replayed` differs from `recorded` (same position in tick `tick`).
+fn difference(
+    ids: &Ids,
+    tick: u64,
+    recorded: Option<&Frame>,
+    replayed: Option<&Frame>,
+) -> Difference {
+    let name = |f: &Frame| {
+        message_of(ids, f.id)
+            .map(|m| m.name.to_string())
+            .unwrap_or_else(|| format!("0x{:03X}", f.id))
+    };
+    match (recorded, replayed) {
+        (Some(a), Some(b)) if a.id == b.id => {
+            let m = message_of(ids, a.id);
+            let signal = m.and_then(|m| {
+                m.signals.iter().find(|s| {
+                    can::decode(s, &a.data).to_bits() != can::decode(s, &b.data).to_bits()
+                })
+            });
+            match signal {
+                Some(s) if a.len == b.len => Difference {
+                    tick,
+                    message: name(a),
+                    signal: Some(s.name.to_string()),
+                    recorded: show(can::decode(s, &a.data), s.unit),
+                    replayed: show(can::decode(s, &b.data), s.unit),
+                },
+                _ => Difference {
+                    tick,
+                    message: name(a),
+                    signal: None,
+                    recorded: a.to_string(),
+                    replayed: b.to_string(),
+                },
+            }
+        }
+        (a, b) => Difference {
+            tick,
+            message: a.or(b).map(name).unwrap_or_default(),
+            signal: None,
+            recorded: a
+                .map(|f| f.to_string())
+                .unwrap_or_else(|| "no frame".into()),
+            replayed: b
+                .map(|f| f.to_string())
+                .unwrap_or_else(|| "no frame".into()),
+        },
+    }
+}
+
+/// Replay `rec` through a plant built from `model`, `integration` and `plant`
+/// (the recording's own config, or a changed one).
+pub fn replay(
+    rec: &Recording,
+    model: ModelParams,
+    integration: IntegrationParameters,
+    plant: PlantParams,
+) -> Result<ReplayResult, ReplayError> {
+    crate::dispatch_modes!(model.modes, replay_n(rec, model, integration, plant))
+}
+
+fn replay_n<const N: usize>(
+    rec: &Recording,
+    model: ModelParams,
+    integration: IntegrationParameters,
+    params: PlantParams,
+) -> Result<ReplayResult, ReplayError> {
+    let frames_file = rec.dir.join(crate::hil::recording::files::FRAMES);
+    let Some(last) = rec.ticks.last().map(|r| r.tick) else {
+        return Err(ReplayError::Empty(rec.dir.display().to_string()));
+    };
+    let mut warnings = Vec::new();
+    let m = &rec.manifest;
+    if m.records.dropped.total() > 0 {
+        warnings.push(format!(
+            "the recording dropped {} tick and {} frame records (the writer fell behind): \
+             a difference may come from an input that is not in the files",
+            m.records.dropped.ticks, m.records.dropped.frames
+        ));
+    }
+    if m.exit_reason == crate::hil::recording::manifest::RUNNING {
+        warnings.push(
+            "the run did not stop cleanly (killed?): replaying the ticks on disk".to_string(),
+        );
+    }
+    let ids = params.ids;
+    let mut plant = Plant::<N>::new(model, integration, params);
+    let mut frames = rec.frames.iter().peekable();
+    let mut rows = rec.ticks.iter().peekable();
+    let parse = |r: &FrameRow| {
+        r.frame().map_err(|problem| ReplayError::Frame {
+            file: frames_file.display().to_string(),
+            tick: r.tick,
+            problem,
+        })
+    };
+    let mut result = ReplayResult {
+        ticks: 0,
+        frames_compared: 0,
+        first_difference: None,
+        ticks_differing: 0,
+        trace: Vec::with_capacity(rec.ticks.len()),
+        counters: Counters::default(),
+        warnings: Vec::new(),
+    };
+    let mut missing_rows = 0u64;
+    let mut recorded_tx: Vec<Frame> = Vec::with_capacity(8);
+    for n in 1..=last {
+        // Frames of earlier ticks (should not exist) are skipped.
+        while frames.peek().is_some_and(|f| f.tick < n) {
+            frames.next();
+        }
+        recorded_tx.clear();
+        while let Some(f) = frames.peek().filter(|f| f.tick == n) {
+            let frame = parse(f)?;
+            match f.dir {
+                Direction::Rx => plant.on_frame(&frame),
+                Direction::Tx => recorded_tx.push(frame),
+            }
+            frames.next();
+        }
+        while rows.peek().is_some_and(|r| r.tick < n) {
+            rows.next();
+        }
+        let row = rows.peek().filter(|r| r.tick == n).copied();
+        match row {
+            Some(r) => plant.set_speed_override(SpeedOverride::Constant(r.speed_m_per_s)),
+            None => {
+                missing_rows += 1;
+                plant.set_speed_override(SpeedOverride::Config);
+            }
+        }
+        let produced = plant.tick();
+        let produced: Vec<&Frame> = produced.iter().collect();
+        // Tx frames were recorded after the tick record of the same tick could be dropped;
+        // compare only where the recording has this tick's frames.
+        if !recorded_tx.is_empty() || row.is_some() {
+            let k = produced.len().max(recorded_tx.len());
+            let mut differs = false;
+            for i in 0..k {
+                let a = recorded_tx.get(i);
+                let b = produced.get(i).copied();
+                if a.is_some() {
+                    result.frames_compared += 1;
+                }
+                if a != b {
+                    differs = true;
+                    if result.first_difference.is_none() {
+                        result.first_difference = Some(difference(&ids, n, a, b));
+                    }
+                }
+            }
+            result.ticks_differing += differs as u64;
+        }
+        if let Some(r) = row {
+            plant.set_timing(r.overruns, r.fault);
+        }
+        let o = plant.outputs();
+        result.trace.push(TracePoint {
+            time_s: n as f64 * integration.dt,
+            speed_m_per_s: plant.applied().speed,
+            collector_disp_m: o.collector_disp,
+            brush_n: o.brush_pressure,
+            applied_force_n: plant.applied().damper_force,
+        });
+        result.ticks = n;
+    }
+    if missing_rows > 0 {
+        warnings.push(format!(
+            "{missing_rows} ticks have no row in ticks.csv: their speed came from the config"
+        ));
+    }
+    result.counters = *plant.counters();
+    result.warnings = warnings;
+    Ok(result)
+}
+
+/// The recorded run's trace (from `ticks.csv`).
+pub fn recorded_trace(rec: &Recording) -> Vec<TracePoint> {
+    rec.ticks.iter().map(TracePoint::of_row).collect()
+}
+
+/// Write the side-by-side comparison of two runs into `out`: `replay.md`
+/// (statistics table), `replay.json`, and SVG plots of collector displacement,
+/// brush pressures and applied force versus time.
+pub fn write_comparison(
+    out: &Path,
+    title: &str,
+    names: [&str; 2],
+    runs: [&[TracePoint]; 2],
+    result: &ReplayResult,
+) -> std::io::Result<Vec<String>> {
+    let stats = [RunStats::of(runs[0]), RunStats::of(runs[1])];
+    let mut written = Vec::new();
+    let every = (runs[0].len().max(runs[1].len()) / 4000).max(1);
+    let plot = |file: &str,
+                y_label: &str,
+                value: &dyn Fn(&TracePoint) -> f64|
+     -> std::io::Result<String> {
+        let series = names
+            .iter()
+            .zip(runs)
+            .map(|(name, t)| crate::report::plot::Series {
+                name: name.to_string(),
+                points: t
+                    .iter()
+                    .step_by(every)
+                    .map(|p| (p.time_s, value(p)))
+                    .collect(),
+                markers: false,
+            })
+            .collect();
+        let chart = crate::report::plot::Chart {
+            title: format!("{title}: {y_label}"),
+            x_label: "plant time (s)".into(),
+            y_label: y_label.into(),
+            log_y: false,
+            series,
+            bands: vec![],
+        };
+        crate::report::output::write_atomically(&out.join(file), |w| {
+            w.write_all(chart.to_svg().as_bytes())
+        })?;
+        Ok(file.to_string())
+    };
+    written.push(plot(
+        "collector_disp.svg",
+        "collector displacement (mm)",
+        &|p| p.collector_disp_m * 1e3,
+    )?);
+    written.push(plot("brush_upper.svg", "upper brush pressure (N)", &|p| {
+        p.brush_n[0]
+    })?);
+    written.push(plot("brush_lower.svg", "lower brush pressure (N)", &|p| {
+        p.brush_n[1]
+    })?);
+    written.push(plot(
+        "applied_force.svg",
+        "applied damper force (N)",
+        &|p| p.applied_force_n,
+    )?);
+    let verdict = match &result.first_difference {
+        None => format!(
+            "**identical**: {} ticks, {} frames compared byte for byte",
+            result.ticks, result.frames_compared
+        ),
+        Some(d) => format!(
+            "**differs** from the recording, first at {d} ({} of {} ticks differ)",
+            result.ticks_differing, result.ticks
+        ),
+    };
+    let mut md = format!("# {title}\n\n{verdict}\n\n");
+    for w in &result.warnings {
+        md.push_str(&format!("- warning: {w}\n"));
+    }
+    let row = |label: &str, f: &dyn Fn(&RunStats) -> String| {
+        format!("| {label} | {} | {} |\n", f(&stats[0]), f(&stats[1]))
+    };
+    md.push_str(&format!(
+        "\n| statistic | {} | {} |\n|---|---|---|\n",
+        names[0], names[1]
+    ));
+    md.push_str(&row("ticks", &|s| s.ticks.to_string()));
+    md.push_str(&row("largest collector displacement (mm)", &|s| {
+        format!("{:.3}", s.max_abs_collector_disp_m * 1e3)
+    }));
+    md.push_str(&row(
+        "collector oscillation, half peak-to-peak (mm)",
+        &|s| format!("{:.3}", s.collector_osc_m * 1e3),
+    ));
+    for (i, b) in ["upper", "lower"].iter().enumerate() {
+        md.push_str(&row(&format!("{b} brush mean / σ (N)"), &|s| {
+            format!("{:.2} / {:.2}", s.contact[i].mean_n, s.contact[i].std_n)
+        }));
+        md.push_str(&row(&format!("{b} brush min / max (N)"), &|s| {
+            format!("{:.2} / {:.2}", s.contact[i].min_n, s.contact[i].max_n)
+        }));
+        md.push_str(&row(&format!("{b} brush mean − 3σ (N)"), &|s| {
+            format!("{:.2}", s.contact[i].mean_minus_3sigma_n)
+        }));
+        md.push_str(&row(
+            &format!("{b} brush contact lost (% of ticks)"),
+            &|s| format!("{:.3}", s.contact[i].contact_lost_percent),
+        ));
+    }
+    md.push_str(&row("largest applied damper force (N)", &|s| {
+        format!("{:.1}", s.max_abs_applied_force_n)
+    }));
+    md.push('\n');
+    for f in &written {
+        md.push_str(&format!("![{f}]({f})\n"));
+    }
+    crate::report::output::write_atomically(&out.join("replay.md"), |w| {
+        w.write_all(md.as_bytes())
+    })?;
+    written.push("replay.md".into());
+    let json = serde_json::json!({
+        "identical": result.identical(),
+        "ticks": result.ticks,
+        "frames_compared": result.frames_compared,
+        "ticks_differing": result.ticks_differing,
+        "first_difference": result.first_difference,
+        "warnings": result.warnings,
+        "runs": { names[0]: stats[0], names[1]: stats[1] },
+    });
+    crate::report::output::write_atomically(&out.join("replay.json"), |w| {
+        w.write_all(
+            serde_json::to_string_pretty(&json)
+                .unwrap_or_default()
+                .as_bytes(),
+        )
+    })?;
+    written.push("replay.json".into());
+    Ok(written)
+}

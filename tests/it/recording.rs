@@ -1,0 +1,296 @@
+//! Recording and replay: a closed loop recorded through the ring replays byte for
+//! byte; a changed parameter differs and says where first; the candump log and
+//! the MDF 4 file read back with python-can, cantools and asammdf; a run stopped
+//! by SIGTERM leaves a complete recording that replays.
+
+use std::path::Path;
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use collector_hil::can::{Bus, InProcessBus};
+use collector_hil::config::Config;
+use collector_hil::controller::SkyhookController;
+use collector_hil::hil::plant::Plant;
+use collector_hil::hil::recording::{self, ConfigSource, Recorder, RunInfo};
+use collector_hil::hil::replay;
+use collector_hil::hil::ring;
+use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
+
+use super::preset;
+
+/// The reference controller on the other end of the in-process bus, one command per tick.
+struct Skyhook {
+    bus: InProcessBus,
+    controller: SkyhookController,
+    ids: collector_hil::can::Ids,
+}
+
+impl TickHook for Skyhook {
+    fn after_tick(&mut self, _: u64, _: &Timing) {
+        while let Ok(Some(f)) = self.bus.try_recv() {
+            self.controller.on_frame(&self.ids, &f);
+        }
+        self.bus.send(&self.controller.command(&self.ids)).unwrap();
+    }
+}
+
+fn config_source(cfg: &Config, overrides: &[&str]) -> ConfigSource {
+    ConfigSource {
+        source: cfg.source.clone(),
+        text: std::fs::read_to_string(&cfg.source).unwrap(),
+        overrides: overrides.iter().map(|s| s.to_string()).collect(),
+        resolved: serde_json::to_value(cfg).unwrap(),
+    }
+}
+
+/// Record `ticks` of the closed loop (skyhook over the in-process bus, simulated clock) into `dir`.
+fn record_closed_loop(name: &str, overrides: &[&str], ticks: u64, dir: &Path) -> Config {
+    let cfg = preset(name, overrides);
+    let h = &cfg.hil;
+    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
+    let mut bench = Skyhook {
+        bus: bench_bus,
+        controller: SkyhookController::new(2000.0, h.plant.actuator.max_force),
+        ids: h.plant.ids,
+    };
+    // Big enough that nothing is dropped while the writer catches up (a simulated clock
+    // runs the loop far faster than real time).
+    let (mut tx, rx) = ring::ring(64 * ticks as usize / 10 + 1024);
+    let recorder = Recorder::create(
+        dir,
+        RunInfo {
+            command: "test".into(),
+            interface: "inprocess".into(),
+            can_fd: false,
+            rate_hz: h.plant.rate_hz,
+            period_ns: period_ns(h.plant.rate_hz),
+            clock_origin_ns: 0,
+            start_unix_ns: 1_765_000_000_000_000_000,
+            config: config_source(&cfg, overrides),
+            scenario: None,
+            ring_capacity: tx.capacity(),
+        },
+    )
+    .unwrap();
+    let writer = recording::spawn(rx, recorder).unwrap();
+    let params = LoopParams {
+        period_ns: period_ns(h.plant.rate_hz),
+        overrun: h.overrun,
+        max_ticks: Some(ticks),
+    };
+    let timing = run_loop(
+        &mut plant,
+        &mut plant_bus,
+        &mut SimClock::new(|_| 20_000),
+        params,
+        &AtomicBool::new(false),
+        Some(&mut tx),
+        &mut bench,
+    )
+    .unwrap();
+    let dropped = tx.dropped();
+    drop(tx);
+    let (n, recorder) = writer.join().unwrap();
+    n.unwrap();
+    let m = recorder
+        .close(
+            "ticks",
+            Some(&timing),
+            plant.counters(),
+            dropped,
+            plant.ticks(),
+        )
+        .unwrap();
+    assert_eq!(m.records.dropped.total(), 0, "{:?}", m.records);
+    assert!(m.records.complete);
+    assert_eq!(m.records.ticks_written, ticks);
+    assert!(plant.counters().commands_received >= ticks - 1);
+    cfg
+}
+
+#[test]
+fn a_recorded_closed_loop_replays_byte_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    // The demo config: a speed profile, actuator lag, the reference controller.
+    let cfg = record_closed_loop("closed-loop-demo.toml", &[], 3000, dir.path());
+    let rec = recording::load_recording(dir.path()).unwrap();
+    assert_eq!(rec.ticks.len(), 3000);
+    // Every tick: three plant frames, a status every 10 ticks, and (from tick 2) a command.
+    let tx = rec
+        .frames
+        .iter()
+        .filter(|f| f.dir == ring::Direction::Tx)
+        .count();
+    let rx = rec
+        .frames
+        .iter()
+        .filter(|f| f.dir == ring::Direction::Rx)
+        .count();
+    assert_eq!(tx, 3000 * 3 + 300);
+    assert!(rx >= 2998, "{rx} commands recorded");
+    let r = replay::replay(
+        &rec,
+        cfg.model.clone(),
+        cfg.hil.integration,
+        cfg.hil.plant.clone(),
+    )
+    .unwrap();
+    assert!(r.identical(), "{:?}", r.first_difference);
+    assert_eq!(r.frames_compared, tx as u64);
+    assert_eq!(r.ticks, 3000);
+    // The controller acted: the damper force is not zero throughout.
+    assert!(rec.ticks.iter().any(|t| t.applied_force_n.abs() > 1.0));
+}
+
+#[test]
+fn a_replay_with_a_changed_parameter_differs_and_says_where_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = record_closed_loop("closed-loop-demo.toml", &[], 500, dir.path());
+    let rec = recording::load_recording(dir.path()).unwrap();
+    let stiffer = Config::load_with_overrides(
+        &cfg.source,
+        &["rails.natural_frequency=\"120 rad/s\"".to_string()],
+    )
+    .unwrap();
+    let r = replay::replay(
+        &rec,
+        stiffer.model.clone(),
+        stiffer.hil.integration,
+        stiffer.hil.plant.clone(),
+    )
+    .unwrap();
+    let d = r
+        .first_difference
+        .clone()
+        .expect("a stiffer rail changes the outputs");
+    // The rails move first: the first frame that can differ is tick 1's, and the signal is named.
+    assert_eq!(d.tick, 1, "{d}");
+    assert!(d.signal.is_some(), "{d}");
+    assert!(r.ticks_differing > 400, "{}", r.ticks_differing);
+    let text = d.to_string();
+    assert!(text.starts_with("tick 1: Plant"), "{text}");
+    // The side-by-side summary names both runs and the first difference.
+    let out = dir.path().join("whatif");
+    let files = replay::write_comparison(
+        &out,
+        "what if",
+        ["recorded", "stiffer rail"],
+        [&replay::recorded_trace(&rec), &r.trace],
+        &r,
+    )
+    .unwrap();
+    assert!(files.contains(&"collector_disp.svg".to_string()));
+    let md = std::fs::read_to_string(out.join("replay.md")).unwrap();
+    assert!(md.contains("**differs**") && md.contains(&text), "{md}");
+    assert!(
+        md.contains("| statistic | recorded | stiffer rail |"),
+        "{md}"
+    );
+}
+
+fn python() -> String {
+    std::env::var("COLLECTOR_HIL_PYTHON").unwrap_or_else(|_| "python3".into())
+}
+
+#[test]
+fn the_candump_log_and_the_mdf_read_back_with_python_can_cantools_and_asammdf() {
+    let dir = tempfile::tempdir().unwrap();
+    record_closed_loop("closed-loop-demo.toml", &[], 1000, dir.path());
+    let root = env!("CARGO_MANIFEST_DIR");
+    let out = Command::new(python())
+        .arg(format!("{root}/scripts/check-recording.py"))
+        .arg(dir.path())
+        .arg("--dbc")
+        .arg(format!("{root}/hil-config/collector-hil.dbc"))
+        .output()
+        .expect("python3 (pip install python-can cantools asammdf; .ci/run installs them)");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "scripts/check-recording.py: {}\n{stdout}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    // 1000 ticks × 3 frames + 100 status frames, all decoded; ~999 commands beside them.
+    assert_eq!(v["plant_frames_decoded"], 3100, "{v}");
+    assert_eq!(v["by_message"]["PlantStatus"], 100, "{v}");
+    assert!(v["bus_log_frames"].as_u64().unwrap() >= 4099, "{v}");
+    assert_eq!(v["mdf_samples"], 1000, "{v}");
+    assert_eq!(
+        v["mdf_channels"].as_u64().unwrap() as usize,
+        recording::TICK_COLUMNS.len(),
+        "{v}"
+    );
+}
+
+#[test]
+fn a_run_stopped_by_sigterm_leaves_a_complete_recording_that_replays() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec_dir = dir.path().join("rec");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_collector-hil"))
+        .args(["run", "--interface", "inprocess", "--record"])
+        .arg(&rec_dir)
+        .arg("-c")
+        .arg(format!("{root}/hil-config/closed-loop-demo.toml"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until rows are on disk (the writer flushes every 200 ms), then SIGTERM mid-run.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let rows = std::fs::read_to_string(rec_dir.join("ticks.csv"))
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if rows > 300 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "no ticks recorded within 60 s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // SAFETY: plain kill(2) on our own child.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    let status = child.wait().unwrap();
+    let mut stdout = String::new();
+    std::io::Read::read_to_string(child.stdout.as_mut().unwrap(), &mut stdout).unwrap();
+    assert!(status.success(), "run after SIGTERM: {status}\n{stdout}");
+    assert!(stdout.contains("recording:"), "{stdout}");
+    for f in ["bus.log", "frames.csv", "ticks.csv", "manifest.json"] {
+        let text = std::fs::read_to_string(rec_dir.join(f)).unwrap();
+        assert!(text.ends_with('\n'), "{f} ends in a torn line");
+    }
+    let rec = recording::load_recording(&rec_dir).unwrap();
+    let m = &rec.manifest;
+    assert_eq!(m.exit_reason, "signal");
+    assert!(m.records.complete, "{:?}", m.records);
+    assert_eq!(m.records.ticks_written, rec.ticks.len() as u64);
+    assert_eq!(m.ticks, rec.ticks.last().unwrap().tick);
+    assert!(m.stopped_utc.is_some());
+    assert!(rec_dir.join("ticks.mf4").exists());
+    let cfg = Config::load(Path::new(&m.config.source)).unwrap();
+    let r = replay::replay(
+        &rec,
+        cfg.model.clone(),
+        cfg.hil.integration,
+        cfg.hil.plant.clone(),
+    )
+    .unwrap();
+    assert!(r.identical(), "{:?}", r.first_difference);
+    assert_eq!(r.frames_compared, m.records.frames_written);
+    // And through the command line.
+    let out = Command::new(env!("CARGO_BIN_EXE_collector-hil"))
+        .arg("replay")
+        .arg(&rec_dir)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("identical:"), "{text}");
+}
