@@ -1,0 +1,139 @@
+//! The tick allocates nothing, with the recording ring attached: a counting global
+//! allocator (its own test binary, so no other test shares it) counts allocations
+//! made on the loop thread between the end of tick 10 and the end of the run.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+use collector_hil::can::{Bus, InProcessBus};
+use collector_hil::config::Config;
+use collector_hil::controller::SkyhookController;
+use collector_hil::hil::plant::Plant;
+use collector_hil::hil::ring::{self, Record, RecordSink};
+use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
+
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+struct Counting;
+
+// SAFETY: forwards to the system allocator; only counts (thread-local, no allocation).
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        let _ = ARMED.try_with(|a| {
+            if a.get() {
+                COUNT.with(|c| c.set(c.get() + 1));
+            }
+        });
+        // SAFETY: same layout contract as the caller's.
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: `p` came from `System.alloc` with `l`.
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        let _ = ARMED.try_with(|a| {
+            if a.get() {
+                COUNT.with(|c| c.set(c.get() + 1));
+            }
+        });
+        // SAFETY: as for `GlobalAlloc::realloc`.
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
+
+/// The controller on the other end, stepped after each tick; it arms the counter after
+/// tick 10 (the allocations of the loop's set-up are behind it). Its own work is
+/// not counted: it disarms while it runs.
+struct Bench {
+    bus: InProcessBus,
+    controller: SkyhookController,
+    ids: collector_hil::can::Ids,
+}
+
+impl TickHook for Bench {
+    fn after_tick(&mut self, tick: u64, _: &Timing) {
+        ARMED.with(|a| a.set(false));
+        while let Ok(Some(f)) = self.bus.try_recv() {
+            self.controller.on_frame(&self.ids, &f);
+        }
+        self.bus.send(&self.controller.command(&self.ids)).unwrap();
+        ARMED.with(|a| a.set(tick >= 10));
+    }
+}
+
+struct Count(u64);
+impl RecordSink for Count {
+    fn record(&mut self, _: &Record) -> std::io::Result<()> {
+        self.0 += 1;
+        Ok(())
+    }
+}
+
+#[test]
+fn the_tick_allocates_nothing_with_the_recording_ring_attached() {
+    // The counter counts: one armed allocation is seen.
+    ARMED.with(|a| a.set(true));
+    drop(std::hint::black_box(Vec::<u8>::with_capacity(16)));
+    ARMED.with(|a| a.set(false));
+    assert_eq!(COUNT.with(|c| c.replace(0)), 1);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/closed-loop-demo.toml");
+    let cfg = Config::load(&path).unwrap();
+    let h = &cfg.hil;
+    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
+    let mut bench = Bench {
+        bus: bench_bus,
+        controller: SkyhookController::new(2000.0, h.plant.actuator.max_force),
+        ids: h.plant.ids,
+    };
+    let ticks = 5000u64;
+    let (mut tx, rx) = ring::ring(1 << 16);
+    let consumer = std::thread::spawn(move || {
+        let mut c = Count(0);
+        ring::drain(rx, &mut [&mut c]).unwrap();
+        c.0
+    });
+    let params = LoopParams {
+        period_ns: period_ns(h.plant.rate_hz),
+        overrun: h.overrun,
+        max_ticks: Some(ticks),
+    };
+    let timing = run_loop(
+        &mut plant,
+        &mut plant_bus,
+        &mut SimClock::new(|_| 20_000),
+        params,
+        &AtomicBool::new(false),
+        Some(&mut tx),
+        &mut bench,
+    )
+    .unwrap();
+    ARMED.with(|a| a.set(false));
+    let allocations = COUNT.with(|c| c.get());
+    let dropped = tx.dropped();
+    drop(tx);
+    let records = consumer.join().unwrap();
+    // The ring did carry everything (so the pushes happened), and commands flowed.
+    assert_eq!(dropped.total(), 0);
+    assert_eq!(timing.telemetry_dropped, 0);
+    assert!(plant.counters().commands_received >= ticks - 1);
+    assert_eq!(
+        records,
+        ticks + 3 * ticks + ticks / 10 + plant.counters().commands_received
+    );
+    assert_eq!(
+        allocations,
+        0,
+        "{allocations} allocations on the loop thread in {} ticks",
+        ticks - 10
+    );
+}
