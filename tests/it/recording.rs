@@ -294,3 +294,56 @@ fn a_run_stopped_by_sigterm_leaves_a_complete_recording_that_replays() {
     );
     assert!(text.contains("identical:"), "{text}");
 }
+
+#[test]
+fn a_run_killed_with_sigkill_leaves_files_readable_up_to_the_last_flush() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec_dir = dir.path().join("rec");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_collector-hil"))
+        .args(["run", "--interface", "inprocess", "--record"])
+        .arg(&rec_dir)
+        .arg("-c")
+        .arg(format!("{root}/hil-config/closed-loop-demo.toml"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while std::fs::read_to_string(rec_dir.join("ticks.csv"))
+        .map(|t| t.lines().count())
+        .unwrap_or(0)
+        <= 300
+    {
+        assert!(Instant::now() < deadline, "no ticks recorded within 60 s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.kill().unwrap(); // SIGKILL: no handler runs
+    child.wait().unwrap();
+    for f in ["bus.log", "frames.csv", "ticks.csv", "manifest.json"] {
+        let text = std::fs::read_to_string(rec_dir.join(f)).unwrap();
+        assert!(text.ends_with('\n'), "{f} ends in a torn line");
+    }
+    let rec = recording::load_recording(&rec_dir).unwrap();
+    assert_eq!(rec.manifest.exit_reason, "running");
+    assert!(!rec.is_complete());
+    assert!(rec.ticks.len() > 300, "{} rows", rec.ticks.len());
+    let cfg = Config::load(Path::new(&rec.manifest.config.source)).unwrap();
+    let r = replay::replay(
+        &rec,
+        cfg.model.clone(),
+        cfg.hil.integration,
+        cfg.hil.plant.clone(),
+    )
+    .unwrap();
+    // Every tick on disk has its frames on disk (frames are flushed first): identical.
+    assert!(r.identical(), "{:?}", r.first_difference);
+    assert_eq!(r.ticks, rec.ticks.last().unwrap().tick);
+    assert!(
+        r.warnings
+            .iter()
+            .any(|w| w.contains("did not stop cleanly")),
+        "{:?}",
+        r.warnings
+    );
+}
