@@ -29,6 +29,32 @@ pub enum BusError {
     Disconnected,
 }
 
+impl BusError {
+    /// The OS error number behind it, if any (for counters and logs off the loop thread).
+    pub fn errno(&self) -> i32 {
+        match self {
+            BusError::Io { source, .. } => source.raw_os_error().unwrap_or(-1),
+            BusError::NotFd { .. } => libc::EINVAL,
+            BusError::Disconnected => libc::ENOTCONN,
+        }
+    }
+}
+
+/// What a bus received but did not hand to the plant, and what the kernel dropped.
+/// Every received frame is either returned by [`Bus::try_recv`] or counted here once.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct BusStats {
+    /// Extended-id (29-bit) frames: not part of the contract.
+    pub extended: u64,
+    /// Remote (RTR) frames: not part of the contract.
+    pub remote: u64,
+    /// Error frames (bus errors the controller reports: bus-off, error passive, ...).
+    pub error_frames: u64,
+    /// Frames the kernel dropped because the socket's receive queue was full
+    /// (the counter `SO_RXQ_OVFL` reports; read every few hundred ticks).
+    pub kernel_drops: u64,
+}
+
 /// A CAN bus as the real-time loop sees it: non-blocking send and receive.
 pub trait Bus: Send {
     /// Queue a frame; `Ok(false)` if the transmit queue is full (dropped, caller counts).
@@ -37,4 +63,21 @@ pub trait Bus: Send {
     fn try_recv(&mut self) -> Result<Option<Frame>, BusError>;
     /// A description for logs.
     fn describe(&self) -> String;
+    /// Received frames not handed on, and kernel drops, so far.
+    fn stats(&self) -> BusStats {
+        BusStats::default()
+    }
+    /// Refresh counters that need asking the OS (the kernel's drop count); called by the
+    /// loop every few hundred ticks, not every tick.
+    fn refresh_stats(&mut self) {}
+    /// Let only these standard ids (and error frames) through, in the kernel where the
+    /// bus can (SocketCAN `CAN_RAW_FILTER`), so foreign traffic costs the loop nothing.
+    fn set_receive_filter(&mut self, _ids: &[u16]) -> Result<(), BusError> {
+        Ok(())
+    }
+    /// Open the bus again after an error (same interface, same filter). Called by the
+    /// loop with backoff while the bus is down; a bus that cannot be reopened says so.
+    fn reopen(&mut self) -> Result<(), BusError> {
+        Err(BusError::Disconnected)
+    }
 }

@@ -234,6 +234,9 @@ pub const MODE_DAMPING: u8 = 2;
 pub const STATE_RUNNING: u8 = 1;
 /// Fault (overrun policy tripped).
 pub const STATE_FAULT: u8 = 2;
+/// The bus failed (error on send or receive): passive, reopening the interface with
+/// backoff; back to `Running` once it is open again.
+pub const STATE_BUS_DOWN: u8 = 3;
 
 /// Signals by name, as typed constants (never `signals[k]` elsewhere).
 pub mod signal {

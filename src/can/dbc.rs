@@ -30,7 +30,8 @@ fn comment(name: &str) -> &'static str {
             "Rail displacement under the collector, position within the span, vehicle speed, every tick."
         }
         "PlantStatus" => {
-            "Plant state, fault bits and counters, every status interval (see the file comment)."
+            "Plant state, fault bits and counters, every status interval (see the file comment); \
+             the 16-bit counters Overruns, RejectedCommands and ContactLostTicks wrap modulo 65536."
         }
         "DamperCommand" => {
             "Active damper command from the controller under test; Counter must advance by 1 each frame."
@@ -137,7 +138,7 @@ pub fn dbc_text(layout: &Layout) -> String {
     );
     let _ = writeln!(
         s,
-        "VAL_ {} State 0 \"Init\" 1 \"Running\" 2 \"Fault\" ;",
+        "VAL_ {} State 0 \"Init\" 1 \"Running\" 2 \"Fault\" 3 \"BusDown\" ;",
         layout.id(&PLANT_STATUS)
     );
     for m in MESSAGES.iter() {

@@ -13,7 +13,7 @@ mod inprocess;
 mod load;
 mod socketcan;
 
-pub use bus::{Bus, BusError};
+pub use bus::{Bus, BusError, BusStats};
 pub use codec::*;
 pub use contract::*;
 pub use frame::Frame;

@@ -1,12 +1,22 @@
 //! Linux SocketCAN (classical, or CAN FD with bit-rate switching).
 
-use super::bus::{Bus, BusError};
+use super::bus::{Bus, BusError, BusStats};
 use super::frame::Frame;
+
+/// Most ids a receive filter holds (the contract's controller-sent messages, with room).
+const MAX_FILTER_IDS: usize = 8;
 
 /// A Linux SocketCAN raw socket (classical CAN), non-blocking.
 pub struct SocketCanBus {
     socket: Socket,
     interface: String,
+    fd: bool,
+    /// The kernel receive filter (standard ids); `None`: everything is received.
+    filter: Option<([u16; MAX_FILTER_IDS], usize)>,
+    stats: BusStats,
+    /// The kernel's drop count when this socket was opened: drops of earlier sockets
+    /// (before a reopen) are kept in `stats.kernel_drops`.
+    drops_base: u64,
 }
 
 /// A classical socket, or a CAN FD one that sends with bit-rate switching.
@@ -60,7 +70,67 @@ impl SocketCanBus {
         Ok(SocketCanBus {
             socket,
             interface: interface.to_string(),
+            fd,
+            filter: None,
+            stats: BusStats::default(),
+            drops_base: 0,
         })
+    }
+
+    fn apply_filter(&self) -> std::io::Result<()> {
+        use socketcan::{CanFilter, SocketOptions};
+        let Some((ids, n)) = self.filter else {
+            return Ok(());
+        };
+        // Standard data and remote frames with exactly these ids: the mask covers the
+        // 11 id bits and the extended flag (so a 29-bit id never matches), not the RTR flag
+        // (so a remote frame with a command id is received and counted as remote).
+        let mask = libc::CAN_SFF_MASK | libc::CAN_EFF_FLAG;
+        let filters: Vec<CanFilter> = ids[..n]
+            .iter()
+            .map(|&id| CanFilter::new(id as u32, mask))
+            .collect();
+        match &self.socket {
+            Socket::Classical(s) => {
+                s.set_filters(&filters)?;
+                s.set_error_filter_accept_all()?;
+            }
+            Socket::Fd(s) => {
+                s.set_filters(&filters)?;
+                s.set_error_filter_accept_all()?;
+            }
+        }
+        Ok(())
+    }
+
+    fn raw_fd(&self) -> std::os::fd::RawFd {
+        use std::os::fd::AsRawFd;
+        match &self.socket {
+            Socket::Classical(s) => s.as_raw_fd(),
+            Socket::Fd(s) => s.as_raw_fd(),
+        }
+    }
+
+    /// The kernel's count of frames dropped on this socket (`sk_drops`, the counter
+    /// `SO_RXQ_OVFL` reports with each frame), read with `getsockopt(SO_MEMINFO)`.
+    fn kernel_drops(&self) -> Option<u64> {
+        // <asm-generic/socket.h> (x86, arm, riscv); SK_MEMINFO_DROPS is the last of 9 u32s.
+        const SO_MEMINFO: libc::c_int = 55;
+        const SK_MEMINFO_VARS: usize = 9;
+        const SK_MEMINFO_DROPS: usize = libc::SK_MEMINFO_DROPS as usize;
+        let mut info = [0u32; SK_MEMINFO_VARS];
+        let mut len = std::mem::size_of_val(&info) as libc::socklen_t;
+        // SAFETY: getsockopt writes at most `len` bytes into `info`, a plain u32 array.
+        let r = unsafe {
+            libc::getsockopt(
+                self.raw_fd(),
+                libc::SOL_SOCKET,
+                SO_MEMINFO,
+                info.as_mut_ptr().cast(),
+                &mut len,
+            )
+        };
+        (r == 0 && len as usize > SK_MEMINFO_DROPS * 4).then(|| info[SK_MEMINFO_DROPS] as u64)
     }
 
     /// Whether frames are sent as CAN FD.
@@ -105,35 +175,85 @@ impl Bus for SocketCanBus {
     }
 
     fn try_recv(&mut self) -> Result<Option<Frame>, BusError> {
-        use socketcan::{CanAnyFrame, EmbeddedFrame, Frame as _, Socket as _};
+        use socketcan::{CanAnyFrame, CanFrame, EmbeddedFrame, Frame as _, Socket as _};
         loop {
-            // Remote, error and extended-id frames are not part of the contract: skipped.
+            // Remote, error and extended-id frames are not part of the contract: counted
+            // by kind and skipped.
             let read = match &self.socket {
-                Socket::Classical(s) => s.read_frame().map(|f| {
-                    (!(f.is_extended() || f.is_remote_frame() || f.is_error_frame()))
-                        .then(|| Frame::received(f.raw_id(), f.data()))
+                Socket::Classical(s) => s.read_frame().map(|f| match f {
+                    CanFrame::Data(f) if !f.is_extended() => {
+                        Ok(Frame::received(f.raw_id(), f.data()))
+                    }
+                    CanFrame::Data(_) => Err(Skipped::Extended),
+                    CanFrame::Remote(_) => Err(Skipped::Remote),
+                    CanFrame::Error(_) => Err(Skipped::Error),
                 }),
                 Socket::Fd(s) => s.read_frame().map(|f| match f {
                     CanAnyFrame::Normal(f) if !f.is_extended() => {
-                        Some(Frame::received(f.raw_id(), f.data()))
+                        Ok(Frame::received(f.raw_id(), f.data()))
                     }
                     CanAnyFrame::Fd(f) if !f.is_extended() => {
-                        Some(Frame::received(f.raw_id(), f.data()))
+                        Ok(Frame::received(f.raw_id(), f.data()))
                     }
-                    _ => None,
+                    CanAnyFrame::Normal(_) | CanAnyFrame::Fd(_) => Err(Skipped::Extended),
+                    CanAnyFrame::Remote(_) => Err(Skipped::Remote),
+                    CanAnyFrame::Error(_) => Err(Skipped::Error),
                 }),
             };
             match read {
-                Ok(Some(frame)) => return Ok(Some(frame)),
-                Ok(None) => continue,
+                Ok(Ok(frame)) => return Ok(Some(frame)),
+                Ok(Err(Skipped::Extended)) => self.stats.extended += 1,
+                Ok(Err(Skipped::Remote)) => self.stats.remote += 1,
+                Ok(Err(Skipped::Error)) => self.stats.error_frames += 1,
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return Ok(None),
                 Err(source) => return Err(self.io_error(source)),
             }
         }
     }
 
+    fn stats(&self) -> BusStats {
+        self.stats
+    }
+
+    fn refresh_stats(&mut self) {
+        if let Some(d) = self.kernel_drops() {
+            self.stats.kernel_drops = self.drops_base + d;
+        }
+    }
+
+    fn set_receive_filter(&mut self, ids: &[u16]) -> Result<(), BusError> {
+        let mut f = [0u16; MAX_FILTER_IDS];
+        let n = ids.len().min(MAX_FILTER_IDS);
+        f[..n].copy_from_slice(&ids[..n]);
+        self.filter = Some((f, n));
+        self.apply_filter().map_err(|e| self.io_error(e))
+    }
+
+    fn reopen(&mut self) -> Result<(), BusError> {
+        // Keep what the old socket counted: its drops become the new socket's base.
+        self.refresh_stats();
+        let fresh = SocketCanBus::open_with(&self.interface, self.fd)?;
+        self.socket = fresh.socket;
+        self.drops_base = self.stats.kernel_drops;
+        self.apply_filter().map_err(|e| self.io_error(e))
+    }
+
     fn describe(&self) -> String {
         let kind = if self.is_fd() { "CAN FD" } else { "CAN" };
-        format!("SocketCAN {} ({kind})", self.interface)
+        let filter = match self.filter {
+            Some((ids, n)) => {
+                let ids: Vec<String> = ids[..n].iter().map(|i| format!("0x{i:03X}")).collect();
+                format!("kernel filter: ids {} + error frames", ids.join(", "))
+            }
+            None => "no kernel filter".to_string(),
+        };
+        format!("SocketCAN {} ({kind}, {filter})", self.interface)
     }
+}
+
+/// Why a received frame was not handed on.
+enum Skipped {
+    Extended,
+    Remote,
+    Error,
 }

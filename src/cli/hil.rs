@@ -68,11 +68,12 @@ pub fn controller(args: ControllerArgs) -> Result<()> {
     let c = parse_quantity(&damping, Quantity::DampingCoefficient)
         .map_err(|e| anyhow::anyhow!("--damping {damping}: {e}"))?;
     let stop = collector_hil::hil::rt::stop_on_signal()?;
-    let ctl = collector_hil::hil::daemon::controller(&cfg.setup(), c, ticks, stop)?;
+    let (ctl, report) = collector_hil::hil::daemon::controller(&cfg.setup(), c, ticks, stop)?;
     println!(
         "controller stopped after plant tick {}",
         ctl.observed().tick
     );
+    println!("controller: {}", report.summary());
     Ok(())
 }
 
@@ -90,8 +91,9 @@ pub fn replay_profile(args: ReplayProfileArgs) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("--rate {rate}: {e}"))?
         / std::f64::consts::TAU;
     let stop = collector_hil::hil::rt::stop_on_signal()?;
-    let n = collector_hil::hil::daemon::replay_profile(&cfg.setup(), &p, hz, stop)?;
-    println!("sent {n} SpeedCommand frames");
+    let r = collector_hil::hil::daemon::replay_profile(&cfg.setup(), &p, hz, stop)?;
+    println!("sent {} SpeedCommand frames", r.sent);
+    println!("replay-profile: {}", r.summary());
     Ok(())
 }
 

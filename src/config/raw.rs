@@ -127,6 +127,7 @@ pub(super) struct RawHil {
     pub(super) mlockall: Option<bool>,
     pub(super) cpu: Option<i64>,
     pub(super) telemetry_capacity: Option<i64>,
+    pub(super) cpu_dma_latency_us: Option<toml::Value>,
     #[serde(default)]
     pub(super) ids: RawIds,
     #[serde(default)]

@@ -687,13 +687,29 @@ fn validate_hil(
         c => c.map(|c| c as usize),
     };
     let telemetry_capacity = h.telemetry_capacity.unwrap_or(8192);
-    if !(16..=10_000_000).contains(&telemetry_capacity) {
+    // Allocated at start: bounded so a typo cannot cost a gigabyte (262144 records is
+    // over 4 minutes of buffer at 1 kHz).
+    if !(16..=262_144).contains(&telemetry_capacity) {
         return Err(ctx.err(
             "hil.telemetry_capacity",
             telemetry_capacity,
-            "must be within 16..=10000000",
+            "must be within 16..=262144 records (allocated at start)",
         ));
     }
+    // PM QoS: by default held at 0 µs whenever a real-time option is on.
+    let rt_on = fifo_priority.is_some() || h.mlockall.unwrap_or(false);
+    let cpu_dma_latency_us = match &h.cpu_dma_latency_us {
+        None => rt_on.then_some(0),
+        Some(toml::Value::String(s)) if s == "off" => None,
+        Some(toml::Value::Integer(us)) if (0..=10_000_000).contains(us) => Some(*us as u32),
+        Some(v) => {
+            return Err(ctx.err(
+                "hil.cpu_dma_latency_us",
+                v,
+                "expected a wake-up latency in µs within 0..=10000000, or \"off\"",
+            ));
+        }
+    };
     Ok(HilParams {
         plant: PlantParams {
             rate_hz,
@@ -714,5 +730,6 @@ fn validate_hil(
         mlockall: h.mlockall.unwrap_or(false),
         cpu,
         telemetry_capacity: telemetry_capacity as usize,
+        cpu_dma_latency_us,
     })
 }

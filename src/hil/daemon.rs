@@ -3,7 +3,6 @@
 //! controller and the profile replayer, which run on their own deadline clocks.
 
 use std::io::Write;
-use std::os::unix::net::UnixDatagram;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -11,13 +10,17 @@ use std::time::Instant;
 use tracing::{info, warn};
 
 use super::Setup as Config;
+use super::notify::{self, NotifyState, Progress, Watchdog};
+use super::qos::{CpuDmaLatency, QosOutcome};
 use crate::can::{Bus, InProcessBus, SocketCanBus};
 use crate::can::{BusError, speed_command};
 use crate::controller::SkyhookController;
-use crate::hil::plant::Plant;
+use crate::hil::plant::{Counters, Plant};
 use crate::hil::recording::{ConfigSource, RecordError, Recorder, RunInfo, ScenarioSource};
 use crate::hil::ring::{self, Record, RecordSink};
-use crate::hil::rt::{self, Clock, LoopParams, MonotonicClock, TickHook, Timing};
+use crate::hil::rt::{
+    self, Clock, Link, LoopParams, MonotonicClock, Nanos, Pacer, TickHook, Timing,
+};
 use crate::model::SpeedProfile;
 
 /// Why a daemon command failed.
@@ -91,59 +94,58 @@ pub fn open_bus(interface: &str, fd: bool) -> Result<Box<dyn Bus>> {
     }
 }
 
-/// systemd's notification socket (`NOTIFY_SOCKET`), if the daemon runs under `Type=notify`.
-pub struct Notifier {
-    socket: UnixDatagram,
-    addr: std::os::unix::net::SocketAddr,
-}
+/// Loop progress for the watchdog thread (a relaxed store per tick; no syscall).
+struct ProgressHook(Arc<Progress>);
 
-impl Notifier {
-    /// From the environment; `None` when not run by systemd.
-    pub fn from_env() -> Option<Notifier> {
-        let path = std::env::var_os("NOTIFY_SOCKET")?;
-        let path = path.to_string_lossy().to_string();
-        let addr = if let Some(name) = path.strip_prefix('@') {
-            use std::os::linux::net::SocketAddrExt;
-            std::os::unix::net::SocketAddr::from_abstract_name(name.as_bytes()).ok()?
-        } else {
-            std::os::unix::net::SocketAddr::from_pathname(&path).ok()?
-        };
-        let socket = UnixDatagram::unbound().ok()?;
-        socket.set_nonblocking(true).ok()?;
-        Some(Notifier { socket, addr })
-    }
-
-    /// A notifier for a socket at `path` (tests; systemd passes it in `NOTIFY_SOCKET`).
-    pub fn to_path(path: &std::path::Path) -> std::io::Result<Notifier> {
-        let socket = UnixDatagram::unbound()?;
-        socket.set_nonblocking(true)?;
-        Ok(Notifier {
-            socket,
-            addr: std::os::unix::net::SocketAddr::from_pathname(path)?,
-        })
-    }
-
-    /// Send one notification (`READY=1`, `WATCHDOG=1`, `STATUS=…`); never blocks.
-    pub fn notify(&self, msg: &str) {
-        let _ = self.socket.send_to_addr(msg.as_bytes(), &self.addr);
-    }
-}
-
-/// Watchdog pings tied to loop progress: a stuck loop stops pinging and systemd restarts it.
-/// (STATUS lines are sent by the telemetry thread, so the tick never formats text.)
-struct SystemdHook {
-    notifier: Option<Notifier>,
-    ping_every: u64,
-}
-
-impl TickHook for SystemdHook {
+impl TickHook for ProgressHook {
     fn after_tick(&mut self, tick: u64, _: &Timing) {
-        if let Some(n) = &self.notifier
-            && tick.is_multiple_of(self.ping_every)
-        {
-            n.notify("WATCHDOG=1");
-        }
+        self.0.tick(tick);
     }
+}
+
+/// The standard ids the plant reads: the kernel filter lets only these through.
+fn plant_filter(ids: &crate::can::Ids) -> [u16; 2] {
+    [ids.damper_command, ids.speed_command]
+}
+
+/// The ids the reference controller reads.
+fn controller_filter(ids: &crate::can::Ids) -> [u16; 3] {
+    [ids.plant_forces, ids.plant_motion, ids.plant_status]
+}
+
+/// Every received frame in exactly one category (defect: some were counted but never
+/// printed, extended and RTR frames not counted at all).
+pub fn frames_summary(c: &Counters, t: &Timing) -> String {
+    let b = &t.bus;
+    let total = t.rx_frames + b.extended + b.remote + b.error_frames;
+    let valid = c.commands_received - c.rejected_commands();
+    format!(
+        "frames received: {total} = {valid} valid DamperCommand + {} rejected DamperCommand \
+         (counter {}, range {}, not finite {}, length {}) + {} SpeedCommand + {} rejected SpeedCommand \
+         + {} unknown id + {} extended id + {} remote (RTR) + {} error frames; \
+         {} dropped by the kernel (receive queue full)",
+        c.rejected_commands(),
+        c.rejected_counter,
+        c.rejected_range,
+        c.rejected_not_finite,
+        c.rejected_length,
+        c.speed_commands,
+        c.speed_rejected,
+        c.unknown_frames,
+        b.extended,
+        b.remote,
+        b.error_frames,
+        b.kernel_drops
+    )
+}
+
+/// "plant time = ticks × period" with the wall time beside it.
+pub fn plant_time(ticks: u64, period_ns: u64, wall_s: f64) -> String {
+    format!(
+        "plant time = ticks × period = {ticks} × {:.3} ms = {:.3} s (wall time {wall_s:.3} s)",
+        period_ns as f64 / 1e6,
+        ticks as f64 * period_ns as f64 * 1e-9
+    )
 }
 
 /// What `run --record DIR` (or `test`) asks to record; the caller builds the config
@@ -161,13 +163,17 @@ pub struct RecordRequest {
 }
 
 /// The telemetry consumer: periodic logs and systemd STATUS, and the `--telemetry` CSV.
+/// A CSV write failure is logged at once and counted; the loop and the logs run on.
 struct TelemetryLog {
     csv: Option<(std::path::PathBuf, std::io::BufWriter<std::fs::File>)>,
     records: u64,
+    written: u64,
+    failed: Option<(u64, std::io::Error)>,
     window_max: u64,
     log_every: u64,
     rate: f64,
-    status: Option<Notifier>,
+    bus_down: bool,
+    bus_outages: u64,
 }
 
 impl TelemetryLog {
@@ -186,10 +192,13 @@ impl TelemetryLog {
         Ok(TelemetryLog {
             csv,
             records: 0,
+            written: 0,
+            failed: None,
             window_max: 0,
             log_every: ((5.0 * rate) as u64).max(1),
             rate,
-            status: Notifier::from_env(),
+            bus_down: false,
+            bus_outages: 0,
         })
     }
 }
@@ -199,8 +208,10 @@ impl RecordSink for TelemetryLog {
         let Record::Tick(r) = r else { return Ok(()) };
         self.records += 1;
         self.window_max = self.window_max.max(r.compute_ns);
-        if let Some((_, w)) = self.csv.as_mut() {
-            writeln!(
+        if self.failed.is_none()
+            && let Some((path, w)) = self.csv.as_mut()
+        {
+            match writeln!(
                 w,
                 "{},{},{},{:.4},{:.3},{:.6e},{:.2},{:.2}",
                 r.tick,
@@ -211,7 +222,27 @@ impl RecordSink for TelemetryLog {
                 r.outputs.collector_disp,
                 r.outputs.brush_pressure[0],
                 r.outputs.brush_pressure[1]
-            )?;
+            ) {
+                Ok(()) => self.written += 1,
+                Err(e) => {
+                    warn!(file = %path.display(), tick = r.tick, error = %e, "telemetry write failed; the run goes on without telemetry");
+                    self.failed = Some((r.tick, e));
+                }
+            }
+        }
+        let c = &r.counters;
+        if c.bus_down != self.bus_down || c.bus_outages != self.bus_outages {
+            if c.bus_down {
+                let e = std::io::Error::from_raw_os_error(c.last_bus_errno);
+                warn!(tick = r.tick, error = %e, "bus error: plant passive (State = BusDown), reopening the interface with backoff");
+            } else {
+                info!(
+                    tick = r.tick,
+                    "bus back: I/O resumed; active again once the controller resyncs"
+                );
+            }
+            self.bus_down = c.bus_down;
+            self.bus_outages = c.bus_outages;
         }
         if r.tick.is_multiple_of(self.log_every) {
             info!(
@@ -221,20 +252,25 @@ impl RecordSink for TelemetryLog {
                 latency_us = r.latency_ns as f64 / 1e3,
                 "running"
             );
-            if let Some(s) = &self.status {
-                s.notify(&format!(
-                    "STATUS=running at {:.0} Hz, tick {}, overruns {}",
-                    self.rate, r.tick, r.overruns
-                ));
-            }
+            notify::notify(&[NotifyState::Status(&format!(
+                "running at {:.0} Hz, tick {}, overruns {}{}",
+                self.rate,
+                r.tick,
+                r.overruns,
+                if self.bus_down { ", BUS DOWN" } else { "" }
+            ))]);
             self.window_max = 0;
         }
         Ok(())
     }
 
     fn finish(&mut self) -> std::io::Result<()> {
-        if let Some((_, w)) = self.csv.as_mut() {
-            w.flush()?;
+        if self.failed.is_none()
+            && let Some((path, w)) = self.csv.as_mut()
+            && let Err(e) = w.flush()
+        {
+            warn!(file = %path.display(), error = %e, "telemetry write failed at the final flush");
+            self.failed = Some((u64::MAX, e));
         }
         Ok(())
     }
@@ -261,8 +297,9 @@ fn run_n<const N: usize>(
     record: Option<RecordRequest>,
 ) -> Result<()> {
     let h = &cfg.hil;
-    let mut bus = open_bus(&h.interface, h.data_bitrate.is_some())?;
     let stop = rt::stop_on_signal()?;
+    let mut bus = open_bus(&h.interface, h.data_bitrate.is_some())?;
+    bus.set_receive_filter(&plant_filter(&h.plant.ids))?;
     // The ring: about five records a tick (one tick record, ~four frames).
     let (mut tx, rx) = ring::ring(h.telemetry_capacity);
     let rate = h.plant.rate_hz;
@@ -310,38 +347,33 @@ fn run_n<const N: usize>(
         .map_err(io("starting the telemetry thread"))?;
 
     let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
-    let notifier = Notifier::from_env();
-    let watchdog_us: Option<u64> = std::env::var("WATCHDOG_USEC")
-        .ok()
-        .and_then(|v| v.parse().ok());
-    let ping_every = watchdog_us
-        .map(|us| ((us as f64 / 2e6) * rate).max(1.0) as u64)
-        .unwrap_or(u64::MAX);
-    let mut hook = SystemdHook {
-        notifier,
-        ping_every,
-    };
+    let progress = Arc::new(Progress::default());
+    let mut hook = ProgressHook(progress.clone());
     let params = LoopParams {
         period_ns: period,
         overrun: h.overrun,
         max_ticks,
     };
     info!(bus = %bus.describe(), rate_hz = rate, substeps = h.integration.substeps, bus_load_pct = h.bus_load * 100.0, "plant ready");
-    if let Some(n) = &hook.notifier {
-        n.notify(&format!(
-            "READY=1\nSTATUS=running at {rate:.0} Hz on {}",
-            bus.describe()
-        ));
-    }
+    notify::notify(&[
+        NotifyState::Ready,
+        NotifyState::Status(&format!("running at {rate:.0} Hz on {}", bus.describe())),
+    ]);
+    let watchdog = Watchdog::start(progress);
     let started = Instant::now();
     let loop_thread = {
         let stop = stop.clone();
-        let (fifo, lock, cpu) = (h.fifo_priority, h.mlockall, h.cpu);
+        let (fifo, lock, cpu, dma) = (h.fifo_priority, h.mlockall, h.cpu, h.cpu_dma_latency_us);
         std::thread::Builder::new()
             .name("rt-loop".into())
             .spawn(move || {
                 for w in rt::apply_rt_options(fifo, lock, cpu) {
                     warn!("{w}; running without it");
+                }
+                // Held for the life of the loop, released when dropped below.
+                let qos = CpuDmaLatency::request(dma);
+                if let QosOutcome::Refused { .. } = qos.outcome() {
+                    warn!("{}; running without it", qos.outcome());
                 }
                 let mut clock = MonotonicClock;
                 let r = rt::run_loop(
@@ -355,16 +387,19 @@ fn run_n<const N: usize>(
                 );
                 let dropped = tx.dropped();
                 drop(tx);
-                if let Some(n) = &hook.notifier {
-                    n.notify("STOPPING=1");
-                }
-                (r, plant, dropped)
+                notify::notify(&[NotifyState::Stopping]);
+                let qos = qos.outcome().clone();
+                (r, plant, dropped, qos)
             })
             .map_err(io("starting the real-time loop thread"))?
     };
-    let (result, plant, dropped) = loop_thread
+    let (result, plant, dropped, qos) = loop_thread
         .join()
         .map_err(|_| DaemonError::Panicked("real-time loop"))?;
+    let wall = started.elapsed().as_secs_f64();
+    if let Some(w) = watchdog {
+        w.finish();
+    }
     let (written, log, recorder) = telemetry
         .join()
         .map_err(|_| DaemonError::Panicked("telemetry"))?;
@@ -394,40 +429,172 @@ fn run_n<const N: usize>(
     let timing = result?;
     let c = plant.counters();
     let [up, lo] = plant.contact_summary();
-    println!(
-        "ran {} ticks in {:.1} s at {rate:.0} Hz",
-        plant.ticks(),
-        started.elapsed().as_secs_f64()
-    );
+    println!("ran {} ticks in {wall:.1} s at {rate:.0} Hz", plant.ticks());
+    println!("{}", plant_time(plant.ticks(), period, wall));
+    if let Some(w) = timing.health_warning(plant.ticks()) {
+        println!("{w}");
+    }
     println!("timing: {}", timing.summary());
+    println!("real-time: {qos}");
+    println!("{}", frames_summary(c, &timing));
     println!(
-        "commands: {} received, {} rejected (counter {}, range {}, not finite {}, length {}), {} watchdog fallbacks, {} actuator saturations, {} output saturations",
-        c.commands_received,
-        c.rejected_commands(),
-        c.rejected_counter,
-        c.rejected_range,
-        c.rejected_not_finite,
-        c.rejected_length,
-        c.watchdog_fallbacks,
-        c.actuator_saturations,
-        c.encode_saturations
+        "commands: {} watchdog fallbacks, {} actuator saturations, {} output saturations",
+        c.watchdog_fallbacks, c.actuator_saturations, c.encode_saturations
     );
+    println!("{}", timing.bus_summary());
     println!("upper brush: {up}");
     println!("lower brush: {lo}");
-    if let Some((path, _)) = &log.csv {
-        println!(
+    match (&log.csv, &log.failed) {
+        (None, _) => println!(
+            "telemetry: no file (--telemetry not given); {} ring records dropped",
+            timing.telemetry_dropped
+        ),
+        (Some((path, _)), None) => println!(
             "telemetry: {} records written to {}, {} ring records dropped",
-            log.records,
+            log.written,
             path.display(),
             timing.telemetry_dropped
-        );
-    } else if timing.telemetry_dropped > 0 {
-        println!(
-            "telemetry: {} ring records dropped",
+        ),
+        (Some((path, _)), Some((tick, e))) => println!(
+            "telemetry: WRITE FAILED on {} ({e}{}); {} of {} records written, {} not written, {} ring records dropped",
+            path.display(),
+            if *tick == u64::MAX {
+                String::from(", at the final flush")
+            } else {
+                format!(", at tick {tick}")
+            },
+            log.written,
+            log.records,
+            log.records - log.written,
             timing.telemetry_dropped
-        );
+        ),
     }
     Ok(())
+}
+
+/// What a paced sender (the reference controller, the profile replayer) did.
+#[derive(Clone, Debug, Default)]
+pub struct SenderReport {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Frames sent.
+    pub sent: u64,
+    /// Frames the bus would not take (queue full) or that could not go out with the bus down.
+    pub not_sent: u64,
+    /// Missed deadlines, and the deadlines skipped by re-phasing.
+    pub overruns: u64,
+    /// Deadlines skipped.
+    pub skipped: u64,
+    /// Bus outages, reconnects, and the last OS error number (0: none).
+    pub bus_outages: u64,
+    /// Successful reopens.
+    pub bus_reconnects: u64,
+    /// OS error number of the last bus error.
+    pub last_bus_errno: i32,
+}
+
+impl SenderReport {
+    /// One line for the summary.
+    pub fn summary(&self) -> String {
+        let last = if self.last_bus_errno != 0 {
+            format!(
+                " (last error: {})",
+                std::io::Error::from_raw_os_error(self.last_bus_errno)
+            )
+        } else {
+            String::new()
+        };
+        format!(
+            "{} ticks, {} frames sent, {} not sent; {} overruns, {} skipped ticks; bus: {} outage(s), {} reconnect(s){last}",
+            self.ticks,
+            self.sent,
+            self.not_sent,
+            self.overruns,
+            self.skipped,
+            self.bus_outages,
+            self.bus_reconnects
+        )
+    }
+}
+
+/// One paced send loop with bus recovery: each tick, `on_frame` for every received frame,
+/// then `next(tick)` gives the frame to send (`None` ends the loop). Bus errors do not
+/// end it: it counts them, stops I/O, and reopens with backoff (the same [`rt::Link`] as
+/// the plant's loop).
+fn paced_sender(
+    bus: &mut dyn Bus,
+    pacer: &mut Pacer,
+    clock: &mut dyn Clock,
+    stop: &AtomicBool,
+    max_ticks: Option<u64>,
+    mut on_frame: impl FnMut(&crate::can::Frame),
+    mut next: impl FnMut(u64, Nanos) -> Option<crate::can::Frame>,
+) -> SenderReport {
+    let mut link = Link::default();
+    let mut r = SenderReport::default();
+    while !stop.load(Ordering::Relaxed) && max_ticks.is_none_or(|m| r.ticks < m) {
+        let wake = pacer.wait(clock);
+        if link.revive(bus, wake.at) {
+            loop {
+                match bus.try_recv() {
+                    Ok(Some(f)) => on_frame(&f),
+                    Ok(None) => break,
+                    Err(e) => {
+                        link.fail(&e, wake.at);
+                        break;
+                    }
+                }
+            }
+        }
+        let Some(frame) = next(r.ticks, wake.deadline) else {
+            break;
+        };
+        if link.is_down() {
+            r.not_sent += 1;
+        } else {
+            match bus.send(&frame) {
+                Ok(true) => r.sent += 1,
+                Ok(false) => r.not_sent += 1,
+                Err(e) => {
+                    r.not_sent += 1;
+                    link.fail(&e, wake.at);
+                }
+            }
+        }
+        r.ticks += 1;
+        pacer.advance(clock.now());
+    }
+    r.overruns = pacer.overruns();
+    r.skipped = pacer.skipped();
+    r.bus_outages = link.outages;
+    r.bus_reconnects = link.reconnects;
+    r.last_bus_errno = link.last_errno;
+    r
+}
+
+/// The skyhook controller's loop on `bus` at `rate_hz` until `stop` or `max_ticks`.
+fn controller_on(
+    bus: &mut dyn Bus,
+    ids: crate::can::Ids,
+    ctl: &mut SkyhookController,
+    rate_hz: f64,
+    max_ticks: Option<u64>,
+    stop: &AtomicBool,
+) -> SenderReport {
+    let mut clock = MonotonicClock;
+    let period = rt::period_ns(rate_hz);
+    let mut pacer = Pacer::new(period, clock.now() + period);
+    // Split borrows: frames update the controller's view, then it writes the command.
+    let ctl = std::cell::RefCell::new(ctl);
+    paced_sender(
+        bus,
+        &mut pacer,
+        &mut clock,
+        stop,
+        max_ticks,
+        |f| ctl.borrow_mut().on_frame(&ids, f),
+        |_, _| Some(ctl.borrow_mut().command(&ids)),
+    )
 }
 
 /// The reference skyhook controller on a bus, at `rate_hz`, until SIGINT/SIGTERM or `max_ticks`.
@@ -436,25 +603,20 @@ pub fn controller(
     c: f64,
     max_ticks: Option<u64>,
     stop: Arc<AtomicBool>,
-) -> Result<SkyhookController> {
+) -> Result<(SkyhookController, SenderReport)> {
     let ids = cfg.hil.plant.ids;
     let mut bus = open_bus(&cfg.hil.interface, cfg.hil.data_bitrate.is_some())?;
+    bus.set_receive_filter(&controller_filter(&ids))?;
     let mut ctl = SkyhookController::new(c, cfg.hil.plant.actuator.max_force);
-    let mut clock = MonotonicClock;
-    let period = rt::period_ns(cfg.hil.plant.rate_hz);
-    let mut next = clock.now() + period;
-    let mut ticks = 0u64;
-    while !stop.load(Ordering::Relaxed) && max_ticks.is_none_or(|m| ticks < m) {
-        clock.sleep_until(next);
-        next += period;
-        while let Some(f) = bus.try_recv()? {
-            ctl.on_frame(&ids, &f);
-        }
-        let cmd = ctl.command(&ids);
-        bus.send(&cmd)?;
-        ticks += 1;
-    }
-    Ok(ctl)
+    let report = controller_on(
+        bus.as_mut(),
+        ids,
+        &mut ctl,
+        cfg.hil.plant.rate_hz,
+        max_ticks,
+        &stop,
+    );
+    Ok((ctl, report))
 }
 
 /// Play a speed profile as `SpeedCommand` frames at `rate_hz` on its own deadline clock.
@@ -463,23 +625,29 @@ pub fn replay_profile(
     profile: &SpeedProfile,
     rate_hz: f64,
     stop: Arc<AtomicBool>,
-) -> Result<u64> {
+) -> Result<SenderReport> {
     let id = cfg.hil.plant.ids.speed_command;
     let mut bus = open_bus(&cfg.hil.interface, cfg.hil.data_bitrate.is_some())?;
+    // Nothing to read: a filter with no ids leaves only error frames.
+    bus.set_receive_filter(&[])?;
     let mut clock = MonotonicClock;
     let period = rt::period_ns(rate_hz);
     let start = clock.now();
-    let mut next = start;
-    let mut sent = 0u64;
+    // The first frame at t = 0; deadlines are profile time.
+    let mut pacer = Pacer::new(period, start);
     let end = (profile.end_time() * 1e9) as u64;
-    while !stop.load(Ordering::Relaxed) && next - start <= end {
-        clock.sleep_until(next);
-        let t = (next - start) as f64 * 1e-9;
-        bus.send(&speed_command(id, profile.speed_at(t), sent as u8))?;
-        sent += 1;
-        next += period;
-    }
-    Ok(sent)
+    Ok(paced_sender(
+        bus.as_mut(),
+        &mut pacer,
+        &mut clock,
+        &stop,
+        None,
+        |_| {},
+        |k, deadline| {
+            let t = deadline - start;
+            (t <= end).then(|| speed_command(id, profile.speed_at(t as f64 * 1e-9), k as u8))
+        },
+    ))
 }
 
 /// `bench-loop`: the real loop on the in-process bus for `ticks` ticks, reported like cyclictest.
@@ -491,9 +659,11 @@ fn bench_loop_n<const N: usize>(cfg: &Config, ticks: u64) -> Result<String> {
     let h = &cfg.hil;
     let (mut bus, _peer) = InProcessBus::pair(1 << 16);
     let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
-    for w in rt::apply_rt_options(h.fifo_priority, h.mlockall, h.cpu) {
+    let refused = rt::apply_rt_options(h.fifo_priority, h.mlockall, h.cpu);
+    for w in &refused {
         warn!("{w}; running without it");
     }
+    let qos = CpuDmaLatency::request(h.cpu_dma_latency_us);
     let params = LoopParams {
         period_ns: rt::period_ns(h.plant.rate_hz),
         overrun: h.overrun,
@@ -521,8 +691,31 @@ fn bench_loop_n<const N: usize>(cfg: &Config, ticks: u64) -> Result<String> {
             us(hist.max())
         )
     };
+    let granted = |asked: bool, what: &str| {
+        if !asked {
+            format!("{what} not asked")
+        } else if refused.iter().any(|w| w.starts_with(what)) {
+            format!("{what} REFUSED")
+        } else {
+            format!("{what} granted")
+        }
+    };
+    let rt_line = format!(
+        "real-time: {}, {}, {}",
+        match h.fifo_priority {
+            Some(p) => format!("{} (priority {p})", granted(true, "SCHED_FIFO")),
+            None => "SCHED_FIFO not asked".into(),
+        },
+        granted(h.mlockall, "mlockall"),
+        qos.outcome()
+    );
+    drop(qos);
+    let health = t
+        .health_warning(plant.ticks())
+        .map(|w| format!("{w}\n"))
+        .unwrap_or_default();
     Ok(format!(
-        "bench-loop: {} ticks at {:.0} Hz, {} RK4 substep(s) per tick, {} rail mode(s)\n{}\n{}\noverruns {} ({:.3} %), skipped ticks {}\n",
+        "bench-loop: {} ticks at {:.0} Hz, {} RK4 substep(s) per tick, {} rail mode(s)\n{rt_line}\n{}\n{}\noverruns {} ({:.3} %), skipped ticks {}\n{health}",
         plant.ticks(),
         h.plant.rate_hz,
         h.integration.substeps,
@@ -569,20 +762,9 @@ fn demo_run<const N: usize>(
         let stop = stop.clone();
         let ids = h.plant.ids;
         let (c, max_force, rate) = (2000.0, h.plant.actuator.max_force, h.plant.rate_hz);
-        std::thread::spawn(move || -> Result<(), crate::can::BusError> {
+        std::thread::spawn(move || {
             let mut ctl = SkyhookController::new(c, max_force);
-            let mut clock = MonotonicClock;
-            let period = rt::period_ns(rate);
-            let mut next = clock.now() + period;
-            while !stop.load(Ordering::Relaxed) {
-                clock.sleep_until(next);
-                next += period;
-                while let Some(f) = bus.try_recv()? {
-                    ctl.on_frame(&ids, &f);
-                }
-                bus.send(&ctl.command(&ids))?;
-            }
-            Ok(())
+            controller_on(bus.as_mut(), ids, &mut ctl, rate, None, &stop)
         })
     });
     let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
@@ -604,8 +786,7 @@ fn demo_run<const N: usize>(
     stop.store(true, Ordering::Relaxed);
     drop(tx);
     if let Some(t) = ctl {
-        t.join()
-            .map_err(|_| DaemonError::Panicked("controller"))??;
+        t.join().map_err(|_| DaemonError::Panicked("controller"))?;
     }
     let trace = collector
         .join()
@@ -704,7 +885,19 @@ fn demo_n<const N: usize>(cfg: &Config, out: &std::path::Path, seconds: f64) -> 
         w.write_all(summary.as_bytes())
     })
     .map_err(io(format!("writing {}", out.join("summary.md").display())))?;
-    println!("{summary}\nwrote {}/demo.svg and summary.md", out.display());
+    println!("{summary}");
+    for (name, run) in [("passive", &passive_run), ("skyhook", &active_run)] {
+        if let Some(w) = run.timing.health_warning(ticks) {
+            println!("{name} run: {w}");
+        }
+    }
+    let period = rt::period_ns(cfg.hil.plant.rate_hz);
+    println!(
+        "plant time = ticks × period = {ticks} × {:.3} ms = {:.3} s per run\nwrote {}/demo.svg and summary.md",
+        period as f64 / 1e6,
+        ticks as f64 * period as f64 * 1e-9,
+        out.display()
+    );
     Ok(())
 }
 
@@ -713,17 +906,45 @@ mod tests {
     use super::*;
 
     #[test]
-    fn notifier_sends_datagrams_to_the_socket() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("notify");
-        let server = UnixDatagram::bind(&path).unwrap();
-        let n = Notifier::to_path(&path).unwrap();
-        n.notify("READY=1");
-        n.notify("WATCHDOG=1");
-        let mut buf = [0u8; 64];
-        let k = server.recv(&mut buf).unwrap();
-        assert_eq!(&buf[..k], b"READY=1");
-        let k = server.recv(&mut buf).unwrap();
-        assert_eq!(&buf[..k], b"WATCHDOG=1");
+    fn every_received_frame_is_in_exactly_one_printed_category() {
+        let c = Counters {
+            commands_received: 10,
+            rejected_length: 1,
+            rejected_counter: 2,
+            rejected_range: 1,
+            rejected_not_finite: 1,
+            speed_commands: 4,
+            speed_rejected: 3,
+            unknown_frames: 6,
+            ..Counters::default()
+        };
+        let mut t = Timing::new();
+        t.rx_frames = 10 + 4 + 3 + 6;
+        t.bus.extended = 7;
+        t.bus.remote = 8;
+        t.bus.error_frames = 9;
+        t.bus.kernel_drops = 11;
+        let s = frames_summary(&c, &t);
+        assert!(
+            s.starts_with("frames received: 47 = 5 valid DamperCommand + 5 rejected"),
+            "{s}"
+        );
+        for part in [
+            "(counter 2, range 1, not finite 1, length 1)",
+            "+ 4 SpeedCommand + 3 rejected SpeedCommand",
+            "+ 6 unknown id + 7 extended id + 8 remote (RTR) + 9 error frames",
+            "11 dropped by the kernel",
+        ] {
+            assert!(s.contains(part), "{part} not in {s}");
+        }
+    }
+
+    #[test]
+    fn plant_time_is_ticks_times_period() {
+        let s = plant_time(12_000, 1_000_000, 12.3);
+        assert_eq!(
+            s,
+            "plant time = ticks × period = 12000 × 1.000 ms = 12.000 s (wall time 12.300 s)"
+        );
     }
 }

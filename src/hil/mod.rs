@@ -7,7 +7,10 @@
 //! the values it needs arrive as [`HilParams`] and [`ModelParams`](crate::model::ModelParams).
 
 pub mod daemon;
+pub mod notify;
+pub mod pacer;
 pub mod plant;
+pub mod qos;
 pub mod recording;
 pub mod replay;
 pub mod ring;
@@ -42,6 +45,9 @@ pub struct HilParams {
     pub cpu: Option<usize>,
     /// Telemetry channel capacity, records.
     pub telemetry_capacity: usize,
+    /// PM QoS wake-up latency to hold for the loop's life, µs (`/dev/cpu_dma_latency`);
+    /// `None`: no request.
+    pub cpu_dma_latency_us: Option<u32>,
 }
 
 /// What the daemon's commands need: the model and the real-time settings.

@@ -118,10 +118,18 @@ pub struct Counters {
     pub encode_saturations: u64,
     /// Ticks with contact lost at either brush.
     pub contact_lost_ticks: u64,
+    /// `SpeedCommand` frames taken.
+    pub speed_commands: u64,
     /// `SpeedCommand` frames refused (length, range).
     pub speed_rejected: u64,
     /// Frames with ids the plant does not read.
     pub unknown_frames: u64,
+    /// The bus is down (the loop reopens it; the plant runs passive).
+    pub bus_down: bool,
+    /// Bus outages so far (as the loop counts them).
+    pub bus_outages: u64,
+    /// OS error number of the last bus error (0: none).
+    pub last_bus_errno: i32,
 }
 
 impl Counters {
@@ -179,6 +187,12 @@ pub struct Plant<const N: usize> {
     contact: [Running; 2],
     overruns: u64,
     fault: bool,
+    // The bus failed: passive until it is back (the loop reopens it) and, reported as
+    // `State = BusDown`, until a controller has resynchronised after it (`bus_recovering`).
+    bus_down: bool,
+    bus_recovering: bool,
+    // Ticks the executive skipped (overrun re-phasing): the watchdog counts them as time.
+    skipped: u64,
     applied: StepInputs,
     commanded_force: f64,
 }
@@ -211,6 +225,9 @@ impl<const N: usize> Plant<N> {
             contact: [Running::default(); 2],
             overruns: 0,
             fault: false,
+            bus_down: false,
+            bus_recovering: false,
+            skipped: 0,
             applied: StepInputs::passive(0.0),
             commanded_force: 0.0,
         }
@@ -227,6 +244,7 @@ impl<const N: usize> Plant<N> {
                 return;
             }
             let kmh = can::decode(can::signal::SPEED_COMMAND_SPEED, &f.data);
+            self.counters.speed_commands += 1;
             self.bus_speed = kmh / KMH_PER_M_PER_S;
         } else {
             self.counters.unknown_frames += 1;
@@ -268,11 +286,12 @@ impl<const N: usize> Plant<N> {
             _ => {}
         }
         self.last_counter = Some(counter);
-        self.last_valid_tick = Some(self.tick);
+        self.last_valid_tick = Some(self.tick + self.skipped);
         if self.stale {
             self.streak += 1;
-            if self.streak >= self.params.resync_commands {
+            if self.streak >= self.params.resync_commands && !self.bus_down {
                 self.stale = false;
+                self.bus_recovering = false;
             }
         }
         self.latest = Some(Command {
@@ -288,19 +307,54 @@ impl<const N: usize> Plant<N> {
         self.fault = fault;
     }
 
+    /// The executive skipped `n` ticks (re-phasing after an overrun). The model does not
+    /// advance for them, but the watchdog counts them: it measures wall time in periods
+    /// (executed + skipped ticks), so skipped ticks cannot stretch it.
+    pub fn skip_ticks(&mut self, n: u64) {
+        self.skipped += n;
+    }
+
+    /// The executive reports the bus down (`true`: passive, `State = BusDown`) or back.
+    /// An outage makes commands stale: after it, `resync_commands` advancing commands
+    /// restore active mode, and `State` stays `BusDown` until they have.
+    pub fn set_bus_down(&mut self, down: bool) {
+        if down && !self.bus_down {
+            self.stale = true;
+            self.streak = 0;
+            self.bus_recovering = true;
+        }
+        self.bus_down = down;
+    }
+
+    /// The executive's view of the bus, each tick: down or up, outages so far, the last
+    /// OS error (kept in the counters so every tick record carries them).
+    pub fn set_bus_state(&mut self, down: bool, outages: u64, errno: i32) {
+        self.set_bus_down(down);
+        self.counters.bus_down = down;
+        self.counters.bus_outages = outages;
+        self.counters.last_bus_errno = errno;
+    }
+
+    /// Whether the plant runs passive because the bus is down.
+    pub fn bus_down(&self) -> bool {
+        self.bus_down
+    }
+
     /// Advance one tick and write this tick's frames.
     pub fn tick(&mut self) -> TickFrames {
-        // Watchdog: a valid command within the last `watchdog_ticks` keeps active mode.
+        // Watchdog: a valid command within the last `watchdog_ticks` periods of wall time
+        // (executed and skipped ticks) keeps active mode.
+        let now = self.tick + self.skipped;
         let fresh = self
             .last_valid_tick
-            .is_some_and(|t| self.tick.saturating_sub(t) <= self.params.watchdog_ticks as u64);
+            .is_some_and(|t| now.saturating_sub(t) <= self.params.watchdog_ticks as u64);
         if !fresh && !self.stale {
             self.stale = true;
             self.streak = 0;
             self.counters.watchdog_fallbacks += 1;
         }
         let command = match self.latest {
-            Some(c) if !self.stale && !self.fault => c,
+            Some(c) if !self.stale && !self.fault && !self.bus_down => c,
             _ => Command {
                 mode: MODE_PASSIVE,
                 force: 0.0,
@@ -415,11 +469,14 @@ impl<const N: usize> Plant<N> {
             let c = &self.counters;
             let state = if self.fault {
                 can::STATE_FAULT
+            } else if self.bus_down || self.bus_recovering {
+                can::STATE_BUS_DOWN
             } else {
                 can::STATE_RUNNING
             };
             let lost = o.contact_lost(UPPER) || o.contact_lost(LOWER);
-            let capped = |x: u64| x.min(u16::MAX as u64) as f64;
+            // 16-bit counters wrap (the DBC says so): a reader takes differences mod 2^16.
+            let capped = |x: u64| (x & u16::MAX as u64) as f64;
             put(
                 3,
                 encode_message(

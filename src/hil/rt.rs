@@ -5,7 +5,14 @@
 //! frames, record timing, push every received and sent frame and one tick record
 //! into the wait-free ring (`hil::ring`; dropped and counted when it is full). `next += period`; a missed deadline is counted as an overrun
 //! and the schedule re-phases to the next future tick, with no catch-up burst.
-//! The clock is a trait so tests run the same loop on simulated time.
+//! Pacing is the shared [`Pacer`]; the ticks skipped by re-phasing are handed to the
+//! plant's watchdog (it measures wall time). The clock is a trait so tests run the same
+//! loop on simulated time.
+//!
+//! A bus error does not end the run: the loop counts it, the plant goes passive
+//! (`State = BusDown`) and keeps its state, and the bus is reopened with backoff
+//! (100 ms doubling to 2 s) until it works; then I/O resumes. Only in that state does
+//! the loop make calls other than the bus's send/receive and the clock (the reopen).
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -13,8 +20,10 @@ use std::time::Duration;
 
 use hdrhistogram::Histogram;
 
-use crate::can::{Bus, BusError};
+use crate::can::{Bus, BusError, BusStats};
 use crate::hil::plant::Plant;
+
+pub use super::pacer::{Pacer, Wake};
 use crate::hil::ring::{Direction, FrameRecord, Record, RecordTx, TickOutputs, TickRecord};
 
 /// What to do when the loop misses deadlines.
@@ -131,12 +140,31 @@ pub struct Timing {
     pub telemetry_dropped: u64,
     /// Frames the bus would not take (queue full).
     pub tx_dropped: u64,
-    /// Frames received.
+    /// Frames received and handed to the plant.
     pub rx_frames: u64,
+    /// Frames the bus received but did not hand on (by kind), and kernel drops.
+    pub bus: BusStats,
+    /// Times the bus failed while up (each starts an outage).
+    pub bus_outages: u64,
+    /// Successful reopens after an outage.
+    pub bus_reconnects: u64,
+    /// Reopen attempts that failed.
+    pub bus_reopen_failures: u64,
+    /// Ticks run with the bus down (passive).
+    pub bus_down_ticks: u64,
+    /// Frames not sent because the bus was down.
+    pub tx_bus_down: u64,
+    /// OS error number of the last bus error (0: none).
+    pub last_bus_errno: i32,
 }
 
+/// Overruns or skipped ticks beyond this share of the ticks (0.1 %) make a run's
+/// results not real-time faithful, and every summary says so.
+pub const HEALTH_THRESHOLD: f64 = 1e-3;
+
 impl Timing {
-    fn new() -> Timing {
+    /// Empty statistics (histograms allocated here, once, before a loop).
+    pub(crate) fn new() -> Timing {
         // 1 ns .. 10 s, 3 significant digits: allocated once, before the loop.
         let h = || Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("static bounds");
         Timing {
@@ -147,7 +175,53 @@ impl Timing {
             telemetry_dropped: 0,
             tx_dropped: 0,
             rx_frames: 0,
+            bus: BusStats::default(),
+            bus_outages: 0,
+            bus_reconnects: 0,
+            bus_reopen_failures: 0,
+            bus_down_ticks: 0,
+            tx_bus_down: 0,
+            last_bus_errno: 0,
         }
+    }
+    /// A warning when overruns or skipped ticks exceed [`HEALTH_THRESHOLD`] of `ticks`:
+    /// the plant then ran slower than wall time and its results may not be real-time
+    /// faithful.
+    pub fn health_warning(&self, ticks: u64) -> Option<String> {
+        let n = ticks.max(1) as f64;
+        let (o, s) = (self.overruns as f64 / n, self.skipped_ticks as f64 / n);
+        (o > HEALTH_THRESHOLD || s > HEALTH_THRESHOLD).then(|| {
+            format!(
+                "WARNING: {} overruns ({:.2} %) and {} skipped ticks ({:.2} %) in {ticks} ticks \
+                 (threshold {:.1} %): the results may not be real-time faithful",
+                self.overruns,
+                100.0 * o,
+                self.skipped_ticks,
+                100.0 * s,
+                100.0 * HEALTH_THRESHOLD
+            )
+        })
+    }
+
+    /// The bus's story in one line: outages, reconnects, passive ticks, the last error.
+    pub fn bus_summary(&self) -> String {
+        let last = if self.last_bus_errno != 0 {
+            format!(
+                " (last error: {})",
+                std::io::Error::from_raw_os_error(self.last_bus_errno)
+            )
+        } else {
+            String::new()
+        };
+        format!(
+            "bus: {} outage(s), {} reconnect(s), {} failed reopen(s), {} tick(s) passive with the bus down, \
+             {} frame(s) not sent while down{last}",
+            self.bus_outages,
+            self.bus_reconnects,
+            self.bus_reopen_failures,
+            self.bus_down_ticks,
+            self.tx_bus_down
+        )
     }
 
     /// One line: percentiles in µs and counters.
@@ -201,6 +275,87 @@ impl TickHook for () {
     fn after_tick(&mut self, _: u64, _: &Timing) {}
 }
 
+/// First wait before reopening a failed bus, and the longest (the wait doubles).
+const REOPEN_FIRST_NS: Nanos = 100_000_000;
+const REOPEN_MAX_NS: Nanos = 2_000_000_000;
+/// The kernel's drop count is read every this many ticks (a `getsockopt` on the bus).
+const STATS_EVERY_TICKS: u64 = 256;
+
+/// A bus as a loop tracks it: up, or down with the time of the next reopen; counts
+/// outages, reconnects and failed reopens. Shared by the plant's loop, the reference
+/// controller and the profile replayer.
+#[derive(Clone, Debug)]
+pub struct Link {
+    down: bool,
+    retry_at: Nanos,
+    backoff: Nanos,
+    /// Times the bus failed while up.
+    pub outages: u64,
+    /// Successful reopens.
+    pub reconnects: u64,
+    /// Failed reopens.
+    pub reopen_failures: u64,
+    /// OS error number of the last error (0: none).
+    pub last_errno: i32,
+}
+
+impl Default for Link {
+    fn default() -> Link {
+        Link {
+            down: false,
+            retry_at: 0,
+            backoff: REOPEN_FIRST_NS,
+            outages: 0,
+            reconnects: 0,
+            reopen_failures: 0,
+            last_errno: 0,
+        }
+    }
+}
+
+impl Link {
+    /// Whether the bus is down.
+    pub fn is_down(&self) -> bool {
+        self.down
+    }
+
+    /// The bus failed at `now`: down, next reopen after the backoff.
+    pub fn fail(&mut self, e: &BusError, now: Nanos) {
+        self.last_errno = e.errno();
+        if !self.down {
+            self.outages += 1;
+            self.down = true;
+            self.backoff = REOPEN_FIRST_NS;
+        }
+        self.retry_at = now + self.backoff;
+        self.backoff = (self.backoff * 2).min(REOPEN_MAX_NS);
+    }
+
+    /// If the bus is down and its reopen is due, try it; `true` when the bus is up after.
+    pub fn revive(&mut self, bus: &mut dyn Bus, now: Nanos) -> bool {
+        if self.down && now >= self.retry_at {
+            match bus.reopen() {
+                Ok(()) => {
+                    self.down = false;
+                    self.reconnects += 1;
+                }
+                Err(e) => {
+                    self.reopen_failures += 1;
+                    self.fail(&e, now);
+                }
+            }
+        }
+        !self.down
+    }
+
+    fn copy_to(&self, t: &mut Timing) {
+        t.bus_outages = self.outages;
+        t.bus_reconnects = self.reconnects;
+        t.bus_reopen_failures = self.reopen_failures;
+        t.last_bus_errno = self.last_errno;
+    }
+}
+
 /// Run the loop until `stop` is set or `max_ticks` ticks are done.
 pub fn run_loop<const N: usize>(
     plant: &mut Plant<N>,
@@ -212,8 +367,7 @@ pub fn run_loop<const N: usize>(
     hook: &mut dyn TickHook,
 ) -> Result<Timing, LoopError> {
     let mut timing = Timing::new();
-    let period = params.period_ns;
-    let mut next = clock.now() + period;
+    let mut pacer = Pacer::new(params.period_ns, clock.now() + params.period_ns);
     // Overrun times within the policy window (fixed capacity, no allocation in the loop).
     let mut recent: std::collections::VecDeque<u64> =
         std::collections::VecDeque::with_capacity(match params.overrun {
@@ -221,33 +375,57 @@ pub fn run_loop<const N: usize>(
             OverrunPolicy::Continue => 0,
         });
     let mut fault = false;
+    let mut link = Link::default();
     while !stop.load(Ordering::Relaxed) && params.max_ticks.is_none_or(|m| plant.ticks() < m) {
-        clock.sleep_until(next);
-        let wake = clock.now();
-        let latency = wake.saturating_sub(next);
-        // read
-        while let Some(f) = bus.try_recv()? {
-            timing.rx_frames += 1;
-            plant.on_frame(&f);
-            if let Some(tx) = telemetry.as_deref_mut() {
-                tx.push(Record::Frame(FrameRecord {
-                    tick: plant.ticks() + 1,
-                    time_ns: wake,
-                    dir: Direction::Rx,
-                    sent: true,
-                    frame: f,
-                }));
+        let wake = pacer.wait(clock);
+        // read (a failed bus is first reopened, with backoff)
+        if link.revive(bus, wake.at) {
+            loop {
+                match bus.try_recv() {
+                    Ok(Some(f)) => {
+                        timing.rx_frames += 1;
+                        plant.on_frame(&f);
+                        if let Some(tx) = telemetry.as_deref_mut() {
+                            tx.push(Record::Frame(FrameRecord {
+                                tick: plant.ticks() + 1,
+                                time_ns: wake.at,
+                                dir: Direction::Rx,
+                                sent: true,
+                                frame: f,
+                            }));
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        link.fail(&e, wake.at);
+                        break;
+                    }
+                }
             }
         }
         // update
+        plant.set_bus_state(link.is_down(), link.outages, link.last_errno);
         let frames = plant.tick();
         // write
-        let mut sent = [true; 4];
-        for (f, ok) in frames.iter().zip(sent.iter_mut()) {
-            if !bus.send(f)? {
-                timing.tx_dropped += 1;
-                *ok = false;
+        let mut sent = [false; 4];
+        if link.is_down() {
+            timing.bus_down_ticks += 1;
+            timing.tx_bus_down += frames.iter().count() as u64;
+        } else {
+            for (f, ok) in frames.iter().zip(sent.iter_mut()) {
+                match bus.send(f) {
+                    Ok(true) => *ok = true,
+                    Ok(false) => timing.tx_dropped += 1,
+                    Err(e) => {
+                        link.fail(&e, wake.at);
+                        break;
+                    }
+                }
             }
+        }
+        link.copy_to(&mut timing);
+        if plant.ticks().is_multiple_of(STATS_EVERY_TICKS) {
+            bus.refresh_stats();
         }
         let done = clock.now();
         if let Some(tx) = telemetry.as_deref_mut() {
@@ -261,16 +439,14 @@ pub fn run_loop<const N: usize>(
                 }));
             }
         }
-        let compute = done.saturating_sub(wake);
-        timing.latency.saturating_record(latency.max(1));
+        let compute = done.saturating_sub(wake.at);
+        timing.latency.saturating_record(wake.latency.max(1));
         timing.compute.saturating_record(compute.max(1));
-        next += period;
-        if done > next {
-            // Missed: count it and re-phase to the next future deadline, no catch-up burst.
-            timing.overruns += 1;
-            let behind = (done - next) / period + 1;
-            timing.skipped_ticks += behind;
-            next += behind * period;
+        if let Some(behind) = pacer.advance(done) {
+            // Missed: counted and re-phased by the pacer; the watchdog counts the gap.
+            timing.overruns = pacer.overruns();
+            timing.skipped_ticks = pacer.skipped();
+            plant.skip_ticks(behind);
             if let OverrunPolicy::Fault {
                 count,
                 window_ticks,
@@ -290,8 +466,8 @@ pub fn run_loop<const N: usize>(
         if let Some(tx) = telemetry.as_deref_mut() {
             tx.push(Record::Tick(TickRecord {
                 tick: plant.ticks(),
-                wake_ns: wake,
-                latency_ns: latency,
+                wake_ns: wake.at,
+                latency_ns: wake.latency,
                 compute_ns: compute,
                 overruns: timing.overruns,
                 fault,
@@ -306,6 +482,9 @@ pub fn run_loop<const N: usize>(
         }
         hook.after_tick(plant.ticks(), &timing);
     }
+    bus.refresh_stats();
+    timing.bus = bus.stats();
+    link.copy_to(&mut timing);
     Ok(timing)
 }
 

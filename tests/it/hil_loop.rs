@@ -364,3 +364,262 @@ fn can_fd_carries_a_rate_classical_can_refuses_and_bad_fd_settings_are_named() {
         "{slow}"
     );
 }
+
+#[test]
+fn watchdog_counts_skipped_ticks_as_wall_time() {
+    // The controller stops at tick 300; from then every tick overruns by three periods,
+    // so each executed tick is four periods of wall time. Six executed ticks (24 periods)
+    // exceed the 10-period watchdog: by wall time it falls back; by executed ticks (6 < 10)
+    // it would not.
+    let cfg = resonant();
+    assert_eq!(cfg.hil.plant.watchdog_ticks, 10);
+    let ids = cfg.hil.plant.ids;
+    let period = period_ns(cfg.hil.plant.rate_hz);
+    let (plant, _, timing) = run(
+        &cfg,
+        306,
+        |t, c| (t < 300).then(|| c.command(&ids)),
+        move |k| {
+            if k >= 300 {
+                3 * period + period / 2
+            } else {
+                20_000
+            }
+        },
+    );
+    assert!(timing.skipped_ticks >= 18, "{}", timing.skipped_ticks);
+    assert_eq!(plant.counters().watchdog_fallbacks, 1);
+    assert!(plant.command_stale());
+}
+
+#[test]
+fn skipped_ticks_alone_expire_the_watchdog_of_the_plant() {
+    let cfg = resonant();
+    let h = &cfg.hil;
+    let mut p = h.plant.clone();
+    p.resync_commands = 1;
+    let w = p.watchdog_ticks as u64;
+    let id = p.ids.damper_command;
+    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, p);
+    plant.on_frame(&damper_command(
+        id,
+        collector_hil::can::MODE_FORCE,
+        0,
+        10.0,
+        0.0,
+    ));
+    plant.tick();
+    assert!(!plant.command_stale());
+    // One executed tick later, but `w` periods of wall time skipped in between.
+    plant.skip_ticks(w);
+    plant.tick();
+    assert!(
+        plant.command_stale(),
+        "the watchdog ignored {w} skipped ticks"
+    );
+    assert_eq!(plant.counters().watchdog_fallbacks, 1);
+}
+
+#[test]
+fn status_counters_wrap_mod_65536() {
+    use collector_hil::can::{decode, signal};
+    let cfg = resonant();
+    let h = &cfg.hil;
+    let ids = h.plant.ids;
+    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let short = Frame::received(ids.damper_command as u32, &[0; 4]);
+    for _ in 0..70_000 {
+        plant.on_frame(&short);
+    }
+    let status = (0..h.plant.status_every)
+        .flat_map(|_| plant.tick().iter().copied().collect::<Vec<_>>())
+        .find(|f| f.id == ids.plant_status)
+        .expect("a status frame within one interval");
+    assert_eq!(plant.counters().rejected_length, 70_000);
+    assert_eq!(
+        decode(signal::STATUS_REJECTED_COMMANDS, &status.data),
+        (70_000 % 65_536) as f64
+    );
+}
+
+/// An in-process bus whose link can be cut: while `down`, every call fails with ENETDOWN
+/// and reopening fails; once it is back, reopening works.
+struct FlakyBus {
+    inner: InProcessBus,
+    down: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    reopens: u64,
+}
+
+impl Bus for FlakyBus {
+    fn send(&mut self, f: &Frame) -> Result<bool, collector_hil::can::BusError> {
+        self.check()?;
+        self.inner.send(f)
+    }
+    fn try_recv(&mut self) -> Result<Option<Frame>, collector_hil::can::BusError> {
+        self.check()?;
+        self.inner.try_recv()
+    }
+    fn describe(&self) -> String {
+        "flaky".into()
+    }
+    fn reopen(&mut self) -> Result<(), collector_hil::can::BusError> {
+        self.check()?;
+        self.reopens += 1;
+        Ok(())
+    }
+}
+
+impl FlakyBus {
+    fn check(&self) -> Result<(), collector_hil::can::BusError> {
+        if self.down.load(std::sync::atomic::Ordering::Relaxed) {
+            Err(collector_hil::can::BusError::Io {
+                interface: "flaky".into(),
+                source: std::io::Error::from_raw_os_error(libc::ENETDOWN),
+            })
+        } else {
+            Ok(())
+        }
+    }
+}
+
+#[test]
+fn a_bus_outage_keeps_the_plant_running_passive_and_io_resumes() {
+    use collector_hil::can::{decode, signal};
+    let cfg = resonant();
+    let h = &cfg.hil;
+    let ids = h.plant.ids;
+    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let (a, b) = InProcessBus::pair(1 << 16);
+    let down = std::sync::Arc::new(AtomicBool::new(false));
+    let mut bus = FlakyBus {
+        inner: a,
+        down: down.clone(),
+        reopens: 0,
+    };
+    // The controller end: commands every tick; the link is down for ticks 1000..1500
+    // (plant time), i.e. 0.5 s.
+    struct Ctl {
+        bus: InProcessBus,
+        c: SkyhookController,
+        ids: collector_hil::can::Ids,
+        down: std::sync::Arc<AtomicBool>,
+        status: Vec<(u64, f64, bool)>,
+    }
+    impl TickHook for Ctl {
+        fn after_tick(&mut self, tick: u64, _: &Timing) {
+            while let Ok(Some(f)) = self.bus.try_recv() {
+                self.c.on_frame(&self.ids, &f);
+                if f.id == self.ids.plant_status {
+                    self.status.push((
+                        tick,
+                        decode(signal::STATUS_STATE, &f.data),
+                        decode(signal::STATUS_COMMAND_STALE, &f.data) > 0.5,
+                    ));
+                }
+            }
+            self.down.store(
+                (1000..1500).contains(&tick),
+                std::sync::atomic::Ordering::Relaxed,
+            );
+            let _ = self.bus.send(&self.c.command(&self.ids));
+        }
+    }
+    let mut ctl = Ctl {
+        bus: b,
+        c: SkyhookController::new(2000.0, h.plant.actuator.max_force),
+        ids,
+        down,
+        status: Vec::new(),
+    };
+    let params = LoopParams {
+        period_ns: period_ns(h.plant.rate_hz),
+        overrun: h.overrun,
+        max_ticks: Some(3000),
+    };
+    let timing = run_loop(
+        &mut plant,
+        &mut bus,
+        &mut SimClock::new(|_| 20_000),
+        params,
+        &AtomicBool::new(false),
+        None,
+        &mut ctl,
+    )
+    .expect("a bus error does not end the loop");
+    assert_eq!(plant.ticks(), 3000, "the plant ran through the outage");
+    assert_eq!(timing.bus_outages, 1);
+    assert!(timing.bus_reconnects >= 1 && bus.reopens >= 1);
+    assert!(timing.bus_down_ticks >= 400, "{}", timing.bus_down_ticks);
+    assert_eq!(timing.last_bus_errno, libc::ENETDOWN);
+    assert!(
+        timing.bus_summary().contains("Network is down"),
+        "{}",
+        timing.bus_summary()
+    );
+    // Before: running and active. Right after: BusDown (3) while resyncing; then Running.
+    let state_at = |range: std::ops::Range<u64>| {
+        ctl.status
+            .iter()
+            .filter(|(t, _, _)| range.contains(t))
+            .map(|&(_, s, stale)| (s, stale))
+            .collect::<Vec<_>>()
+    };
+    assert!(
+        state_at(500..990)
+            .iter()
+            .all(|&(s, stale)| s == 1.0 && !stale)
+    );
+    // Nothing gets through while the link is down; after it, running and active again.
+    assert!(state_at(1001..1500).is_empty());
+    let after = state_at(1500..3000);
+    assert!(
+        after.last().is_some_and(|&(s, stale)| s == 1.0 && !stale),
+        "{after:?}"
+    );
+    assert!(!plant.command_stale() && !plant.bus_down());
+}
+
+#[test]
+fn with_the_bus_down_the_plant_is_passive_and_says_bus_down_until_resync() {
+    use collector_hil::can::{MODE_FORCE, STATE_BUS_DOWN, decode, signal};
+    let cfg = resonant();
+    let h = &cfg.hil;
+    let mut p = h.plant.clone();
+    p.resync_commands = 2;
+    p.status_every = 1;
+    let id = p.ids.damper_command;
+    let status_id = p.ids.plant_status;
+    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, p);
+    let state = |frames: collector_hil::hil::plant::TickFrames| {
+        let f = frames.iter().find(|f| f.id == status_id).copied().unwrap();
+        decode(signal::STATUS_STATE, &f.data)
+    };
+    let mut k = 0u8;
+    let mut cmd = |plant: &mut Plant<1>| {
+        plant.on_frame(&damper_command(id, MODE_FORCE, k, 500.0, 0.0));
+        k = k.wrapping_add(1);
+    };
+    for _ in 0..3 {
+        cmd(&mut plant);
+        plant.tick();
+    }
+    assert_eq!(plant.applied().damper_force, 500.0);
+    plant.set_bus_down(true);
+    let s = state(plant.tick());
+    assert_eq!(s, STATE_BUS_DOWN as f64);
+    assert_eq!(
+        plant.applied().damper_force,
+        0.0,
+        "passive with the bus down"
+    );
+    plant.set_bus_down(false);
+    cmd(&mut plant);
+    assert_eq!(
+        state(plant.tick()),
+        STATE_BUS_DOWN as f64,
+        "still resyncing"
+    );
+    cmd(&mut plant);
+    assert_eq!(state(plant.tick()), 1.0, "running after the resync");
+    assert_eq!(plant.applied().damper_force, 500.0);
+}

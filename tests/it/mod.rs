@@ -1,14 +1,18 @@
+mod actuator;
 mod bad_config;
 mod cli;
 mod dbc_contract;
 mod determinism;
+mod futex;
 mod hil_loop;
 mod model_equations;
 mod recording;
 mod report_numbers;
+mod signals;
 mod span_and_order;
 mod sweep_resonances;
 mod vcan;
+mod vcan_reliability;
 
 use std::path::Path;
 

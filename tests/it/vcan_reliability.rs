@@ -1,0 +1,306 @@
+//! The issue 8 matrix rows that need a real bus, on `vcan0` in a real kernel (ignored by
+//! default; `scripts/vcan-test` runs them, in a VM where this kernel has no CAN):
+//! SIGTERM of `controller` and `replay-profile`, link down/up and delete/re-create under a
+//! running plant and controller, a foreign flood and a command-id flood (kernel filter,
+//! counted drops, flat memory), and a stalled controller (SIGSTOP: watchdog fallback,
+//! SIGCONT: recovery). Function, never timing: rates are low and every wait is bounded.
+
+use std::io::Read;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use collector_hil::can::{Bus, PLANT_STATUS, SocketCanBus, decode, signal};
+
+const IFACE: &str = "vcan0";
+const RATE: &str = "hil.rate=\"100 Hz\"";
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_collector-hil"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+/// A child killed if the test fails before it is waited for.
+struct Proc(Option<Child>);
+
+impl Proc {
+    fn spawn(cmd: &mut Command) -> Proc {
+        Proc(Some(
+            cmd.stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap(),
+        ))
+    }
+    fn pid(&self) -> libc::pid_t {
+        self.0.as_ref().unwrap().id() as libc::pid_t
+    }
+    fn signal(&self, sig: libc::c_int) {
+        // SAFETY: kill(2) on our own child.
+        assert_eq!(unsafe { libc::kill(self.pid(), sig) }, 0);
+    }
+    fn alive(&mut self) -> bool {
+        self.0.as_mut().unwrap().try_wait().unwrap().is_none()
+    }
+    /// SIGTERM, then wait (bounded): (exit code, stdout, stderr).
+    fn stop(mut self) -> (Option<i32>, String, String) {
+        self.signal(libc::SIGTERM);
+        let mut c = self.0.take().unwrap();
+        let start = Instant::now();
+        let status = loop {
+            if let Some(s) = c.try_wait().unwrap() {
+                break s;
+            }
+            if start.elapsed() > Duration::from_secs(60) {
+                let _ = c.kill();
+                panic!("no exit within 60 s of SIGTERM");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let (mut out, mut err) = (String::new(), String::new());
+        c.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+        c.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+        (status.code(), out, err)
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn sh(cmd: &str) {
+    let s = Command::new("sh").arg("-c").arg(cmd).status().unwrap();
+    assert!(s.success(), "`{cmd}` failed");
+}
+
+fn lines(path: &Path) -> usize {
+    std::fs::read(path)
+        .map(|b| b.iter().filter(|&&c| c == b'\n').count())
+        .unwrap_or(0)
+}
+
+/// Wait (bounded) until `path` has `n` lines.
+fn wait_lines(path: &Path, n: usize, p: &mut Proc) {
+    let start = Instant::now();
+    while lines(path) < n {
+        assert!(p.alive(), "exited early");
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "only {} lines",
+            lines(path)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Wait (bounded) for a frame with `id` on a fresh socket; returns its data.
+fn wait_frame(id: u16, within: Duration) -> Option<[u8; 8]> {
+    let start = Instant::now();
+    let mut bus = loop {
+        match SocketCanBus::open(IFACE) {
+            Ok(b) => break b,
+            Err(_) if start.elapsed() < within => std::thread::sleep(Duration::from_millis(50)),
+            Err(e) => panic!("{IFACE}: {e}"),
+        }
+    };
+    while start.elapsed() < within {
+        match bus.try_recv() {
+            Ok(Some(f)) if f.id == id => return Some(f.data),
+            Ok(_) => std::thread::sleep(Duration::from_millis(1)),
+            Err(_) => std::thread::sleep(Duration::from_millis(50)),
+        }
+    }
+    None
+}
+
+fn plant(csv: &Path, extra: &[&str]) -> Proc {
+    let mut c = bin();
+    c.args(["run", "--interface", IFACE, "--telemetry"])
+        .arg(csv)
+        .args(["--set", RATE, "--set", "hil.watchdog=\"200 ms\""]);
+    for e in extra {
+        c.args(["--set", e]);
+    }
+    Proc::spawn(&mut c)
+}
+
+fn controller() -> Proc {
+    Proc::spawn(bin().args(["controller", "--interface", IFACE, "--set", RATE]))
+}
+
+/// `n` from "... {n} {what}" in `text`.
+fn count_before(text: &str, what: &str) -> u64 {
+    let i = text
+        .find(what)
+        .unwrap_or_else(|| panic!("`{what}` not in:\n{text}"));
+    text[..i]
+        .split_whitespace()
+        .last()
+        .and_then(|w| w.trim_start_matches('(').parse().ok())
+        .unwrap_or_else(|| panic!("no count before `{what}` in:\n{text}"))
+}
+
+fn vm_rss_kib(pid: libc::pid_t) -> u64 {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    s.lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap()
+}
+
+#[test]
+#[ignore = "needs vcan0: run scripts/vcan-test"]
+fn vcan_sigterm_stops_controller_and_replay_profile_with_exit_0_and_summary() {
+    let mut ctl = controller();
+    // The controller is running when its commands are on the bus.
+    assert!(
+        wait_frame(0x200, Duration::from_secs(60)).is_some(),
+        "no DamperCommand"
+    );
+    assert!(ctl.alive());
+    let (code, out, err) = ctl.stop();
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("controller stopped after plant tick"), "{out}");
+    assert!(out.contains("frames sent"), "{out}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let profile = dir.path().join("p.csv");
+    std::fs::write(&profile, "time_s,speed_mph\n0,0\n600,100\n").unwrap();
+    let mut rp = Proc::spawn(bin().arg("replay-profile").arg(&profile).args([
+        "--interface",
+        IFACE,
+        "--rate",
+        "100 Hz",
+    ]));
+    assert!(
+        wait_frame(0x201, Duration::from_secs(60)).is_some(),
+        "no SpeedCommand"
+    );
+    assert!(rp.alive());
+    let (code, out, err) = rp.stop();
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(count_before(&out, "SpeedCommand frames") > 0, "{out}");
+}
+
+#[test]
+#[ignore = "needs vcan0 and root (ip link): run scripts/vcan-test"]
+fn vcan_link_down_up_and_delete_recreate_resume_without_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("t.csv");
+    let mut run = plant(&csv, &[]);
+    let ctl = controller();
+    wait_lines(&csv, 100, &mut run);
+    assert!(
+        wait_frame(0x101, Duration::from_secs(60)).is_some(),
+        "no PlantMotion"
+    );
+
+    sh(&format!("ip link set {IFACE} down"));
+    std::thread::sleep(Duration::from_secs(1));
+    sh(&format!("ip link set {IFACE} up"));
+    assert!(
+        wait_frame(0x101, Duration::from_secs(60)).is_some(),
+        "no PlantMotion within 60 s of link up"
+    );
+
+    sh(&format!("ip link delete {IFACE}"));
+    std::thread::sleep(Duration::from_secs(1));
+    sh(&format!(
+        "ip link add dev {IFACE} type vcan && ip link set {IFACE} mtu 72 && ip link set {IFACE} up"
+    ));
+    assert!(
+        wait_frame(0x101, Duration::from_secs(60)).is_some(),
+        "no PlantMotion within 60 s of re-creating {IFACE}"
+    );
+    // The controller resumed too: its commands are back on the bus.
+    assert!(
+        wait_frame(0x200, Duration::from_secs(60)).is_some(),
+        "no DamperCommand after re-creating {IFACE}"
+    );
+    assert!(run.alive(), "the plant exited");
+    let (code, out, err) = run.stop();
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(count_before(&out, "outage(s)") >= 2, "{out}");
+    assert!(count_before(&out, "reconnect(s)") >= 2, "{out}");
+    assert!(
+        err.contains("bus error"),
+        "no log line for the bus error:\n{err}"
+    );
+    let (code, cout, cerr) = ctl.stop();
+    assert_eq!(code, Some(0), "{cout}\n{cerr}");
+    assert!(count_before(&cout, "reconnect(s)") >= 1, "{cout}");
+    // Telemetry ran on through the outages and ends whole.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.ends_with('\n'));
+}
+
+#[test]
+#[ignore = "needs vcan0 and can-utils: run scripts/vcan-test"]
+fn vcan_floods_are_filtered_or_counted_memory_stays_flat_and_the_run_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("t.csv");
+    let mut run = plant(&csv, &[]);
+    let ctl = controller();
+    wait_lines(&csv, 200, &mut run);
+    let rss_before = vm_rss_kib(run.pid());
+    // Foreign ids as fast as the kernel takes them, then the command id at ten times the
+    // plant's rate (1 ms gap at 100 Hz) with random payloads, each for a bounded count.
+    sh(&format!("cangen {IFACE} -g 0 -I 7FF -L 8 -n 50000"));
+    sh(&format!("cangen {IFACE} -g 1 -I 200 -L 8 -D r -n 3000"));
+    let before = lines(&csv);
+    wait_lines(&csv, before + 100, &mut run);
+    let rss_after = vm_rss_kib(run.pid());
+    let (code, out, err) = run.stop();
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    drop(ctl);
+    // The kernel filter: not one foreign frame reached the plant.
+    assert_eq!(count_before(&out, "unknown id"), 0, "{out}");
+    // The command-id flood was received and rejected by reason (counter/range/...), and
+    // what the queue could not hold was counted by the kernel.
+    assert!(count_before(&out, "rejected DamperCommand") > 100, "{out}");
+    eprintln!("flood: {out}");
+    eprintln!("RSS {rss_before} KiB -> {rss_after} KiB");
+    assert!(
+        rss_after < rss_before + 8 * 1024,
+        "RSS grew from {rss_before} KiB to {rss_after} KiB"
+    );
+}
+
+#[test]
+#[ignore = "needs vcan0: run scripts/vcan-test"]
+fn vcan_stalled_controller_falls_back_then_recovers_on_sigcont() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("t.csv");
+    let mut run = plant(&csv, &[]);
+    let ctl = controller();
+    wait_lines(&csv, 100, &mut run);
+    let stale = |want: bool| {
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(60) {
+            if let Some(d) = wait_frame(PLANT_STATUS.default_id, Duration::from_secs(5))
+                && (decode(signal::STATUS_COMMAND_STALE, &d) > 0.5) == want
+            {
+                return true;
+            }
+        }
+        false
+    };
+    assert!(stale(false), "the controller never took over");
+    ctl.signal(libc::SIGSTOP);
+    assert!(
+        stale(true),
+        "no watchdog fallback with the controller stopped"
+    );
+    ctl.signal(libc::SIGCONT);
+    assert!(stale(false), "no recovery after SIGCONT");
+    let (code, out, err) = run.stop();
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("watchdog fallbacks"), "{out}");
+    drop(ctl);
+}
