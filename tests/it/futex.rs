@@ -37,7 +37,8 @@ fn the_loop_thread_makes_no_futex_call_between_ticks() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // The loop thread: the one with the most clock_nanosleep calls (one per tick).
+    // The loop thread: the one sleeping to absolute deadlines (TIMER_ABSTIME, one per
+    // tick); other threads sleep relative (std::thread::sleep).
     let mut best: Option<(usize, usize, String)> = None;
     for e in std::fs::read_dir(dir.path()).unwrap() {
         let p = e.unwrap().path();
@@ -52,7 +53,9 @@ fn the_loop_thread_makes_no_futex_call_between_ticks() {
         let text = std::fs::read_to_string(&p).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         let sleeps: Vec<usize> = (0..lines.len())
-            .filter(|&i| lines[i].starts_with("clock_nanosleep"))
+            .filter(|&i| {
+                lines[i].starts_with("clock_nanosleep") && lines[i].contains("TIMER_ABSTIME")
+            })
             .collect();
         let (Some(&first), Some(&last)) = (sleeps.first(), sleeps.last()) else {
             continue;

@@ -367,10 +367,9 @@ fn can_fd_carries_a_rate_classical_can_refuses_and_bad_fd_settings_are_named() {
 
 #[test]
 fn watchdog_counts_skipped_ticks_as_wall_time() {
-    // The controller stops at tick 300; from then every tick overruns by three periods,
-    // so each executed tick is four periods of wall time. Six executed ticks (24 periods)
-    // exceed the 10-period watchdog: by wall time it falls back; by executed ticks (6 < 10)
-    // it would not.
+    // The controller stops at tick 300; from then every tick overruns, so each executed
+    // tick is w/2 + 1 periods of wall time. Six executed ticks exceed the w-period watchdog:
+    // by wall time it falls back; by executed ticks (6 ≤ w) it would not.
     let cfg = resonant();
     assert_eq!(cfg.hil.plant.watchdog_ticks, 10);
     let ids = cfg.hil.plant.ids;
