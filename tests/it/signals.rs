@@ -198,7 +198,7 @@ fn telemetry_write_failure_warns_at_once_and_the_run_goes_on() {
             "--telemetry",
             "/dev/full",
         ])
-        .args(["--set", "hil.rate=\"2 kHz\""])
+        .args(["--set", "hil.rate=\"1 kHz\""])
         .output()
         .unwrap();
     let (o, e) = (
