@@ -3,6 +3,8 @@
 //! "Simulation of power collection dynamics for simply supported power rail".
 //!
 //! One folder per layer; imports point down this list only:
+//! - [`scenario`] — test scenarios, acceptance criteria, verdicts, the `test` runner
+//!   and lock-step (uses `config`, `hil`, `controller`, `report`);
 //! - [`hil`] — the real-time side: plant, actuator, executive, telemetry, daemon;
 //!   [`offline`] — analysis, simulation, sweeps, study;
 //! - [`controller`] — reference controllers for tests and the demo;
@@ -21,4 +23,5 @@ pub mod hil;
 pub mod model;
 pub mod offline;
 pub mod report;
+pub mod scenario;
 pub mod units;

@@ -5,6 +5,7 @@ mod args;
 mod hil;
 mod offline;
 mod replay;
+mod scenario;
 
 use std::process::ExitCode;
 
@@ -55,6 +56,8 @@ pub enum Command {
     /// Print the DBC of the CAN contract for a config's ids and rate (for the default
     /// config this is hil-config/collector-hil.dbc).
     Dbc(DbcArgs),
+    /// Test a controller: run scenarios (hil-config/scenarios/*.toml), verdict table, report folders.
+    Test(scenario::TestArgs),
     /// Reproduce the report in one go: analyze, sweeps (undamped, damped, rail damping only), study.
     Reproduce(ReproduceArgs),
 }
@@ -124,10 +127,11 @@ fn run(cli: Cli) -> Result<()> {
         Command::Demo(a) => hil::demo(a),
         Command::BenchLoop(a) => hil::bench_loop(a),
         Command::Dbc(a) => hil::dbc(a),
+        Command::Test(a) => scenario::test(a),
     }
 }
 
-/// Parse arguments, install logging, run the command; errors exit 2.
+/// Parse arguments, install logging, run the command; errors exit 2, failed criteria 1.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Err(e) = init_logging(cli.log_format) {
@@ -139,6 +143,10 @@ pub fn main() -> ExitCode {
         // A replay that differs is a finding, not a usage error.
         Err(e) if e.downcast_ref::<replay::ReplayDiffers>().is_some() => {
             eprintln!("{e:#}");
+            ExitCode::from(1)
+        }
+        Err(e) if e.downcast_ref::<scenario::CriteriaFailed>().is_some() => {
+            eprintln!("{e}");
             ExitCode::from(1)
         }
         Err(e) => {

@@ -60,7 +60,7 @@ fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
         .unwrap_or(10.0 * mag);
     let mut t = (lo / step).ceil() * step;
     let mut out = Vec::new();
-    while t <= hi + 1e-9 * step {
+    while t <= hi + 1e-9 * step && out.len() < 100 {
         out.push(if t.abs() < 1e-12 * step { 0.0 } else { t });
         t += step;
     }
@@ -108,6 +108,12 @@ impl Chart {
             y0 = y0.floor();
             y1 = y1.ceil().max(y0 + 1.0);
         } else {
+            // A flat series (constant speed, zero timing in lock-step): give it a visible range,
+            // else the tick step vanishes below the values' resolution.
+            if y1 - y0 < 1e-9 * y0.abs().max(y1.abs()).max(1.0) {
+                let d = 0.05 * y0.abs().max(1.0);
+                (y0, y1) = (y0 - d, y1 + d);
+            }
             let pad = 0.05 * (y1 - y0).max(1e-12);
             y0 = if y0 >= 0.0 && y0 - pad < 0.0 {
                 0.0
@@ -251,6 +257,24 @@ impl Chart {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_flat_series_plots_with_a_few_ticks() {
+        let c = Chart {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            log_y: false,
+            series: vec![Series {
+                name: "flat".into(),
+                points: vec![(0.0, 134.112), (1.0, 134.112)],
+                markers: false,
+            }],
+            bands: vec![],
+        };
+        let svg = c.to_svg();
+        assert!(svg.matches("<line").count() < 40, "{}", svg.len());
+    }
 
     #[test]
     fn ticks_cover_range() {

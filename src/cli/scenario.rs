@@ -1,0 +1,167 @@
+//! `collector-hil test`: run scenarios one after the other, live progress, verdict table,
+//! report folders; exit 0 all pass, 1 a criterion failed, 2 usage/config error.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+
+use collector_hil::scenario::output::write_outputs;
+use collector_hil::scenario::run::{Controller, Progress, TestOptions, run_scenario};
+use collector_hil::scenario::{Scenario, judge, read_ticks_csv};
+use collector_hil::units::{Kind, MPH, parse_quantity};
+
+/// A criterion failed (exit status 1; the table is already printed).
+#[derive(Debug)]
+pub struct CriteriaFailed(pub Vec<String>);
+
+impl std::fmt::Display for CriteriaFailed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "criteria failed: {}", self.0.join(", "))
+    }
+}
+
+impl std::error::Error for CriteriaFailed {}
+
+/// Arguments of `test`.
+#[derive(clap::Args)]
+pub struct TestArgs {
+    /// Scenario files (hil-config/scenarios/*.toml), run in this order.
+    #[arg(required = true)]
+    scenarios: Vec<PathBuf>,
+    /// CAN interface: vcan0, can0, … or `inprocess` (default: the plant config's hil.interface).
+    #[arg(long)]
+    interface: Option<String>,
+    /// Device under test started by `test` itself: `reference` or `reference:GAIN` (skyhook, N*s/m).
+    /// Without it, whatever controller is on the bus is tested.
+    #[arg(long)]
+    controller: Option<String>,
+    /// Lock-step (software in the loop): each tick waits for the controller's command, simulated clock.
+    #[arg(long)]
+    lockstep: bool,
+    /// Lock-step: wait per tick before counting a miss, with unit.
+    #[arg(long, default_value = "200 ms")]
+    lockstep_timeout: String,
+    /// Settle time between scenarios, with unit (default: each scenario's `settle`, 1 s).
+    #[arg(long)]
+    settle: Option<String>,
+    /// Output folder: one sub-folder per scenario.
+    #[arg(long, short, default_value = "out/test")]
+    output: PathBuf,
+}
+
+fn time_arg(text: &str, name: &str) -> Result<f64> {
+    let t = parse_quantity(text, Kind::Time).map_err(|e| anyhow::anyhow!("--{name} {text}: {e}"))?;
+    anyhow::ensure!((0.0..=60.0).contains(&t), "--{name} {text}: must be within 0 s ..= 60 s");
+    Ok(t)
+}
+
+/// `test`.
+pub fn test(a: TestArgs) -> Result<()> {
+    let controller = match &a.controller {
+        Some(c) => Controller::parse(c).map_err(anyhow::Error::msg)?,
+        None => Controller::External,
+    };
+    let timeout = time_arg(&a.lockstep_timeout, "lockstep-timeout")?;
+    let settle = a.settle.as_deref().map(|s| time_arg(s, "settle")).transpose()?;
+    // Load every scenario first: a bad file stops before anything runs.
+    let scenarios: Vec<Scenario> = a
+        .scenarios
+        .iter()
+        .map(|p| Scenario::load(p))
+        .collect::<Result<_, _>>()?;
+    let opts = TestOptions {
+        interface: a.interface.clone(),
+        controller,
+        lockstep: a.lockstep,
+        lockstep_timeout: Duration::from_secs_f64(timeout.max(1e-3)),
+    };
+    let mut summary = Vec::new();
+    let mut failed = Vec::new();
+    for (k, sc) in scenarios.iter().enumerate() {
+        if k > 0 && !a.lockstep {
+            std::thread::sleep(Duration::from_secs_f64(settle.unwrap_or(sc.settle)));
+        }
+        let progress = Box::new(|p: &Progress| {
+            let mut e = std::io::stderr().lock();
+            let _ = write!(
+                e,
+                "\r{}: {:6.2}/{:.2} s  {:6.1} mph  |Yc| max {:6.2} mm  {}  {:5.1} s wall ",
+                p.scenario,
+                p.time_s,
+                p.duration_s,
+                p.speed_m_per_s / MPH,
+                p.max_disp_m * 1e3,
+                if p.stale { "PASSIVE (no commands)" } else { "commanded           " },
+                p.wall_s
+            );
+            let _ = e.flush();
+        });
+        let outcome = run_scenario(sc, &opts, Some(progress))
+            .with_context(|| format!("running {}", sc.source.display()))?;
+        eprintln!();
+        let dir = a.output.join(&sc.name);
+        write_outputs(&dir, sc, &outcome.verdict, &outcome.info, &outcome.samples)
+            .with_context(|| format!("writing {}", dir.display()))?;
+        let v = &outcome.verdict;
+        println!(
+            "\n== {} — {} ({} ticks, {:.1} s plant time in {:.1} s wall, real-time factor {:.2}{})",
+            sc.name,
+            if v.passed() { "PASS" } else { "FAIL" },
+            outcome.info.ticks,
+            outcome.info.sim_seconds,
+            outcome.info.wall_seconds,
+            outcome.info.realtime_factor,
+            if a.lockstep {
+                format!(", lock-step misses {}", outcome.info.lockstep_misses)
+            } else {
+                String::new()
+            }
+        );
+        print!("{}", v.table());
+        println!("report: {}", dir.join("report.html").display());
+        summary.push((sc.name.clone(), v.passed(), v.rows.len(), v.failed().len()));
+        failed.extend(v.failed().iter().map(|f| format!("{}: {f}", sc.name)));
+    }
+    println!("\n== summary");
+    for (name, pass, n, f) in &summary {
+        println!(
+            "{:<40} {}  ({} criteria, {} failed)",
+            name,
+            if *pass { "PASS" } else { "FAIL" },
+            n,
+            f
+        );
+    }
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(CriteriaFailed(failed).into())
+    }
+}
+
+/// Re-judge a recorded run folder against a (possibly changed) scenario without running.
+pub fn rejudge(dir: &Path, scenario: &Path) -> Result<()> {
+    let sc = Scenario::load(scenario)?;
+    let samples = read_ticks_csv(&dir.join("ticks.csv"))?;
+    let rate = samples
+        .last()
+        .filter(|s| s.time_s > 0.0)
+        .map(|s| s.tick as f64 / s.time_s)
+        .unwrap_or(sc.config.hil.plant.rate_hz);
+    let v = judge(&sc, &samples, rate);
+    println!(
+        "re-judged {} ({} ticks) against {}: {}",
+        dir.display(),
+        samples.len(),
+        scenario.display(),
+        if v.passed() { "PASS" } else { "FAIL" }
+    );
+    print!("{}", v.table());
+    if v.passed() {
+        Ok(())
+    } else {
+        Err(CriteriaFailed(v.failed().iter().map(|s| s.to_string()).collect()).into())
+    }
+}

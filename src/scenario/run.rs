@@ -1,0 +1,453 @@
+//! Running a scenario: the plant on a bus in real time (or lock-step), the optional
+//! built-in reference controller as the device under test, per-tick samples out of
+//! the loop through the telemetry channel, then the verdict.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use super::judge::{TickSample, Verdict, judge};
+use super::lockstep::LockStepBus;
+use super::Scenario;
+use crate::can::{Bus, BusError, Frame, Ids, InProcessBus, SocketCanBus};
+use crate::controller::SkyhookController;
+use crate::hil::plant::{Counters, Plant};
+use crate::hil::rt::{self, Clock, LoopError, LoopParams, MonotonicClock, SimClock, TelemetryRecord};
+use crate::units::{Kind, parse_quantity};
+
+/// The device under test that `test` starts itself, if any.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Controller {
+    /// Whatever is on the bus (nothing, with `inprocess`: the plant runs passive).
+    External,
+    /// The built-in skyhook reference controller, gain N·s/m.
+    Reference {
+        /// Skyhook coefficient, N·s/m.
+        gain: f64,
+    },
+}
+
+/// Skyhook gain of `--controller reference` without `:GAIN`, N·s/m (the demo's).
+pub const DEFAULT_REFERENCE_GAIN: f64 = 2000.0;
+
+impl Controller {
+    /// `reference`, `reference:3000` (N·s/m) or `reference:3 kN*s/m`; `none`/`external`.
+    pub fn parse(s: &str) -> Result<Controller, String> {
+        match s.split_once(':') {
+            None if s == "reference" => Ok(Controller::Reference {
+                gain: DEFAULT_REFERENCE_GAIN,
+            }),
+            None if s == "none" || s == "external" => Ok(Controller::External),
+            Some(("reference", g)) => {
+                let g = g.trim();
+                let gain = match g.parse::<f64>() {
+                    Ok(x) => x,
+                    Err(_) => parse_quantity(g, Kind::DampingCoefficient)
+                        .map_err(|e| format!("--controller reference:{g}: {e}"))?,
+                };
+                if !(gain.is_finite() && gain >= 0.0) {
+                    return Err(format!(
+                        "--controller reference:{g}: the gain must be a non-negative N*s/m"
+                    ));
+                }
+                Ok(Controller::Reference { gain })
+            }
+            _ => Err(format!(
+                "--controller {s}: expected `reference`, `reference:GAIN` (N*s/m) or `none`"
+            )),
+        }
+    }
+
+    /// For reports.
+    pub fn describe(&self) -> String {
+        match self {
+            Controller::External => "external (whatever is on the bus)".into(),
+            Controller::Reference { gain } => {
+                format!("built-in reference skyhook, {gain} N*s/m")
+            }
+        }
+    }
+}
+
+/// How `test` runs scenarios.
+#[derive(Clone, Debug)]
+pub struct TestOptions {
+    /// `vcan0`, `can0`, … or `inprocess`; `None`: the plant config's `hil.interface`.
+    pub interface: Option<String>,
+    /// Device under test.
+    pub controller: Controller,
+    /// Lock-step on a simulated clock instead of real time.
+    pub lockstep: bool,
+    /// Lock-step: how long a tick waits for its command before counting a miss.
+    pub lockstep_timeout: Duration,
+}
+
+impl Default for TestOptions {
+    fn default() -> TestOptions {
+        TestOptions {
+            interface: None,
+            controller: Controller::External,
+            lockstep: false,
+            lockstep_timeout: Duration::from_millis(200),
+        }
+    }
+}
+
+/// A live progress report, a few times per second from the telemetry thread.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    /// Scenario name.
+    pub scenario: String,
+    /// Plant time, s.
+    pub time_s: f64,
+    /// Scenario duration, s.
+    pub duration_s: f64,
+    /// Current speed, m/s.
+    pub speed_m_per_s: f64,
+    /// Largest |collector displacement| so far, m.
+    pub max_disp_m: f64,
+    /// The plant runs passive on stale commands now.
+    pub stale: bool,
+    /// Wall time since the start, s.
+    pub wall_s: f64,
+}
+
+/// How a run went, beyond the samples.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunInfo {
+    /// Scenario name.
+    pub scenario: String,
+    /// Bus it ran on.
+    pub interface: String,
+    /// Device under test.
+    pub controller: String,
+    /// Lock-step mode.
+    pub lockstep: bool,
+    /// Tick rate, Hz.
+    pub rate_hz: f64,
+    /// Ticks run.
+    pub ticks: u64,
+    /// Plant time, s.
+    pub sim_seconds: f64,
+    /// Wall time, s.
+    pub wall_seconds: f64,
+    /// Plant time per wall time.
+    pub realtime_factor: f64,
+    /// Lock-step ticks whose command did not come within the timeout.
+    pub lockstep_misses: u64,
+    /// Lock-step ticks released by their matching command.
+    pub lockstep_matched: u64,
+    /// Per-tick samples lost (telemetry channel full); 0 unless something is badly wrong.
+    pub samples_dropped: u64,
+    /// Loop timing summary.
+    pub timing: String,
+    /// Final plant counters.
+    pub counters: Counters,
+    /// Frames the bus would not take.
+    pub tx_dropped: u64,
+}
+
+/// Samples, run facts and verdict of one scenario run.
+#[derive(Clone, Debug)]
+pub struct RunOutcome {
+    /// One per tick.
+    pub samples: Vec<TickSample>,
+    /// Run facts.
+    pub info: RunInfo,
+    /// The verdict.
+    pub verdict: Verdict,
+    /// Lock-step only: every frame the plant read, with the 0-based tick it was read before.
+    pub rx_log: Vec<(u64, Frame)>,
+}
+
+/// Why a run could not happen (a failed criterion is not an error).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The bus would not open.
+    #[error("cannot open CAN interface `{interface}`: {source}; for a virtual bus: sudo modprobe vcan && sudo ip link add dev {interface} type vcan && sudo ip link set {interface} up (or use --interface inprocess)")]
+    Open {
+        /// Interface.
+        interface: String,
+        /// Cause.
+        source: BusError,
+    },
+    /// The loop stopped on a bus error.
+    #[error(transparent)]
+    Loop(#[from] LoopError),
+    /// A thread panicked.
+    #[error("the {0} thread panicked")]
+    Panicked(&'static str),
+}
+
+/// The sample of the plant's last tick (used by the loop's telemetry and by replays).
+pub fn sample_of(r: &TelemetryRecord, rate_hz: f64) -> TickSample {
+    TickSample {
+        tick: r.tick,
+        time_s: r.tick as f64 / rate_hz,
+        speed_m_per_s: r.applied.speed,
+        collector_disp_m: r.collector_disp,
+        brush_upper_n: r.brush_pressure[0],
+        brush_lower_n: r.brush_pressure[1],
+        commanded_force_n: r.commanded_force,
+        applied_force_n: r.applied.damper_force,
+        command_stale: r.command_stale,
+        rejected_commands: r.rejected_commands,
+        watchdog_fallbacks: r.watchdog_fallbacks,
+        overruns: r.overruns,
+        latency_ns: r.latency_ns,
+        compute_ns: r.compute_ns,
+    }
+}
+
+/// Run one scenario and judge it. `progress` is called a few times per second.
+pub fn run_scenario(
+    sc: &Scenario,
+    opts: &TestOptions,
+    progress: Option<Box<dyn FnMut(&Progress) + Send + '_>>,
+) -> Result<RunOutcome, RunError> {
+    crate::dispatch_modes!(sc.config.model.modes, run_n(sc, opts, progress))
+}
+
+fn open(interface: &str, fd: bool) -> Result<Box<dyn Bus>, RunError> {
+    SocketCanBus::open_with(interface, fd)
+        .map(|b| Box::new(b) as Box<dyn Bus>)
+        .map_err(|source| RunError::Open {
+            interface: interface.to_string(),
+            source,
+        })
+}
+
+/// The reference controller (or a silent listener) on its end of the bus: one command
+/// per `PlantMotion` frame, so it answers every tick in real time and in lock-step alike.
+fn controller_loop(
+    bus: &mut dyn Bus,
+    ids: Ids,
+    mut ctl: Option<SkyhookController>,
+    stop: &AtomicBool,
+    spin: u32,
+) -> Result<(), BusError> {
+    let mut idle = 0u32;
+    while !stop.load(Ordering::Relaxed) {
+        match bus.try_recv() {
+            Ok(Some(f)) => {
+                idle = 0;
+                if let Some(c) = ctl.as_mut() {
+                    c.on_frame(&ids, &f);
+                    if f.id == ids.plant_motion {
+                        match bus.send(&c.command(&ids)) {
+                            Ok(_) => {}
+                            Err(BusError::Disconnected) => return Ok(()),
+                            Err(e) => return Err(e),
+                        }
+                    }
+                }
+            }
+            Ok(None) => {
+                idle = idle.saturating_add(1);
+                if idle < spin {
+                    std::thread::yield_now();
+                } else {
+                    std::thread::sleep(Duration::from_micros(20));
+                }
+            }
+            Err(BusError::Disconnected) => return Ok(()),
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
+fn run_n<const N: usize>(
+    sc: &Scenario,
+    opts: &TestOptions,
+    progress: Option<Box<dyn FnMut(&Progress) + Send + '_>>,
+) -> Result<RunOutcome, RunError> {
+    let cfg = &sc.config;
+    let h = &cfg.hil;
+    let rate = h.plant.rate_hz;
+    let ids = h.plant.ids;
+    let ticks = sc.ticks();
+    let interface = opts
+        .interface
+        .clone()
+        .unwrap_or_else(|| h.interface.clone());
+    let fd = h.data_bitrate.is_some();
+    let (mut plant_bus, controller_bus): (Box<dyn Bus>, Option<Box<dyn Bus>>) =
+        if interface == "inprocess" {
+            let (a, b) = InProcessBus::pair(1 << 16);
+            (Box::new(a), Some(Box::new(b)))
+        } else {
+            let p = open(&interface, fd)?;
+            let c = match opts.controller {
+                Controller::Reference { .. } => Some(open(&interface, fd)?),
+                Controller::External => None,
+            };
+            (p, c)
+        };
+    let reference = match opts.controller {
+        Controller::Reference { gain } => Some(SkyhookController::new(gain, h.plant.actuator.max_force)),
+        Controller::External => None,
+    };
+    let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    // Room for every record of the run: the judge needs all ticks (bounded by the loader).
+    let (tx, rx) = crossbeam_channel::bounded::<TelemetryRecord>((ticks as usize + 64).max(h.telemetry_capacity));
+    let stop = AtomicBool::new(false);
+    let loop_stop = AtomicBool::new(false);
+    let params = LoopParams {
+        period_ns: rt::period_ns(rate),
+        overrun: h.overrun,
+        max_ticks: Some(ticks),
+    };
+    let started = Instant::now();
+    let name = sc.name.clone();
+    let duration = sc.duration;
+    let lockstep = opts.lockstep;
+    let timeout = opts.lockstep_timeout;
+    let (rt_opts_fifo, rt_opts_lock, rt_opts_cpu) = (h.fifo_priority, h.mlockall, h.cpu);
+
+    let (loop_result, samples) = std::thread::scope(|s| {
+        let collector = s.spawn(move || {
+            let mut progress = progress;
+            let mut out = Vec::with_capacity(ticks as usize);
+            let mut max_disp = 0.0f64;
+            let mut last_report = Instant::now();
+            for r in rx.iter() {
+                let smp = sample_of(&r, rate);
+                max_disp = max_disp.max(smp.collector_disp_m.abs());
+                out.push(smp);
+                if let Some(p) = progress.as_mut()
+                    && (last_report.elapsed() >= Duration::from_millis(250) || smp.tick == ticks)
+                {
+                    last_report = Instant::now();
+                    p(&Progress {
+                        scenario: name.clone(),
+                        time_s: smp.time_s,
+                        duration_s: duration,
+                        speed_m_per_s: smp.speed_m_per_s,
+                        max_disp_m: max_disp,
+                        stale: smp.command_stale,
+                        wall_s: started.elapsed().as_secs_f64(),
+                    });
+                }
+            }
+            out
+        });
+        let controller = controller_bus.map(|mut bus| {
+            let stop = &stop;
+            let spin = if lockstep { 5000 } else { 20 };
+            s.spawn(move || controller_loop(bus.as_mut(), ids, reference, stop, spin))
+        });
+        let looped = s.spawn(move || {
+            let tx = tx;
+            if !lockstep {
+                for w in rt::apply_rt_options(rt_opts_fifo, rt_opts_lock, rt_opts_cpu) {
+                    tracing::warn!("{w}; running without it");
+                }
+            }
+            let r = if lockstep {
+                let mut bus = LockStepBus::new(plant_bus.as_mut(), ids.damper_command, timeout);
+                let mut clock = SimClock::new(|_| 0);
+                let t = rt::run_loop(&mut plant, &mut bus, &mut clock as &mut dyn Clock, params, &loop_stop, Some(&tx), &mut ());
+                t.map(|t| (t, bus.misses, bus.matched, std::mem::take(&mut bus.log)))
+            } else {
+                let mut clock = MonotonicClock;
+                rt::run_loop(&mut plant, plant_bus.as_mut(), &mut clock, params, &loop_stop, Some(&tx), &mut ())
+                    .map(|t| (t, 0, 0, Vec::new()))
+            };
+            drop(tx);
+            (r, plant, plant_bus)
+        });
+        let looped = looped.join().map_err(|_| RunError::Panicked("rt-loop"));
+        stop.store(true, Ordering::Relaxed);
+        let ctl = controller.map(|c| c.join().map_err(|_| RunError::Panicked("controller")));
+        let samples = collector.join().map_err(|_| RunError::Panicked("telemetry"));
+        (looped.and_then(|l| {
+            if let Some(c) = ctl {
+                c?.map_err(|e| RunError::Loop(LoopError::Bus(e)))?;
+            }
+            Ok(l)
+        }), samples)
+    });
+    let (result, plant, _bus) = loop_result?;
+    let samples = samples?;
+    let (timing, misses, matched, rx_log) = result?;
+    let wall = started.elapsed().as_secs_f64();
+    let sim = plant.ticks() as f64 / rate;
+    let mut verdict = judge(sc, &samples, rate);
+    if let Controller::External = opts.controller
+        && interface == "inprocess"
+    {
+        verdict.notes.insert(
+            0,
+            "no controller on the bus (--interface inprocess without --controller): the plant ran passive after its watchdog".into(),
+        );
+    }
+    if lockstep && misses > 0 {
+        verdict.notes.push(format!(
+            "lock-step: {misses} of {} ticks got no command within {:.0} ms (counted as misses)",
+            plant.ticks(),
+            timeout.as_secs_f64() * 1e3
+        ));
+    }
+    let info = RunInfo {
+        scenario: sc.name.clone(),
+        interface: interface.clone(),
+        controller: opts.controller.describe(),
+        lockstep,
+        rate_hz: rate,
+        ticks: plant.ticks(),
+        sim_seconds: sim,
+        wall_seconds: wall,
+        realtime_factor: if wall > 0.0 { sim / wall } else { f64::INFINITY },
+        lockstep_misses: misses,
+        lockstep_matched: matched,
+        samples_dropped: timing.telemetry_dropped,
+        timing: timing.summary(),
+        counters: *plant.counters(),
+        tx_dropped: timing.tx_dropped,
+    };
+    Ok(RunOutcome {
+        samples,
+        info,
+        verdict,
+        rx_log,
+    })
+}
+
+/// Re-run the plant offline on recorded received frames (`rx_log` as a lock-step run
+/// gives it) for `ticks` ticks: the samples a loop with no timing effects produces.
+pub fn replay_frames(sc: &Scenario, rx_log: &[(u64, Frame)], ticks: u64) -> Vec<TickSample> {
+    crate::dispatch_modes!(sc.config.model.modes, replay_n(sc, rx_log, ticks))
+}
+
+fn replay_n<const N: usize>(sc: &Scenario, rx_log: &[(u64, Frame)], ticks: u64) -> Vec<TickSample> {
+    let h = &sc.config.hil;
+    let mut plant = Plant::<N>::new(sc.config.model.clone(), h.integration, h.plant.clone());
+    let mut out = Vec::with_capacity(ticks as usize);
+    let mut k = 0;
+    for t in 0..ticks {
+        while k < rx_log.len() && rx_log[k].0 <= t {
+            plant.on_frame(&rx_log[k].1);
+            k += 1;
+        }
+        plant.tick();
+        plant.set_timing(0, false);
+        let o = plant.outputs();
+        let r = TelemetryRecord {
+            tick: plant.ticks(),
+            latency_ns: 0,
+            compute_ns: 0,
+            applied: plant.applied(),
+            collector_disp: o.collector_disp,
+            brush_pressure: o.brush_pressure,
+            overruns: 0,
+            commanded_force: plant.commanded_force(),
+            command_stale: plant.command_stale(),
+            rejected_commands: plant.counters().rejected_commands(),
+            watchdog_fallbacks: plant.counters().watchdog_fallbacks,
+        };
+        out.push(sample_of(&r, h.plant.rate_hz));
+    }
+    out
+}
