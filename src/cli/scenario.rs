@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use collector_hil::scenario::output::write_outputs;
 use collector_hil::scenario::run::{Controller, Progress, TestOptions, run_scenario};
 use collector_hil::scenario::{Scenario, judge, read_ticks_csv};
-use collector_hil::units::{Kind, MPH, parse_quantity};
+use collector_hil::units::{MPH, Quantity as Kind, parse_quantity};
 
 /// A criterion failed (exit status 1; the table is already printed).
 #[derive(Debug)]
@@ -52,8 +52,12 @@ pub struct TestArgs {
 }
 
 fn time_arg(text: &str, name: &str) -> Result<f64> {
-    let t = parse_quantity(text, Kind::Time).map_err(|e| anyhow::anyhow!("--{name} {text}: {e}"))?;
-    anyhow::ensure!((0.0..=60.0).contains(&t), "--{name} {text}: must be within 0 s ..= 60 s");
+    let t =
+        parse_quantity(text, Kind::Time).map_err(|e| anyhow::anyhow!("--{name} {text}: {e}"))?;
+    anyhow::ensure!(
+        (0.0..=60.0).contains(&t),
+        "--{name} {text}: must be within 0 s ..= 60 s"
+    );
     Ok(t)
 }
 
@@ -64,7 +68,11 @@ pub fn test(a: TestArgs) -> Result<()> {
         None => Controller::External,
     };
     let timeout = time_arg(&a.lockstep_timeout, "lockstep-timeout")?;
-    let settle = a.settle.as_deref().map(|s| time_arg(s, "settle")).transpose()?;
+    let settle = a
+        .settle
+        .as_deref()
+        .map(|s| time_arg(s, "settle"))
+        .transpose()?;
     // Load every scenario first: a bad file stops before anything runs.
     let scenarios: Vec<Scenario> = a
         .scenarios
@@ -93,7 +101,11 @@ pub fn test(a: TestArgs) -> Result<()> {
                 p.duration_s,
                 p.speed_m_per_s / MPH,
                 p.max_disp_m * 1e3,
-                if p.stale { "PASSIVE (no commands)" } else { "commanded           " },
+                if p.stale {
+                    "PASSIVE (no commands)"
+                } else {
+                    "commanded           "
+                },
                 p.wall_s
             );
             let _ = e.flush();
@@ -139,6 +151,21 @@ pub fn test(a: TestArgs) -> Result<()> {
     } else {
         Err(CriteriaFailed(failed).into())
     }
+}
+
+/// Arguments of `replay` (re-judging only, until the recording replay joins it).
+#[derive(clap::Args)]
+pub struct ReplayArgs {
+    /// A run folder with `ticks.csv` (from `test -o`, or a recording).
+    dir: PathBuf,
+    /// Re-judge the recording against this scenario's (possibly changed) criteria; nothing is run.
+    #[arg(long)]
+    scenario: PathBuf,
+}
+
+/// `replay DIR --scenario S.toml`.
+pub fn replay(a: ReplayArgs) -> Result<()> {
+    rejudge(&a.dir, &a.scenario)
 }
 
 /// Re-judge a recorded run folder against a (possibly changed) scenario without running.

@@ -4,7 +4,7 @@
 use serde::Serialize;
 
 use super::{Ctx, ScenarioError};
-use crate::units::Kind;
+use crate::units::Quantity as Kind;
 
 /// A measured quantity a criterion limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -364,7 +364,11 @@ pub(crate) fn parse(
                 .strip_suffix('%')
                 .and_then(|n| n.trim().parse::<f64>().ok())
                 .ok_or_else(|| {
-                    ctx.err(&key("limit"), limit_raw, "expected a percentage like \"1 %\" or 1.0")
+                    ctx.err(
+                        &key("limit"),
+                        limit_raw,
+                        "expected a percentage like \"1 %\" or 1.0",
+                    )
                 })?,
             v => return Err(ctx.err(&key("limit"), v, "expected a percentage like \"1 %\"")),
         },
@@ -391,14 +395,24 @@ pub(crate) fn parse(
     let mut to_raw = t.get("to").cloned();
     if let Some(w) = t.get("window") {
         if from_raw.is_some() || to_raw.is_some() {
-            return Err(ctx.err(&key("window"), w, "give either `window` or `from`/`to`, not both"));
+            return Err(ctx.err(
+                &key("window"),
+                w,
+                "give either `window` or `from`/`to`, not both",
+            ));
         }
         match w.as_array().map(|a| a.as_slice()) {
             Some([a, b]) => {
                 from_raw = Some(a.clone());
                 to_raw = Some(b.clone());
             }
-            _ => return Err(ctx.err(&key("window"), w, "expected [\"FROM\", \"TO\"], e.g. [\"5 s\", \"20 s\"]")),
+            _ => {
+                return Err(ctx.err(
+                    &key("window"),
+                    w,
+                    "expected [\"FROM\", \"TO\"], e.g. [\"5 s\", \"20 s\"]",
+                ));
+            }
         }
     }
     let from = from_raw
@@ -420,7 +434,11 @@ pub(crate) fn parse(
     }
     if let Some(tv) = to {
         if tv <= from.unwrap_or(0.0) {
-            return Err(ctx.err(&key("to"), to_raw.as_ref().unwrap(), "must be after `from` (and after 0 s)"));
+            return Err(ctx.err(
+                &key("to"),
+                to_raw.as_ref().unwrap(),
+                "must be after `from` (and after 0 s)",
+            ));
         }
         if tv > duration + 1e-9 {
             return Err(ctx.err(

@@ -147,7 +147,12 @@ pub fn read_ticks_csv(path: &Path) -> Result<Vec<TickSample>, ScenarioError> {
             command_stale: match get(8)? {
                 "1" | "true" => true,
                 "0" | "false" => false,
-                s => return Err(err(i + 2, format!("`command_stale` = {s}: not 0/1/true/false"))),
+                s => {
+                    return Err(err(
+                        i + 2,
+                        format!("`command_stale` = {s}: not 0/1/true/false"),
+                    ));
+                }
             },
             rejected_commands: int(9)?,
             watchdog_fallbacks: int(10)?,
@@ -352,11 +357,16 @@ fn measure(c: &Criterion, samples: &[TickSample], dt: f64) -> CriterionResult {
                 win.iter().filter(|s| s.command_stale).count() as f64 * dt
             }
             Quantity::WatchdogFallbacks => {
-                win.last().unwrap().watchdog_fallbacks.saturating_sub(before.watchdog_fallbacks)
-                    as f64
+                win.last()
+                    .unwrap()
+                    .watchdog_fallbacks
+                    .saturating_sub(before.watchdog_fallbacks) as f64
             }
             Quantity::RejectedCommands => {
-                win.last().unwrap().rejected_commands.saturating_sub(before.rejected_commands) as f64
+                win.last()
+                    .unwrap()
+                    .rejected_commands
+                    .saturating_sub(before.rejected_commands) as f64
             }
             Quantity::Overruns => {
                 win.last().unwrap().overruns.saturating_sub(before.overruns) as f64

@@ -34,7 +34,7 @@ use serde::Deserialize;
 use crate::config::Config;
 use crate::hil::plant::SpeedSource;
 use crate::model::SpeedProfile;
-use crate::units::{Kind, parse_quantity};
+use crate::units::{Quantity as Kind, parse_quantity};
 
 pub use criteria::{Brush, Compare, Criterion, Quantity};
 pub use judge::{CriterionResult, TickSample, Verdict, judge, read_ticks_csv};
@@ -263,13 +263,15 @@ impl Scenario {
                     let time = get("time", Kind::Time)?;
                     let sp = get("speed", Kind::Speed)?;
                     if sp < 0.0 {
-                        return Err(ctx.err(&format!("{key}.speed"), &t["speed"], "must not be negative"));
+                        return Err(ctx.err(
+                            &format!("{key}.speed"),
+                            &t["speed"],
+                            "must not be negative",
+                        ));
                     }
                     pts.push((time, sp));
                 }
-                points = Some(
-                    SpeedProfile::from_points(pts).map_err(|p| ctx.err("speed", "", p))?,
-                );
+                points = Some(SpeedProfile::from_points(pts).map_err(|p| ctx.err("speed", "", p))?);
                 SpeedInput::Points
             }
             (Some(v), None) => {

@@ -6,12 +6,12 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use super::Scenario;
 use super::criteria::{Brush, Quantity, fmt_num};
 use super::judge::{TickSample, Verdict, write_ticks_csv};
 use super::run::RunInfo;
-use super::Scenario;
-use crate::report::plot::{Chart, Series};
 use crate::report::output::write_atomically;
+use crate::report::plot::{Chart, Series};
 
 /// Escape text for XML/HTML attribute and element content.
 pub fn xml_escape(s: &str) -> String {
@@ -47,7 +47,11 @@ pub fn junit_xml(verdict: &Verdict, wall_seconds: f64) -> String {
         verdict.rows.len()
     );
     if !verdict.notes.is_empty() {
-        let _ = writeln!(s, "    <system-out>{}</system-out>", xml_escape(&verdict.notes.join("\n")));
+        let _ = writeln!(
+            s,
+            "    <system-out>{}</system-out>",
+            xml_escape(&verdict.notes.join("\n"))
+        );
     }
     for r in &verdict.rows {
         let _ = write!(
@@ -64,7 +68,10 @@ pub fn junit_xml(verdict: &Verdict, wall_seconds: f64) -> String {
                 r.criterion.name,
                 r.measured_text,
                 r.limit_text,
-                r.note.as_ref().map(|n| format!(" ({n})")).unwrap_or_default()
+                r.note
+                    .as_ref()
+                    .map(|n| format!(" ({n})"))
+                    .unwrap_or_default()
             );
             let _ = writeln!(
                 s,
@@ -95,7 +102,11 @@ pub fn summary_json(sc: &Scenario, verdict: &Verdict, info: &RunInfo) -> serde_j
 }
 
 /// Min and max per bucket, so peaks survive decimation to about `buckets` × 2 points.
-fn envelope(samples: &[TickSample], buckets: usize, f: impl Fn(&TickSample) -> f64) -> Vec<(f64, f64)> {
+fn envelope(
+    samples: &[TickSample],
+    buckets: usize,
+    f: impl Fn(&TickSample) -> f64,
+) -> Vec<(f64, f64)> {
     let n = samples.len();
     if n <= 2 * buckets {
         return samples.iter().map(|s| (s.time_s, f(s))).collect();
@@ -112,7 +123,11 @@ fn envelope(samples: &[TickSample], buckets: usize, f: impl Fn(&TickSample) -> f
                 hi = s;
             }
         }
-        let (a, b) = if lo.tick <= hi.tick { (lo, hi) } else { (hi, lo) };
+        let (a, b) = if lo.tick <= hi.tick {
+            (lo, hi)
+        } else {
+            (hi, lo)
+        };
         out.push((a.time_s, f(a)));
         out.push((b.time_s, f(b)));
     }
@@ -127,10 +142,17 @@ fn line(name: &str, points: Vec<(f64, f64)>) -> Series {
     }
 }
 
-fn limit_lines(sc: &Scenario, end: f64, pick: impl Fn(Quantity) -> Option<f64>, scale: f64) -> Vec<Series> {
+fn limit_lines(
+    sc: &Scenario,
+    end: f64,
+    pick: impl Fn(Quantity) -> Option<f64>,
+    scale: f64,
+) -> Vec<Series> {
     let mut out = Vec::new();
     for c in &sc.criteria {
-        let Some(sign) = pick(c.quantity) else { continue };
+        let Some(sign) = pick(c.quantity) else {
+            continue;
+        };
         let (a, b) = (c.from.unwrap_or(0.0), c.to.unwrap_or(end));
         let y = c.limit / scale;
         let label = format!("limit: {} {}", c.name, c.describe_limit());
@@ -145,7 +167,12 @@ fn limit_lines(sc: &Scenario, end: f64, pick: impl Fn(Quantity) -> Option<f64>, 
 const BUCKETS: usize = 1500;
 
 /// The self-contained HTML report (verdict table and plots, no external resources).
-pub fn report_html(sc: &Scenario, verdict: &Verdict, info: &RunInfo, samples: &[TickSample]) -> String {
+pub fn report_html(
+    sc: &Scenario,
+    verdict: &Verdict,
+    info: &RunInfo,
+    samples: &[TickSample],
+) -> String {
     let end = samples.last().map(|s| s.time_s).unwrap_or(sc.duration);
     let mut charts = Vec::new();
     let chart = |title: &str, y: &str, series: Vec<Series>| Chart {
@@ -159,9 +186,15 @@ pub fn report_html(sc: &Scenario, verdict: &Verdict, info: &RunInfo, samples: &[
     charts.push(chart(
         "Speed",
         "speed (mph)",
-        vec![line("speed", envelope(samples, BUCKETS, |s| s.speed_m_per_s / crate::units::MPH))],
+        vec![line(
+            "speed",
+            envelope(samples, BUCKETS, |s| s.speed_m_per_s / crate::units::MPH),
+        )],
     ));
-    let mut disp = vec![line("collector displacement", envelope(samples, BUCKETS, |s| s.collector_disp_m * 1e3))];
+    let mut disp = vec![line(
+        "collector displacement",
+        envelope(samples, BUCKETS, |s| s.collector_disp_m * 1e3),
+    )];
     disp.extend(limit_lines(
         sc,
         end,
@@ -171,10 +204,20 @@ pub fn report_html(sc: &Scenario, verdict: &Verdict, info: &RunInfo, samples: &[
         },
         1e-3,
     ));
-    charts.push(chart("Collector displacement (limits drawn as ± about zero)", "displacement (mm)", disp));
+    charts.push(chart(
+        "Collector displacement (limits drawn as ± about zero)",
+        "displacement (mm)",
+        disp,
+    ));
     let mut forces = vec![
-        line("upper brush", envelope(samples, BUCKETS, |s| s.brush_upper_n)),
-        line("lower brush", envelope(samples, BUCKETS, |s| s.brush_lower_n)),
+        line(
+            "upper brush",
+            envelope(samples, BUCKETS, |s| s.brush_upper_n),
+        ),
+        line(
+            "lower brush",
+            envelope(samples, BUCKETS, |s| s.brush_lower_n),
+        ),
     ];
     forces.extend(limit_lines(
         sc,
@@ -193,24 +236,48 @@ pub fn report_html(sc: &Scenario, verdict: &Verdict, info: &RunInfo, samples: &[
         "Damper force: commanded vs applied",
         "force (N)",
         vec![
-            line("commanded", envelope(samples, BUCKETS, |s| s.commanded_force_n)),
-            line("applied (actuator)", envelope(samples, BUCKETS, |s| s.applied_force_n)),
+            line(
+                "commanded",
+                envelope(samples, BUCKETS, |s| s.commanded_force_n),
+            ),
+            line(
+                "applied (actuator)",
+                envelope(samples, BUCKETS, |s| s.applied_force_n),
+            ),
         ],
     ));
     charts.push(chart(
         "Contact loss and stale commands (1 = yes)",
         "flag",
         vec![
-            line("contact lost (either brush)", envelope(samples, BUCKETS, |s| s.contact_lost(Brush::Either) as u8 as f64)),
-            line("command stale (passive)", envelope(samples, BUCKETS, |s| s.command_stale as u8 as f64 * 0.9)),
+            line(
+                "contact lost (either brush)",
+                envelope(samples, BUCKETS, |s| {
+                    s.contact_lost(Brush::Either) as u8 as f64
+                }),
+            ),
+            line(
+                "command stale (passive)",
+                envelope(samples, BUCKETS, |s| s.command_stale as u8 as f64 * 0.9),
+            ),
         ],
     ));
     charts.push(chart(
-        if info.lockstep { "Loop timing (lock-step: simulated clock, zero by construction)" } else { "Loop timing" },
+        if info.lockstep {
+            "Loop timing (lock-step: simulated clock, zero by construction)"
+        } else {
+            "Loop timing"
+        },
         "µs",
         vec![
-            line("wake-up latency", envelope(samples, BUCKETS, |s| s.latency_ns as f64 / 1e3)),
-            line("compute", envelope(samples, BUCKETS, |s| s.compute_ns as f64 / 1e3)),
+            line(
+                "wake-up latency",
+                envelope(samples, BUCKETS, |s| s.latency_ns as f64 / 1e3),
+            ),
+            line(
+                "compute",
+                envelope(samples, BUCKETS, |s| s.compute_ns as f64 / 1e3),
+            ),
         ],
     ));
 
@@ -238,7 +305,10 @@ td,th{{border:1px solid #ccc;padding:4px 8px;text-align:left}}td.n{{text-align:r
     for n in &verdict.notes {
         let _ = writeln!(h, "<p class=\"note\">{}</p>", e(n));
     }
-    let _ = writeln!(h, "<h2>Verdict</h2>\n<table><tr><th>criterion</th><th>window</th><th>measured</th><th>limit</th><th>result</th></tr>");
+    let _ = writeln!(
+        h,
+        "<h2>Verdict</h2>\n<table><tr><th>criterion</th><th>window</th><th>measured</th><th>limit</th><th>result</th></tr>"
+    );
     for r in &verdict.rows {
         let _ = writeln!(
             h,
@@ -258,20 +328,39 @@ td,th{{border:1px solid #ccc;padding:4px 8px;text-align:left}}td.n{{text-align:r
         ("overrides", sc.overrides.join("; ")),
         ("interface", info.interface.clone()),
         ("controller", info.controller.clone()),
-        ("mode", if info.lockstep { "lock-step (simulated clock)".into() } else { "real time".to_string() }),
+        (
+            "mode",
+            if info.lockstep {
+                "lock-step (simulated clock)".into()
+            } else {
+                "real time".to_string()
+            },
+        ),
         ("rate", format!("{} Hz", fmt_num(info.rate_hz))),
         ("ticks", info.ticks.to_string()),
-        ("plant time / wall time", format!("{:.2} s / {:.2} s (real-time factor {:.2})", info.sim_seconds, info.wall_seconds, info.realtime_factor)),
+        (
+            "plant time / wall time",
+            format!(
+                "{:.2} s / {:.2} s (real-time factor {:.2})",
+                info.sim_seconds, info.wall_seconds, info.realtime_factor
+            ),
+        ),
         ("lock-step misses", info.lockstep_misses.to_string()),
         ("timing", info.timing.clone()),
-        ("commands", format!(
-            "{} received, {} rejected, {} watchdog fallbacks, {} actuator saturations",
-            info.counters.commands_received,
-            info.counters.rejected_commands(),
-            info.counters.watchdog_fallbacks,
-            info.counters.actuator_saturations
-        )),
-        ("passive (stale) share", format!("{:.2} %", verdict.stale_percent)),
+        (
+            "commands",
+            format!(
+                "{} received, {} rejected, {} watchdog fallbacks, {} actuator saturations",
+                info.counters.commands_received,
+                info.counters.rejected_commands(),
+                info.counters.watchdog_fallbacks,
+                info.counters.actuator_saturations
+            ),
+        ),
+        (
+            "passive (stale) share",
+            format!("{:.2} %", verdict.stale_percent),
+        ),
     ];
     for (k, v) in rows {
         let _ = writeln!(h, "<tr><th>{}</th><td>{}</td></tr>", e(k), e(&v));
@@ -296,10 +385,13 @@ pub fn write_outputs(
 ) -> std::io::Result<()> {
     write_atomically(&dir.join("ticks.csv"), |w| write_ticks_csv(w, samples))?;
     write_atomically(&dir.join("summary.json"), |w| {
-        serde_json::to_writer_pretty(&mut *w, &summary_json(sc, verdict, info)).map_err(std::io::Error::other)?;
+        serde_json::to_writer_pretty(&mut *w, &summary_json(sc, verdict, info))
+            .map_err(std::io::Error::other)?;
         writeln!(w)
     })?;
-    write_atomically(&dir.join("junit.xml"), |w| w.write_all(junit_xml(verdict, info.wall_seconds).as_bytes()))?;
+    write_atomically(&dir.join("junit.xml"), |w| {
+        w.write_all(junit_xml(verdict, info.wall_seconds).as_bytes())
+    })?;
     write_atomically(&dir.join("report.html"), |w| {
         w.write_all(report_html(sc, verdict, info, samples).as_bytes())
     })

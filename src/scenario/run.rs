@@ -7,14 +7,16 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
+use super::Scenario;
 use super::judge::{TickSample, Verdict, judge};
 use super::lockstep::LockStepBus;
-use super::Scenario;
 use crate::can::{Bus, BusError, Frame, Ids, InProcessBus, SocketCanBus};
 use crate::controller::SkyhookController;
 use crate::hil::plant::{Counters, Plant};
-use crate::hil::rt::{self, Clock, LoopError, LoopParams, MonotonicClock, SimClock, TelemetryRecord};
-use crate::units::{Kind, parse_quantity};
+use crate::hil::rt::{
+    self, Clock, LoopError, LoopParams, MonotonicClock, SimClock, TelemetryRecord,
+};
+use crate::units::{Quantity as Kind, parse_quantity};
 
 /// The device under test that `test` starts itself, if any.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -165,7 +167,9 @@ pub struct RunOutcome {
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     /// The bus would not open.
-    #[error("cannot open CAN interface `{interface}`: {source}; for a virtual bus: sudo modprobe vcan && sudo ip link add dev {interface} type vcan && sudo ip link set {interface} up (or use --interface inprocess)")]
+    #[error(
+        "cannot open CAN interface `{interface}`: {source}; for a virtual bus: sudo modprobe vcan && sudo ip link add dev {interface} type vcan && sudo ip link set {interface} up (or use --interface inprocess)"
+    )]
     Open {
         /// Interface.
         interface: String,
@@ -286,12 +290,16 @@ fn run_n<const N: usize>(
             (p, c)
         };
     let reference = match opts.controller {
-        Controller::Reference { gain } => Some(SkyhookController::new(gain, h.plant.actuator.max_force)),
+        Controller::Reference { gain } => {
+            Some(SkyhookController::new(gain, h.plant.actuator.max_force))
+        }
         Controller::External => None,
     };
     let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
     // Room for every record of the run: the judge needs all ticks (bounded by the loader).
-    let (tx, rx) = crossbeam_channel::bounded::<TelemetryRecord>((ticks as usize + 64).max(h.telemetry_capacity));
+    let (tx, rx) = crossbeam_channel::bounded::<TelemetryRecord>(
+        (ticks as usize + 64).max(h.telemetry_capacity),
+    );
     let stop = AtomicBool::new(false);
     let loop_stop = AtomicBool::new(false);
     let params = LoopParams {
@@ -348,12 +356,28 @@ fn run_n<const N: usize>(
             let r = if lockstep {
                 let mut bus = LockStepBus::new(plant_bus.as_mut(), ids.damper_command, timeout);
                 let mut clock = SimClock::new(|_| 0);
-                let t = rt::run_loop(&mut plant, &mut bus, &mut clock as &mut dyn Clock, params, &loop_stop, Some(&tx), &mut ());
+                let t = rt::run_loop(
+                    &mut plant,
+                    &mut bus,
+                    &mut clock as &mut dyn Clock,
+                    params,
+                    &loop_stop,
+                    Some(&tx),
+                    &mut (),
+                );
                 t.map(|t| (t, bus.misses, bus.matched, std::mem::take(&mut bus.log)))
             } else {
                 let mut clock = MonotonicClock;
-                rt::run_loop(&mut plant, plant_bus.as_mut(), &mut clock, params, &loop_stop, Some(&tx), &mut ())
-                    .map(|t| (t, 0, 0, Vec::new()))
+                rt::run_loop(
+                    &mut plant,
+                    plant_bus.as_mut(),
+                    &mut clock,
+                    params,
+                    &loop_stop,
+                    Some(&tx),
+                    &mut (),
+                )
+                .map(|t| (t, 0, 0, Vec::new()))
             };
             drop(tx);
             (r, plant, plant_bus)
@@ -361,13 +385,18 @@ fn run_n<const N: usize>(
         let looped = looped.join().map_err(|_| RunError::Panicked("rt-loop"));
         stop.store(true, Ordering::Relaxed);
         let ctl = controller.map(|c| c.join().map_err(|_| RunError::Panicked("controller")));
-        let samples = collector.join().map_err(|_| RunError::Panicked("telemetry"));
-        (looped.and_then(|l| {
-            if let Some(c) = ctl {
-                c?.map_err(|e| RunError::Loop(LoopError::Bus(e)))?;
-            }
-            Ok(l)
-        }), samples)
+        let samples = collector
+            .join()
+            .map_err(|_| RunError::Panicked("telemetry"));
+        (
+            looped.and_then(|l| {
+                if let Some(c) = ctl {
+                    c?.map_err(|e| RunError::Loop(LoopError::Bus(e)))?;
+                }
+                Ok(l)
+            }),
+            samples,
+        )
     });
     let (result, plant, _bus) = loop_result?;
     let samples = samples?;
@@ -399,7 +428,11 @@ fn run_n<const N: usize>(
         ticks: plant.ticks(),
         sim_seconds: sim,
         wall_seconds: wall,
-        realtime_factor: if wall > 0.0 { sim / wall } else { f64::INFINITY },
+        realtime_factor: if wall > 0.0 {
+            sim / wall
+        } else {
+            f64::INFINITY
+        },
         lockstep_misses: misses,
         lockstep_matched: matched,
         samples_dropped: timing.telemetry_dropped,

@@ -8,6 +8,7 @@ mod hil_loop;
 mod model_equations;
 mod recording;
 mod report_numbers;
+mod scenarios;
 mod signals;
 mod span_and_order;
 mod sweep_resonances;

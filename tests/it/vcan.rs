@@ -430,3 +430,99 @@ fn vcan_candump_and_cansend_round_trip_through_the_dbc_layout() {
     assert_eq!(plant.counters().commands_received, 1);
     assert_eq!(plant.counters().rejected_commands(), 0);
 }
+
+/// Lock-step on a real vcan0: the scenario runner's plant waits for each tick's command.
+fn lockstep_on_vcan(
+    controller: collector_hil::scenario::run::Controller,
+) -> (
+    collector_hil::scenario::Scenario,
+    collector_hil::scenario::run::RunOutcome,
+) {
+    use collector_hil::scenario::run::{TestOptions, run_scenario};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("hil-config/scenarios/resonance-crossing.toml");
+    let sc = collector_hil::scenario::Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let opts = TestOptions {
+        interface: Some(IFACE.into()),
+        controller,
+        lockstep: true,
+        // Software emulation in the VM is slow: a generous wait per tick.
+        lockstep_timeout: Duration::from_secs(5),
+    };
+    let run = run_scenario(&sc, &opts, None).unwrap();
+    println!(
+        "vcan0 lock-step ({}): {} ticks, {:.1} s plant time in {:.1} s wall, real-time factor {:.2}, misses {}\n{}",
+        run.info.controller,
+        run.info.ticks,
+        run.info.sim_seconds,
+        run.info.wall_seconds,
+        run.info.realtime_factor,
+        run.info.lockstep_misses,
+        run.verdict.table()
+    );
+    (sc, run)
+}
+
+fn assert_lockstep_equals_replay(
+    sc: &collector_hil::scenario::Scenario,
+    run: &collector_hil::scenario::run::RunOutcome,
+) {
+    let replayed = collector_hil::scenario::run::replay_frames(sc, &run.rx_log, run.info.ticks);
+    if let Some(k) = (0..replayed.len()).find(|&k| replayed[k] != run.samples[k]) {
+        panic!(
+            "tick {}: loop {:?} vs replay {:?}",
+            k + 1,
+            run.samples[k],
+            replayed[k]
+        );
+    }
+}
+
+#[test]
+#[ignore = "needs vcan0: run scripts/vcan-test"]
+fn vcan_lockstep_with_the_reference_controller_passes_and_equals_its_replay() {
+    let (sc, run) =
+        lockstep_on_vcan(collector_hil::scenario::run::Controller::Reference { gain: 2000.0 });
+    assert_eq!(run.info.ticks, sc.ticks());
+    assert_eq!(run.info.lockstep_misses, 0);
+    assert_eq!(run.info.lockstep_matched, sc.ticks() - 1);
+    assert!(run.verdict.passed(), "{}", run.verdict.table());
+    assert_lockstep_equals_replay(&sc, &run);
+}
+
+#[test]
+#[ignore = "needs vcan0, python-can and cantools: run scripts/vcan-test"]
+fn vcan_lockstep_with_the_python_can_controller_passes_and_equals_its_replay() {
+    let python = std::env::var("COLLECTOR_HIL_PYTHON").unwrap_or_else(|_| "python3".into());
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mut controller = KillOnDrop(
+        Command::new(&python)
+            .arg(format!("{root}/scripts/python-controller.py"))
+            .args(["--channel", IFACE])
+            .arg("--dbc")
+            .arg(format!("{root}/hil-config/collector-hil.dbc"))
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("{python} scripts/python-controller.py: {e}")),
+    );
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(controller.0.stdout.take().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    assert!(
+        line.contains("listening"),
+        "python controller did not start: {line:?}"
+    );
+    let (sc, run) = lockstep_on_vcan(collector_hil::scenario::run::Controller::External);
+    assert_eq!(run.info.ticks, sc.ticks());
+    assert_eq!(
+        run.info.lockstep_misses, 0,
+        "the python controller missed ticks"
+    );
+    assert_eq!(run.info.lockstep_matched, sc.ticks() - 1);
+    assert_eq!(run.info.counters.rejected_commands(), 0);
+    assert!(run.verdict.passed(), "{}", run.verdict.table());
+    assert_lockstep_equals_replay(&sc, &run);
+}

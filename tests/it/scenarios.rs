@@ -1,0 +1,498 @@
+//! Scenarios end to end: verdicts (reference passes, passive fails, the failing criterion
+//! named in the table, junit.xml and exit code), lock-step (ticks, misses, outputs equal
+//! to a replay of the same commands), re-judging a run folder, and named errors for bad
+//! scenario files. Everything on the in-process bus; the vcan variants are in `vcan.rs`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+use collector_hil::scenario::output::write_outputs;
+use collector_hil::scenario::run::{Controller, TestOptions, replay_frames, run_scenario};
+use collector_hil::scenario::{Scenario, ScenarioError, judge, read_ticks_csv};
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_collector-hil"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn scenario_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("hil-config/scenarios")
+        .join(name)
+}
+
+fn shipped(name: &str) -> Scenario {
+    Scenario::load(&scenario_path(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn lockstep(controller: Controller) -> TestOptions {
+    TestOptions {
+        interface: Some("inprocess".into()),
+        controller,
+        lockstep: true,
+        // Passive runs wait this long for the first misses only (then the bus stops waiting).
+        lockstep_timeout: Duration::from_millis(5),
+    }
+}
+
+const REFERENCE: Controller = Controller::Reference { gain: 2000.0 };
+
+#[test]
+fn every_shipped_scenario_passes_with_the_reference_controller_and_fails_passive() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/scenarios");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 5, "{names:?}");
+    for n in &names {
+        let sc = shipped(n);
+        let active = run_scenario(&sc, &lockstep(REFERENCE), None).unwrap();
+        println!("{n} reference:\n{}", active.verdict.table());
+        assert!(
+            active.verdict.passed(),
+            "{n} with the reference controller:\n{}",
+            active.verdict.table()
+        );
+        assert_eq!(active.info.ticks, sc.ticks());
+        assert_eq!(active.info.lockstep_misses, 0);
+        let passive = run_scenario(&sc, &lockstep(Controller::External), None).unwrap();
+        println!("{n} passive:\n{}", passive.verdict.table());
+        assert!(
+            !passive.verdict.passed(),
+            "{n} passes passive too:\n{}",
+            passive.verdict.table()
+        );
+        assert!(
+            passive
+                .verdict
+                .notes
+                .iter()
+                .any(|x| x.contains("ran passive after its watchdog")),
+            "{:?}",
+            passive.verdict.notes
+        );
+    }
+}
+
+#[test]
+fn cli_exit_codes_verdict_table_and_junit_name_the_failing_criterion() {
+    let out_dir = tempfile::tempdir().unwrap();
+    let sc = "hil-config/scenarios/resonance-crossing.toml";
+    let pass = bin()
+        .args([
+            "test",
+            sc,
+            "--interface",
+            "inprocess",
+            "--controller",
+            "reference",
+            "--lockstep",
+            "-o",
+        ])
+        .arg(out_dir.path().join("ref"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&pass.stdout);
+    assert_eq!(
+        pass.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&pass.stderr)
+    );
+    assert!(stdout.contains("resonance-crossing — PASS"), "{stdout}");
+    assert!(stdout.contains("real-time factor"), "{stdout}");
+    let folder = out_dir.path().join("ref/resonance-crossing");
+    let junit = std::fs::read_to_string(folder.join("junit.xml")).unwrap();
+    assert!(!junit.contains("<failure"), "{junit}");
+    assert_eq!(junit.matches("<testcase ").count(), 8, "{junit}");
+    let html = std::fs::read_to_string(folder.join("report.html")).unwrap();
+    assert!(html.contains("<svg"), "no inline plots");
+    assert!(
+        !html.contains("<script src") && !html.contains("<link "),
+        "report must be self-contained"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(folder.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["passed"], true);
+    assert_eq!(summary["run"]["ticks"], 20000);
+
+    let fail = bin()
+        .args([
+            "test",
+            sc,
+            "--interface",
+            "inprocess",
+            "--lockstep",
+            "--lockstep-timeout",
+            "5 ms",
+            "-o",
+        ])
+        .arg(out_dir.path().join("passive"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&fail.stdout);
+    assert_eq!(
+        fail.status.code(),
+        Some(1),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&fail.stderr)
+    );
+    let row = stdout
+        .lines()
+        .find(|l| l.starts_with("collector_displacement_max"))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    assert!(row.ends_with("FAIL"), "{row}");
+    assert!(stdout.contains("no controller"), "{stdout}");
+    let junit =
+        std::fs::read_to_string(out_dir.path().join("passive/resonance-crossing/junit.xml"))
+            .unwrap();
+    assert!(
+        junit.contains("<failure message=\"collector_displacement_max: measured"),
+        "{junit}"
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(
+            out_dir
+                .path()
+                .join("passive/resonance-crossing/summary.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["passed"], false);
+    assert!(
+        summary["failed"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|f| f == "collector_displacement_max")
+    );
+}
+
+#[test]
+fn lockstep_runs_60_s_of_plant_time_faster_than_real_time_and_equals_a_replay_of_its_commands() {
+    let sc = shipped("accel-300mph.toml");
+    assert_eq!(sc.duration, 60.0);
+    let run = run_scenario(&sc, &lockstep(REFERENCE), None).unwrap();
+    println!(
+        "lock-step: {} ticks, {:.1} s plant time in {:.2} s wall, real-time factor {:.1}",
+        run.info.ticks, run.info.sim_seconds, run.info.wall_seconds, run.info.realtime_factor
+    );
+    assert_eq!(run.info.ticks, 60_000);
+    assert_eq!(run.samples.len(), 60_000);
+    assert_eq!(run.info.lockstep_misses, 0);
+    // Every tick after the first waited for, and got, the command answering the one before.
+    assert_eq!(run.info.lockstep_matched, 59_999);
+    assert_eq!(run.info.counters.rejected_commands(), 0);
+    assert_eq!(run.info.counters.commands_received, 60_000 - 1);
+    // Very generous: 60 s of plant time in under 60 s of wall time (measured ~0.8 s).
+    assert!(
+        run.info.wall_seconds < 60.0,
+        "{:.1} s",
+        run.info.wall_seconds
+    );
+    let replayed = replay_frames(&sc, &run.rx_log, run.info.ticks);
+    assert_eq!(replayed.len(), run.samples.len());
+    if let Some(k) = (0..replayed.len()).find(|&k| replayed[k] != run.samples[k]) {
+        panic!(
+            "tick {}: loop {:?} vs replay {:?}",
+            k + 1,
+            run.samples[k],
+            replayed[k]
+        );
+    }
+}
+
+#[test]
+fn a_real_time_run_judges_the_same_way_and_rejudging_its_folder_reproduces_the_verdict() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("short-dwell.toml");
+    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/closed-loop-demo.toml");
+    std::fs::write(
+        &path,
+        format!(
+            r#"config = "{}"
+speed = "52.5 mph"
+duration = "3 s"
+[[criterion]]
+quantity = "oscillation_amplitude"
+window = ["1 s", "3 s"]
+limit = "2 mm"
+[[criterion]]
+quantity = "stale_command_time"
+from = "0.5 s"
+limit = "0 s"
+"#,
+            cfg.display()
+        ),
+    )
+    .unwrap();
+    let sc = Scenario::load(&path).unwrap();
+    let opts = TestOptions {
+        interface: Some("inprocess".into()),
+        controller: REFERENCE,
+        lockstep: false,
+        ..TestOptions::default()
+    };
+    let run = run_scenario(&sc, &opts, None).unwrap();
+    println!("real time:\n{}\n{}", run.verdict.table(), run.info.timing);
+    assert_eq!(run.info.ticks, 3000);
+    assert_eq!(run.samples.len(), 3000);
+    assert!(run.verdict.rows[0].passed, "{}", run.verdict.table());
+    write_outputs(dir.path(), &sc, &run.verdict, &run.info, &run.samples).unwrap();
+    // Re-judge the folder: same samples bit for bit, same verdict.
+    let back = read_ticks_csv(&dir.path().join("ticks.csv")).unwrap();
+    assert_eq!(back, run.samples);
+    assert_eq!(judge(&sc, &back, 1000.0), run.verdict);
+    // A tighter limit on the same recording fails, naming the criterion.
+    let strict = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("\"2 mm\"", "\"0.001 mm\"");
+    let strict = Scenario::parse(&strict, &path).unwrap();
+    let v = judge(&strict, &back, 1000.0);
+    assert_eq!(v.failed(), vec!["oscillation_amplitude 1–3 s"]);
+}
+
+fn parse_err(body: &str) -> ScenarioError {
+    let path = scenario_path("bad.toml");
+    match Scenario::parse(body, &path) {
+        Ok(_) => panic!("accepted:\n{body}"),
+        Err(e) => {
+            println!("{e}");
+            e
+        }
+    }
+}
+
+const HEAD: &str =
+    "config = \"../closed-loop-demo.toml\"\nspeed = \"52.5 mph\"\nduration = \"10 s\"\n";
+const CRIT: &str = "[[criterion]]\nquantity = \"overruns\"\nlimit = 0\n";
+
+#[test]
+fn bad_scenario_files_give_errors_naming_file_key_and_value() {
+    let cases: &[(&str, &str, &str)] = &[
+        (
+            &format!("{HEAD}[[criterion]]\nquantity = \"oscillation_amplitude\"\nlimit = 5\n"),
+            "criterion[0].limit",
+            "missing unit",
+        ),
+        (
+            &format!(
+                "{HEAD}[[criterion]]\nquantity = \"oscillation_amplitude\"\nlimit = \"5 N\"\n"
+            ),
+            "criterion[0].limit",
+            "expected a length",
+        ),
+        (
+            &format!("{HEAD}[[criterion]]\nquantity = \"wobble\"\nlimit = \"5 mm\"\n"),
+            "criterion[0].quantity",
+            "unknown quantity",
+        ),
+        (
+            &format!(
+                "{HEAD}{CRIT}[[criterion]]\nquantity = \"oscillation_amplitude\"\nto = \"12 s\"\nlimit = \"5 mm\"\n"
+            ),
+            "criterion[1].to",
+            "past the scenario's duration",
+        ),
+        (
+            &format!(
+                "{HEAD}[[criterion]]\nquantity = \"brush_force_min\"\ncompare = \"=<\"\nlimit = \"0 N\"\n"
+            ),
+            "criterion[0].compare",
+            "expected",
+        ),
+        (
+            &format!(
+                "{HEAD}[[criterion]]\nquantity = \"overruns\"\nbrush = \"upper\"\nlimit = 0\n"
+            ),
+            "criterion[0].brush",
+            "not a brush quantity",
+        ),
+        (
+            &format!("{HEAD}[[criterion]]\nquantity = \"overruns\"\nlimit = 0\nlimmit = 3\n"),
+            "criterion[0].limmit",
+            "unknown key",
+        ),
+        (
+            &format!("{HEAD}[[criterion]]\nquantity = \"rejected_commands\"\nlimit = \"2 N\"\n"),
+            "criterion[0].limit",
+            "count",
+        ),
+        (&format!("{HEAD}"), "criterion", "at least one"),
+        (
+            &format!("config = \"../nope.toml\"\nduration = \"1 s\"\n{CRIT}"),
+            "config",
+            "no such file",
+        ),
+        (&format!("duration = \"1 s\"\n{CRIT}"), "config", "missing"),
+        (
+            &format!("config = \"../closed-loop-demo.toml\"\nspeed = \"52.5 mph\"\n{CRIT}"),
+            "",
+            "",
+        ),
+        (
+            &format!("{HEAD}{CRIT}[[fault]]\nkind = \"bus-off\"\n"),
+            "fault[0]",
+            "fault insertion not available yet",
+        ),
+        (
+            &format!("{HEAD}{CRIT}[actuator]\nlag = \"1 kg\"\n"),
+            "actuator.lag",
+            "expected a time",
+        ),
+        (
+            &format!(
+                "config = \"../closed-loop-demo.toml\"\nduration = \"5 s\"\n[[speed]]\ntime = \"0 s\"\nspeed = \"10 mph\"\n[[speed]]\ntime = 3\nspeed = \"20 mph\"\n{CRIT}"
+            ),
+            "speed[1].time",
+            "missing unit",
+        ),
+        (
+            &format!(
+                "config = \"../closed-loop-demo.toml\"\nspeed = \"fast\"\nduration = \"5 s\"\n{CRIT}"
+            ),
+            "speed",
+            "expected a speed",
+        ),
+        (
+            &format!("{HEAD}{CRIT}colour = \"red\"\n"),
+            "",
+            "unknown field `colour`",
+        ),
+        (
+            &format!(
+                "config = \"../closed-loop-demo.toml\"\nspeed = \"52.5 mph\"\nduration = \"-1 s\"\n{CRIT}"
+            ),
+            "duration",
+            "must be within",
+        ),
+    ];
+    for (body, key, problem) in cases {
+        if key.is_empty() && problem.is_empty() {
+            // No duration: the config's run.duration (20 s in the demo config) is taken.
+            let sc = Scenario::parse(body, &scenario_path("ok.toml")).unwrap();
+            assert_eq!(sc.duration, 20.0);
+            continue;
+        }
+        let e = parse_err(body);
+        assert!(e.file.ends_with("bad.toml"), "{e}");
+        assert_eq!(e.key, *key, "{e}");
+        assert!(
+            e.to_string().contains(problem),
+            "expected `{problem}` in: {e}"
+        );
+    }
+}
+
+#[test]
+fn a_bad_scenario_exits_2_before_running_anything() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, format!("config = \"{}/hil-config/closed-loop-demo.toml\"\nduration = \"1 s\"\n[[criterion]]\nquantity = \"overruns\"\nlimit = -1\n", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let out = bin()
+        .args(["test", "hil-config/scenarios/resonance-crossing.toml"])
+        .arg(&bad)
+        .args(["--interface", "inprocess", "-o"])
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("bad.toml") && stderr.contains("criterion[0].limit"),
+        "{stderr}"
+    );
+    assert!(
+        !dir.path().join("out").exists(),
+        "nothing may run before every scenario loaded"
+    );
+}
+
+#[test]
+fn controller_argument_parses_gains_with_and_without_units() {
+    assert_eq!(
+        Controller::parse("reference"),
+        Ok(Controller::Reference { gain: 2000.0 })
+    );
+    assert_eq!(
+        Controller::parse("reference:3000"),
+        Ok(Controller::Reference { gain: 3000.0 })
+    );
+    assert_eq!(
+        Controller::parse("reference:3 kN*s/m"),
+        Ok(Controller::Reference { gain: 3000.0 })
+    );
+    assert!(Controller::parse("reference:-5").is_err());
+    assert!(
+        Controller::parse("pid")
+            .unwrap_err()
+            .contains("expected `reference`")
+    );
+}
+
+#[test]
+fn replay_with_a_scenario_rejudges_a_run_folder_and_exits_1_on_a_tighter_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = "hil-config/scenarios/resonance-dwell.toml";
+    let run = bin()
+        .args([
+            "test",
+            sc,
+            "--interface",
+            "inprocess",
+            "--controller",
+            "reference",
+            "--lockstep",
+            "-o",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(
+        run.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&run.stdout)
+    );
+    let folder = dir.path().join("resonance-dwell");
+    let same = bin()
+        .arg("replay")
+        .arg(&folder)
+        .args(["--scenario", sc])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&same.stdout);
+    assert_eq!(same.status.code(), Some(0), "{stdout}");
+    assert!(stdout.contains("PASS"), "{stdout}");
+    let strict = dir.path().join("strict.toml");
+    let text = std::fs::read_to_string(scenario_path("resonance-dwell.toml"))
+        .unwrap()
+        .replace(
+            "config = \"../",
+            &format!("config = \"{}/hil-config/", env!("CARGO_MANIFEST_DIR")),
+        )
+        .replace("limit = \"2 mm\"", "limit = \"0.01 mm\"");
+    std::fs::write(&strict, text).unwrap();
+    let tighter = bin()
+        .arg("replay")
+        .arg(&folder)
+        .arg("--scenario")
+        .arg(&strict)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&tighter.stdout);
+    assert_eq!(tighter.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l.starts_with("oscillation_amplitude 10–20 s") && l.ends_with("FAIL")),
+        "{stdout}"
+    );
+}
