@@ -172,6 +172,9 @@ pub struct ReplayArgs {
     /// Folder for replay.md, replay.json and the plots (default DIR/replay).
     #[arg(long, short)]
     pub output: Option<PathBuf>,
+    /// Only re-judge DIR/ticks.csv against this scenario's (possibly changed) criteria; nothing is run.
+    #[arg(long, conflicts_with_all = ["config", "overrides", "output"])]
+    pub scenario: Option<PathBuf>,
 }
 
 /// Arguments of `check-config`.

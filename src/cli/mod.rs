@@ -58,8 +58,6 @@ pub enum Command {
     Dbc(DbcArgs),
     /// Test a controller: run scenarios (hil-config/scenarios/*.toml), verdict table, report folders.
     Test(scenario::TestArgs),
-    /// Re-judge a run folder's ticks.csv against a scenario's criteria (`--scenario`), without running.
-    Replay(scenario::ReplayArgs),
     /// Reproduce the report in one go: analyze, sweeps (undamped, damped, rail damping only), study.
     Reproduce(ReproduceArgs),
 }
@@ -130,7 +128,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::BenchLoop(a) => hil::bench_loop(a),
         Command::Dbc(a) => hil::dbc(a),
         Command::Test(a) => scenario::test(a),
-        Command::Replay(a) => scenario::replay(a),
     }
 }
 

@@ -55,8 +55,11 @@ fn replay_config(rec: &recording::Recording, args: &ReplayArgs) -> Result<Config
     })
 }
 
-/// `replay DIR [--config FILE] [--set KEY=VALUE]… [-o OUT]`.
+/// `replay DIR [--config FILE] [--set KEY=VALUE]… [-o OUT]`, or `replay DIR --scenario S.toml` (re-judge).
 pub fn replay(args: ReplayArgs) -> Result<()> {
+    if let Some(scenario) = &args.scenario {
+        return super::scenario::rejudge(&args.dir, scenario);
+    }
     let rec = recording::load_recording(&args.dir)?;
     let changed = args.config.is_some() || !args.overrides.is_empty();
     let cfg = replay_config(&rec, &args)?;

@@ -153,21 +153,6 @@ pub fn test(a: TestArgs) -> Result<()> {
     }
 }
 
-/// Arguments of `replay` (re-judging only, until the recording replay joins it).
-#[derive(clap::Args)]
-pub struct ReplayArgs {
-    /// A run folder with `ticks.csv` (from `test -o`, or a recording).
-    dir: PathBuf,
-    /// Re-judge the recording against this scenario's (possibly changed) criteria; nothing is run.
-    #[arg(long)]
-    scenario: PathBuf,
-}
-
-/// `replay DIR --scenario S.toml`.
-pub fn replay(a: ReplayArgs) -> Result<()> {
-    rejudge(&a.dir, &a.scenario)
-}
-
 /// Re-judge a recorded run folder against a (possibly changed) scenario without running.
 pub fn rejudge(dir: &Path, scenario: &Path) -> Result<()> {
     let sc = Scenario::load(scenario)?;

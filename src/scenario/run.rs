@@ -2,7 +2,7 @@
 //! built-in reference controller as the device under test, per-tick samples out of
 //! the loop through the telemetry channel, then the verdict.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
@@ -13,8 +13,9 @@ use super::lockstep::LockStepBus;
 use crate::can::{Bus, BusError, Frame, Ids, InProcessBus, SocketCanBus};
 use crate::controller::SkyhookController;
 use crate::hil::plant::{Counters, Plant};
+use crate::hil::ring::{self, Record, TickRecord};
 use crate::hil::rt::{
-    self, Clock, LoopError, LoopParams, MonotonicClock, SimClock, TelemetryRecord,
+    self, Clock, LoopError, LoopParams, MonotonicClock, SimClock, TickHook, Timing,
 };
 use crate::units::{Quantity as Kind, parse_quantity};
 
@@ -184,23 +185,43 @@ pub enum RunError {
     Panicked(&'static str),
 }
 
-/// The sample of the plant's last tick (used by the loop's telemetry and by replays).
-pub fn sample_of(r: &TelemetryRecord, rate_hz: f64) -> TickSample {
+/// The judge's sample of one tick record from the loop.
+pub fn sample_of(r: &TickRecord, rate_hz: f64) -> TickSample {
     TickSample {
         tick: r.tick,
         time_s: r.tick as f64 / rate_hz,
         speed_m_per_s: r.applied.speed,
-        collector_disp_m: r.collector_disp,
-        brush_upper_n: r.brush_pressure[0],
-        brush_lower_n: r.brush_pressure[1],
+        collector_disp_m: r.outputs.collector_disp,
+        brush_upper_n: r.outputs.brush_pressure[0],
+        brush_lower_n: r.outputs.brush_pressure[1],
         commanded_force_n: r.commanded_force,
         applied_force_n: r.applied.damper_force,
         command_stale: r.command_stale,
-        rejected_commands: r.rejected_commands,
-        watchdog_fallbacks: r.watchdog_fallbacks,
+        rejected_commands: r.counters.rejected_commands(),
+        watchdog_fallbacks: r.counters.watchdog_fallbacks,
         overruns: r.overruns,
         latency_ns: r.latency_ns,
         compute_ns: r.compute_ns,
+    }
+}
+
+/// Records in the ring between the loop and the judge's consumer.
+const RING_CAPACITY: usize = 1 << 16;
+/// Lock-step: ticks the loop may run ahead of the consumer before it waits (a slot of the
+/// ring per frame and per tick, about 6 per tick, so this keeps the ring under half full).
+const LOCKSTEP_AHEAD: u64 = 4096;
+
+/// Lock-step back-pressure: on simulated time the loop may wait for the consumer, so no
+/// record is dropped however slowly the consumer thread is scheduled.
+struct Backpressure<'a> {
+    consumed: &'a AtomicU64,
+}
+
+impl TickHook for Backpressure<'_> {
+    fn after_tick(&mut self, tick: u64, _: &Timing) {
+        while tick.saturating_sub(self.consumed.load(Ordering::Acquire)) > LOCKSTEP_AHEAD {
+            std::thread::sleep(Duration::from_micros(100));
+        }
     }
 }
 
@@ -296,10 +317,8 @@ fn run_n<const N: usize>(
         Controller::External => None,
     };
     let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
-    // Room for every record of the run: the judge needs all ticks (bounded by the loader).
-    let (tx, rx) = crossbeam_channel::bounded::<TelemetryRecord>(
-        (ticks as usize + 64).max(h.telemetry_capacity),
-    );
+    let (tx, mut rx) = ring::ring(RING_CAPACITY.max(h.telemetry_capacity));
+    let consumed = AtomicU64::new(0);
     let stop = AtomicBool::new(false);
     let loop_stop = AtomicBool::new(false);
     let params = LoopParams {
@@ -315,12 +334,27 @@ fn run_n<const N: usize>(
     let (rt_opts_fifo, rt_opts_lock, rt_opts_cpu) = (h.fifo_priority, h.mlockall, h.cpu);
 
     let (loop_result, samples) = std::thread::scope(|s| {
+        let consumed = &consumed;
         let collector = s.spawn(move || {
             let mut progress = progress;
             let mut out = Vec::with_capacity(ticks as usize);
             let mut max_disp = 0.0f64;
             let mut last_report = Instant::now();
-            for r in rx.iter() {
+            loop {
+                let r = match rx.pop() {
+                    Some(Record::Tick(r)) => r,
+                    Some(Record::Frame(_)) => continue,
+                    None if rx.is_abandoned() => match rx.pop() {
+                        Some(Record::Tick(r)) => r,
+                        Some(Record::Frame(_)) => continue,
+                        None => break,
+                    },
+                    None => {
+                        std::thread::sleep(Duration::from_micros(200));
+                        continue;
+                    }
+                };
+                consumed.store(r.tick, Ordering::Release);
                 let smp = sample_of(&r, rate);
                 max_disp = max_disp.max(smp.collector_disp_m.abs());
                 out.push(smp);
@@ -347,7 +381,7 @@ fn run_n<const N: usize>(
             s.spawn(move || controller_loop(bus.as_mut(), ids, reference, stop, spin))
         });
         let looped = s.spawn(move || {
-            let tx = tx;
+            let mut tx = tx;
             if !lockstep {
                 for w in rt::apply_rt_options(rt_opts_fifo, rt_opts_lock, rt_opts_cpu) {
                     tracing::warn!("{w}; running without it");
@@ -362,8 +396,8 @@ fn run_n<const N: usize>(
                     &mut clock as &mut dyn Clock,
                     params,
                     &loop_stop,
-                    Some(&tx),
-                    &mut (),
+                    Some(&mut tx),
+                    &mut Backpressure { consumed },
                 );
                 t.map(|t| (t, bus.misses, bus.matched, std::mem::take(&mut bus.log)))
             } else {
@@ -374,13 +408,14 @@ fn run_n<const N: usize>(
                     &mut clock,
                     params,
                     &loop_stop,
-                    Some(&tx),
+                    Some(&mut tx),
                     &mut (),
                 )
                 .map(|t| (t, 0, 0, Vec::new()))
             };
+            let dropped = tx.dropped().ticks;
             drop(tx);
-            (r, plant, plant_bus)
+            (r, plant, plant_bus, dropped)
         });
         let looped = looped.join().map_err(|_| RunError::Panicked("rt-loop"));
         stop.store(true, Ordering::Relaxed);
@@ -398,7 +433,7 @@ fn run_n<const N: usize>(
             samples,
         )
     });
-    let (result, plant, _bus) = loop_result?;
+    let (result, plant, _bus, dropped) = loop_result?;
     let samples = samples?;
     let (timing, misses, matched, rx_log) = result?;
     let wall = started.elapsed().as_secs_f64();
@@ -435,7 +470,7 @@ fn run_n<const N: usize>(
         },
         lockstep_misses: misses,
         lockstep_matched: matched,
-        samples_dropped: timing.telemetry_dropped,
+        samples_dropped: dropped,
         timing: timing.summary(),
         counters: *plant.counters(),
         tx_dropped: timing.tx_dropped,
@@ -465,22 +500,25 @@ fn replay_n<const N: usize>(sc: &Scenario, rx_log: &[(u64, Frame)], ticks: u64) 
             k += 1;
         }
         plant.tick();
-        plant.set_timing(0, false);
         let o = plant.outputs();
-        let r = TelemetryRecord {
-            tick: plant.ticks(),
+        let c = plant.counters();
+        let tick = plant.ticks();
+        out.push(TickSample {
+            tick,
+            time_s: tick as f64 / h.plant.rate_hz,
+            speed_m_per_s: plant.applied().speed,
+            collector_disp_m: o.collector_disp,
+            brush_upper_n: o.brush_pressure[0],
+            brush_lower_n: o.brush_pressure[1],
+            commanded_force_n: plant.commanded_force(),
+            applied_force_n: plant.applied().damper_force,
+            command_stale: plant.command_stale(),
+            rejected_commands: c.rejected_commands(),
+            watchdog_fallbacks: c.watchdog_fallbacks,
+            overruns: 0,
             latency_ns: 0,
             compute_ns: 0,
-            applied: plant.applied(),
-            collector_disp: o.collector_disp,
-            brush_pressure: o.brush_pressure,
-            overruns: 0,
-            commanded_force: plant.commanded_force(),
-            command_stale: plant.command_stale(),
-            rejected_commands: plant.counters().rejected_commands(),
-            watchdog_fallbacks: plant.counters().watchdog_fallbacks,
-        };
-        out.push(sample_of(&r, h.plant.rate_hz));
+        });
     }
     out
 }
