@@ -116,6 +116,9 @@ pub struct Progress {
     pub wall_s: f64,
 }
 
+/// A progress callback (called from the consumer thread).
+pub type ProgressFn<'a> = Box<dyn FnMut(&Progress) + Send + 'a>;
+
 /// How a run went, beyond the samples.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunInfo {
@@ -229,7 +232,7 @@ impl TickHook for Backpressure<'_> {
 pub fn run_scenario(
     sc: &Scenario,
     opts: &TestOptions,
-    progress: Option<Box<dyn FnMut(&Progress) + Send + '_>>,
+    progress: Option<ProgressFn<'_>>,
 ) -> Result<RunOutcome, RunError> {
     crate::dispatch_modes!(sc.config.model.modes, run_n(sc, opts, progress))
 }
@@ -286,7 +289,7 @@ fn controller_loop(
 fn run_n<const N: usize>(
     sc: &Scenario,
     opts: &TestOptions,
-    progress: Option<Box<dyn FnMut(&Progress) + Send + '_>>,
+    progress: Option<ProgressFn<'_>>,
 ) -> Result<RunOutcome, RunError> {
     let cfg = &sc.config;
     let h = &cfg.hil;

@@ -325,7 +325,7 @@ fn bad_scenario_files_give_errors_naming_file_key_and_value() {
             "criterion[0].limit",
             "count",
         ),
-        (&format!("{HEAD}"), "criterion", "at least one"),
+        (HEAD, "criterion", "at least one"),
         (
             &format!("config = \"../nope.toml\"\nduration = \"1 s\"\n{CRIT}"),
             "config",
