@@ -115,6 +115,7 @@ fn the_tick_allocates_nothing_with_the_recording_ring_attached() {
         &AtomicBool::new(false),
         Some(&mut tx),
         &mut bench,
+        None,
     )
     .unwrap();
     ARMED.with(|a| a.set(false));

@@ -156,6 +156,8 @@ pub struct RunArgs {
     /// Stop after this many ticks.
     #[arg(long)]
     pub ticks: Option<u64>,
+    #[command(flatten)]
+    pub live: super::ctl::LiveArgs,
 }
 
 /// Arguments of `replay`.
@@ -242,6 +244,9 @@ pub struct BenchLoopArgs {
     /// Ticks to run.
     #[arg(long, default_value_t = 10_000)]
     pub ticks: u64,
+    /// Attach and exercise the live link (requests, telemetry, metrics) while measuring.
+    #[arg(long)]
+    pub live: bool,
 }
 
 /// Arguments of `dbc`.

@@ -15,12 +15,14 @@ pub fn run(args: RunArgs) -> Result<()> {
         telemetry,
         record,
         ticks,
+        live,
     } = args;
     let cfg = config.load_on(interface)?;
+    let opts = live.options(&config, &cfg);
     let record = record
         .map(|dir| super::replay::record_request(&config, &cfg, dir, "run"))
         .transpose()?;
-    collector_hil::hil::daemon::run(&cfg.setup(), telemetry.as_deref(), ticks, record)?;
+    collector_hil::hil::daemon::run(&cfg.setup(), telemetry.as_deref(), ticks, record, opts)?;
     Ok(())
 }
 
@@ -117,6 +119,7 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<()> {
         mut config,
         rate,
         ticks,
+        live,
     } = args;
     // The in-process bus has no bit rate: give the load check a fast one.
     config.overrides.push(format!("hil.rate=\"{rate}\""));
@@ -127,7 +130,7 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<()> {
     let cfg = config.load()?;
     print!(
         "{}",
-        collector_hil::hil::daemon::bench_loop(&cfg.setup(), ticks)?
+        collector_hil::hil::daemon::bench_loop(&cfg.setup(), ticks, live)?
     );
     Ok(())
 }

@@ -2,6 +2,7 @@
 //! The only place that uses `anyhow`.
 
 mod args;
+mod ctl;
 mod hil;
 mod offline;
 mod replay;
@@ -43,6 +44,8 @@ pub enum Command {
     /// Re-run a recording (`run --record DIR`) offline and compare every output frame with
     /// it; with `--config`/`--set`, the same inputs against changed parameters, side by side.
     Replay(ReplayArgs),
+    /// Talk to a running plant through its control socket (docs/control.md).
+    Ctl(ctl::CtlArgs),
     /// Validate a config and print the derived figures (bus load, RK4 margin, ticks) without running.
     CheckConfig(CheckConfigArgs),
     /// Reference controller: skyhook damping force −c·CollectorVel over CAN.
@@ -121,6 +124,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Reproduce(a) => offline::reproduce(a),
         Command::Run(a) => hil::run(a),
         Command::Replay(a) => replay::replay(a),
+        Command::Ctl(a) => ctl::ctl(a),
         Command::CheckConfig(a) => hil::check_config(a),
         Command::Controller(a) => hil::controller(a),
         Command::ReplayProfile(a) => hil::replay_profile(a),

@@ -128,6 +128,8 @@ pub(super) struct RawHil {
     pub(super) cpu: Option<i64>,
     pub(super) telemetry_capacity: Option<i64>,
     pub(super) cpu_dma_latency_us: Option<toml::Value>,
+    pub(super) control_socket: Option<String>,
+    pub(super) http_allow_remote: Option<bool>,
     #[serde(default)]
     pub(super) ids: RawIds,
     #[serde(default)]

@@ -710,6 +710,19 @@ fn validate_hil(
             ));
         }
     };
+    use crate::hil::live::control::SocketSetting;
+    let control_socket = match h.control_socket.as_deref() {
+        None => SocketSetting::Default,
+        Some("off") => SocketSetting::Off,
+        Some("") => {
+            return Err(ctx.err(
+                "hil.control_socket",
+                "\"\"",
+                "give a socket path, or \"off\" for none",
+            ));
+        }
+        Some(p) => SocketSetting::Path(std::path::PathBuf::from(p)),
+    };
     Ok(HilParams {
         plant: PlantParams {
             rate_hz,
@@ -731,5 +744,7 @@ fn validate_hil(
         cpu,
         telemetry_capacity: telemetry_capacity as usize,
         cpu_dma_latency_us,
+        control_socket,
+        http_allow_remote: h.http_allow_remote.unwrap_or(false),
     })
 }

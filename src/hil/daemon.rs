@@ -59,6 +59,12 @@ pub enum DaemonError {
     /// A worker thread panicked.
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
+    /// The control socket could not be served.
+    #[error(transparent)]
+    Control(#[from] live::control::ControlError),
+    /// The dashboard or metrics server could not start.
+    #[error(transparent)]
+    Web(#[from] live::web::WebError),
 }
 
 /// Result of a daemon command.
@@ -68,6 +74,7 @@ fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> DaemonError {
     let what = what.into();
     move |source| DaemonError::Io { what, source }
 }
+use crate::hil::live;
 
 /// Open the configured bus: a SocketCAN interface, or `inprocess`: a bus with no peer
 /// (nothing is received; once its queue is full, sent frames are dropped and counted).
@@ -276,6 +283,25 @@ impl RecordSink for TelemetryLog {
     }
 }
 
+/// Live operation of a run: control socket, dashboard, metrics (each off when `None`).
+#[derive(Default)]
+pub struct LiveOptions {
+    /// The control socket path.
+    pub control_socket: Option<std::path::PathBuf>,
+    /// The path was asked for explicitly: failing to serve it is an error (else a warning).
+    pub control_socket_required: bool,
+    /// Dashboard address.
+    pub http: Option<std::net::SocketAddr>,
+    /// Metrics address.
+    pub metrics: Option<std::net::SocketAddr>,
+    /// Serve non-loopback addresses (`hil.http_allow_remote`).
+    pub allow_remote: bool,
+    /// Validates live parameter changes.
+    pub validator: Option<live::Validator>,
+    /// The config file, for the status.
+    pub config_name: String,
+}
+
 /// Run the plant on the configured bus until SIGINT/SIGTERM or `max_ticks`; print the summary.
 /// With `record`, the run is recorded into a folder (`hil::recording`).
 pub fn run(
@@ -283,11 +309,54 @@ pub fn run(
     telemetry_csv: Option<&std::path::Path>,
     max_ticks: Option<u64>,
     record: Option<RecordRequest>,
+    opts: LiveOptions,
 ) -> Result<()> {
     crate::dispatch_modes!(
         cfg.model.modes,
-        run_n(cfg, telemetry_csv, max_ticks, record)
+        run_n(cfg, telemetry_csv, max_ticks, record, opts)
     )
+}
+
+/// Start the servers `opts` asks for on `live`; each prints its address on stderr.
+pub fn serve_live(
+    opts: &LiveOptions,
+    live: &Arc<live::Live>,
+) -> Result<(
+    Option<live::control::ControlServer>,
+    Option<live::web::HttpServer>,
+    Option<live::web::HttpServer>,
+)> {
+    let control = match &opts.control_socket {
+        None => None,
+        Some(p) => match live::control::ControlServer::start(p, live.clone()) {
+            Ok(s) => {
+                eprintln!("control socket: {}", p.display());
+                Some(s)
+            }
+            Err(e) if !opts.control_socket_required => {
+                warn!("{e}; running without a control socket (set hil.control_socket)");
+                None
+            }
+            Err(e) => return Err(e.into()),
+        },
+    };
+    let web = match opts.http {
+        None => None,
+        Some(a) => {
+            let s = live::web::serve(a, opts.allow_remote, live.clone())?;
+            eprintln!("dashboard: http://{}/", s.addr());
+            Some(s)
+        }
+    };
+    let metrics = match opts.metrics {
+        None => None,
+        Some(a) => {
+            let s = live::metrics::serve(a, opts.allow_remote, live.clone())?;
+            eprintln!("metrics: http://{}/metrics", s.addr());
+            Some(s)
+        }
+    };
+    Ok((control, web, metrics))
 }
 
 fn run_n<const N: usize>(
@@ -295,11 +364,28 @@ fn run_n<const N: usize>(
     telemetry_csv: Option<&std::path::Path>,
     max_ticks: Option<u64>,
     record: Option<RecordRequest>,
+    mut opts: LiveOptions,
 ) -> Result<()> {
     let h = &cfg.hil;
     let stop = rt::stop_on_signal()?;
     let mut bus = open_bus(&h.interface, h.data_bitrate.is_some())?;
     bus.set_receive_filter(&plant_filter(&h.plant.ids))?;
+    let (mut link_end, client, stats) = live::link(&h.plant.ids);
+    let mut hub = live::Live::new(
+        client,
+        stats,
+        live::RunInfo {
+            rate_hz: h.plant.rate_hz,
+            bus: bus.describe(),
+            config: opts.config_name.clone(),
+        },
+    );
+    if let Some(v) = opts.validator.take() {
+        hub = hub.with_validator(v);
+    }
+    let hub = Arc::new(hub);
+    let servers = serve_live(&opts, &hub)?;
+    let mut sink = live::LiveSink(hub.clone());
     // The ring: about five records a tick (one tick record, ~four frames).
     let (mut tx, rx) = ring::ring(h.telemetry_capacity);
     let rate = h.plant.rate_hz;
@@ -338,8 +424,8 @@ fn run_n<const N: usize>(
             move || -> (std::io::Result<u64>, TelemetryLog, Option<Recorder>) {
                 let mut recorder = recorder;
                 let n = match recorder.as_mut() {
-                    Some(r) => ring::drain(rx, &mut [&mut log, r]),
-                    None => ring::drain(rx, &mut [&mut log]),
+                    Some(r) => ring::drain(rx, &mut [&mut log, &mut sink, r]),
+                    None => ring::drain(rx, &mut [&mut log, &mut sink]),
                 };
                 (n, log, recorder)
             },
@@ -384,6 +470,7 @@ fn run_n<const N: usize>(
                     &stop,
                     Some(&mut tx),
                     &mut hook,
+                    Some(&mut link_end),
                 );
                 let dropped = tx.dropped();
                 drop(tx);
@@ -427,6 +514,7 @@ fn run_n<const N: usize>(
     }
     written.map_err(io("writing telemetry"))?;
     let timing = result?;
+    drop(servers);
     let c = plant.counters();
     let [up, lo] = plant.contact_summary();
     println!("ran {} ticks in {wall:.1} s at {rate:.0} Hz", plant.ticks());
@@ -651,11 +739,16 @@ pub fn replay_profile(
 }
 
 /// `bench-loop`: the real loop on the in-process bus for `ticks` ticks, reported like cyclictest.
-pub fn bench_loop(cfg: &Config, ticks: u64) -> Result<String> {
-    crate::dispatch_modes!(cfg.model.modes, bench_loop_n(cfg, ticks))
+///
+/// `live`: with the live link attached and exercised the way a bench uses it — telemetry
+/// into the dashboard history, and every 50 ms a status, a statistics reply, a metrics
+/// scrape and a request through the rings (a speed-source switch that keeps the speed) —
+/// so the figures show what live operation costs the loop.
+pub fn bench_loop(cfg: &Config, ticks: u64, live: bool) -> Result<String> {
+    crate::dispatch_modes!(cfg.model.modes, bench_loop_n(cfg, ticks, live))
 }
 
-fn bench_loop_n<const N: usize>(cfg: &Config, ticks: u64) -> Result<String> {
+fn bench_loop_n<const N: usize>(cfg: &Config, ticks: u64, with_live: bool) -> Result<String> {
     let h = &cfg.hil;
     let (mut bus, _peer) = InProcessBus::pair(1 << 16);
     let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
@@ -669,15 +762,59 @@ fn bench_loop_n<const N: usize>(cfg: &Config, ticks: u64) -> Result<String> {
         overrun: h.overrun,
         max_ticks: Some(ticks),
     };
+    let (mut end, client, stats) = live::link(&h.plant.ids);
+    let hub = Arc::new(live::Live::new(
+        client,
+        stats,
+        live::RunInfo {
+            rate_hz: h.plant.rate_hz,
+            ..Default::default()
+        },
+    ));
+    let (mut tx, rx) = ring::ring(h.telemetry_capacity);
+    let done = Arc::new(AtomicBool::new(false));
+    let workers = with_live.then(|| {
+        let (driver, done) = (hub.clone(), done.clone());
+        let mut sink = live::LiveSink(hub.clone());
+        let tap = std::thread::spawn(move || ring::drain(rx, &mut [&mut sink]));
+        let driver = std::thread::spawn(move || {
+            let reg = live::metrics::registry(driver.clone());
+            let mut requests = 0u64;
+            while !done.load(Ordering::Relaxed) {
+                let _ = driver.status();
+                let _ = driver.statistics();
+                let _ = live::metrics::scrape(&reg);
+                let r = driver.handle(&live::Request::SpeedSource {
+                    source: "config".into(),
+                });
+                requests += (r["ok"] == true) as u64;
+                std::thread::sleep(std::time::Duration::from_millis(50));
+            }
+            requests
+        });
+        (tap, driver)
+    });
     let t = rt::run_loop(
         &mut plant,
         &mut bus,
         &mut MonotonicClock,
         params,
         &AtomicBool::new(false),
-        None,
+        with_live.then_some(&mut tx),
         &mut (),
+        with_live.then_some(&mut end),
     )?;
+    drop(tx);
+    done.store(true, Ordering::Relaxed);
+    let requests = match workers {
+        Some((tap, driver)) => {
+            tap.join()
+                .map_err(|_| DaemonError::Panicked("telemetry"))?
+                .map_err(io("draining telemetry"))?;
+            Some(driver.join().map_err(|_| DaemonError::Panicked("driver"))?)
+        }
+        None => None,
+    };
     let us = |x: u64| x as f64 / 1e3;
     let row = |name: &str, hist: &hdrhistogram::Histogram<u64>| {
         format!(
@@ -715,11 +852,15 @@ fn bench_loop_n<const N: usize>(cfg: &Config, ticks: u64) -> Result<String> {
         .map(|w| format!("{w}\n"))
         .unwrap_or_default();
     Ok(format!(
-        "bench-loop: {} ticks at {:.0} Hz, {} RK4 substep(s) per tick, {} rail mode(s)\n{rt_line}\n{}\n{}\noverruns {} ({:.3} %), skipped ticks {}\n{health}",
+        "bench-loop: {} ticks at {:.0} Hz, {} RK4 substep(s) per tick, {} rail mode(s){}\n{rt_line}\n{}\n{}\noverruns {} ({:.3} %), skipped ticks {}\n{health}",
         plant.ticks(),
         h.plant.rate_hz,
         h.integration.substeps,
         N,
+        match requests {
+            Some(n) => format!(", live link on ({n} requests applied, telemetry, metrics scrapes)"),
+            None => String::new(),
+        },
         row("latency", &t.latency),
         row("compute", &t.compute),
         t.overruns,
@@ -782,6 +923,7 @@ fn demo_run<const N: usize>(
         &stop,
         Some(&mut tx),
         &mut (),
+        None,
     )?;
     stop.store(true, Ordering::Relaxed);
     drop(tx);

@@ -7,6 +7,7 @@
 //! the values it needs arrive as [`HilParams`] and [`ModelParams`](crate::model::ModelParams).
 
 pub mod daemon;
+pub mod live;
 pub mod notify;
 pub mod pacer;
 pub mod plant;
@@ -48,6 +49,10 @@ pub struct HilParams {
     /// PM QoS wake-up latency to hold for the loop's life, µs (`/dev/cpu_dma_latency`);
     /// `None`: no request.
     pub cpu_dma_latency_us: Option<u32>,
+    /// The control socket.
+    pub control_socket: live::control::SocketSetting,
+    /// Serve the dashboard and metrics on non-loopback addresses.
+    pub http_allow_remote: bool,
 }
 
 /// What the daemon's commands need: the model and the real-time settings.

@@ -500,6 +500,28 @@ impl<const N: usize> Plant<N> {
         out
     }
 
+    /// Override the speed source from the next tick on.
+    pub fn set_speed_override(&mut self, s: SpeedOverride) {
+        self.speed_override = s;
+    }
+
+    /// The speed source override in force.
+    pub fn speed_override(&self) -> SpeedOverride {
+        self.speed_override
+    }
+
+    /// Swap in new live parameters (model, actuator, watchdog) from the next tick on; `p`
+    /// gets the old ones, so nothing is freed here. The state carries on; the actuator's
+    /// delay line keeps its length (a changed `delay_ticks` in `p` is ignored).
+    pub fn swap_live_params(&mut self, p: &mut crate::hil::live::LiveParams) {
+        self.model.swap_params(&mut p.model);
+        let delay = self.params.actuator.delay_ticks;
+        std::mem::swap(&mut self.params.actuator, &mut p.actuator);
+        self.params.actuator.delay_ticks = delay;
+        std::mem::swap(&mut self.params.watchdog_ticks, &mut p.watchdog_ticks);
+        std::mem::swap(&mut self.params.resync_commands, &mut p.resync_commands);
+    }
+
     /// Ticks done.
     pub fn ticks(&self) -> u64 {
         self.tick
@@ -518,16 +540,6 @@ impl<const N: usize> Plant<N> {
     /// Force of the command in effect in the last tick, N (0 when passive, stale or in damping mode).
     pub fn commanded_force(&self) -> f64 {
         self.commanded_force
-    }
-
-    /// Override the speed source from the next tick on.
-    pub fn set_speed_override(&mut self, s: SpeedOverride) {
-        self.speed_override = s;
-    }
-
-    /// The speed source override in force.
-    pub fn speed_override(&self) -> SpeedOverride {
-        self.speed_override
     }
 
     /// Event counters.

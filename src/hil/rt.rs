@@ -39,6 +39,7 @@ pub enum OverrunPolicy {
         window_ticks: u64,
     },
 }
+use crate::hil::live::LoopLink;
 
 /// Monotonic time in nanoseconds since an arbitrary origin.
 pub type Nanos = u64;
@@ -357,6 +358,8 @@ impl Link {
 }
 
 /// Run the loop until `stop` is set or `max_ticks` ticks are done.
+// The loop's collaborators are passed one by one so each stays optional and visible at the call.
+#[allow(clippy::too_many_arguments)]
 pub fn run_loop<const N: usize>(
     plant: &mut Plant<N>,
     bus: &mut dyn Bus,
@@ -365,6 +368,7 @@ pub fn run_loop<const N: usize>(
     stop: &AtomicBool,
     mut telemetry: Option<&mut RecordTx>,
     hook: &mut dyn TickHook,
+    mut live: Option<&mut LoopLink>,
 ) -> Result<Timing, LoopError> {
     let mut timing = Timing::new();
     let mut pacer = Pacer::new(params.period_ns, clock.now() + params.period_ns);
@@ -378,12 +382,19 @@ pub fn run_loop<const N: usize>(
     let mut link = Link::default();
     while !stop.load(Ordering::Relaxed) && params.max_ticks.is_none_or(|m| plant.ticks() < m) {
         let wake = pacer.wait(clock);
+        // Live requests take effect at the tick boundary.
+        if let Some(l) = live.as_deref_mut() {
+            l.poll(plant);
+        }
         // read (a failed bus is first reopened, with backoff)
         if link.revive(bus, wake.at) {
             loop {
                 match bus.try_recv() {
                     Ok(Some(f)) => {
                         timing.rx_frames += 1;
+                        if let Some(l) = live.as_deref_mut() {
+                            l.on_received(f.id);
+                        }
                         plant.on_frame(&f);
                         if let Some(tx) = telemetry.as_deref_mut() {
                             tx.push(Record::Frame(FrameRecord {
@@ -420,6 +431,9 @@ pub fn run_loop<const N: usize>(
                         link.fail(&e, wake.at);
                         break;
                     }
+                }
+                if let Some(l) = live.as_deref_mut() {
+                    l.on_sent(f.id, *ok);
                 }
             }
         }
@@ -463,6 +477,9 @@ pub fn run_loop<const N: usize>(
             }
         }
         plant.set_timing(timing.overruns, fault);
+        if let Some(l) = live.as_deref_mut() {
+            l.publish(plant, timing.overruns, timing.skipped_ticks, fault);
+        }
         if let Some(tx) = telemetry.as_deref_mut() {
             tx.push(Record::Tick(TickRecord {
                 tick: plant.ticks(),
@@ -485,6 +502,9 @@ pub fn run_loop<const N: usize>(
     bus.refresh_stats();
     timing.bus = bus.stats();
     link.copy_to(&mut timing);
+    if let Some(l) = live {
+        l.finish();
+    }
     Ok(timing)
 }
 

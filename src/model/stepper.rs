@@ -76,6 +76,18 @@ impl<const N: usize> Model<N> {
         &self.params
     }
 
+    /// Swap in new parameters (same mode count; the span should not change) from the next
+    /// step on; `p` gets the old ones. The state carries on; the derived coefficients, the
+    /// span-entry state and the cached evaluation are recomputed (no allocation).
+    pub fn swap_params(&mut self, p: &mut ModelParams) {
+        std::mem::swap(&mut self.params, p);
+        self.coef = Coefficients::new(&self.params);
+        self.initial = span_entry_state::<N>(&self.params);
+        self.here = self.eval(&self.state, self.phase, &self.here_inputs);
+        // The phase advance depends on the span (wavenumber): recompute on the next step.
+        self.advance_key = (f64::NAN, f64::NAN);
+    }
+
     /// The step sizes.
     pub fn integration(&self) -> IntegrationParameters {
         self.integration

@@ -401,6 +401,7 @@ fn run_n<const N: usize>(
                     &loop_stop,
                     Some(&mut tx),
                     &mut Backpressure { consumed },
+                    None,
                 );
                 t.map(|t| (t, bus.misses, bus.matched, std::mem::take(&mut bus.log)))
             } else {
@@ -413,6 +414,7 @@ fn run_n<const N: usize>(
                     &loop_stop,
                     Some(&mut tx),
                     &mut (),
+                    None,
                 )
                 .map(|t| (t, 0, 0, Vec::new()))
             };

@@ -73,6 +73,7 @@ fn run<F: FnMut(u64, &mut SkyhookController) -> Option<Frame>>(
         &stop,
         None,
         &mut bench,
+        None,
     )
     .unwrap();
     (plant, bench, timing)
@@ -543,6 +544,7 @@ fn a_bus_outage_keeps_the_plant_running_passive_and_io_resumes() {
         &AtomicBool::new(false),
         None,
         &mut ctl,
+        None,
     )
     .expect("a bus error does not end the loop");
     assert_eq!(plant.ticks(), 3000, "the plant ran through the outage");

@@ -5,6 +5,7 @@ mod dbc_contract;
 mod determinism;
 mod futex;
 mod hil_loop;
+mod live;
 mod model_equations;
 mod recording;
 mod report_numbers;

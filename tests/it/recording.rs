@@ -88,6 +88,7 @@ fn record_closed_loop(name: &str, overrides: &[&str], ticks: u64, dir: &Path) ->
         &AtomicBool::new(false),
         Some(&mut tx),
         &mut bench,
+        None,
     )
     .unwrap();
     let dropped = tx.dropped();

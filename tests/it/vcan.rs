@@ -133,6 +133,7 @@ fn run_on_vcan_recorded(
         &AtomicBool::new(false),
         telemetry,
         &mut bench,
+        None,
     )
     .unwrap();
     (plant, bench, timing)

@@ -1,0 +1,155 @@
+//! Live operation: `run`'s dashboard/metrics options and the `ctl` client of the control socket.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+
+use collector_hil::config::Config;
+use collector_hil::hil::daemon::LiveOptions;
+use collector_hil::hil::live::control::{self, SocketSetting};
+use collector_hil::hil::live::{LiveParams, Request};
+
+use super::args::ConfigArgs;
+
+/// Live operation of `run`: dashboard and metrics (the control socket is `hil.control_socket`).
+#[derive(Args)]
+pub struct LiveArgs {
+    /// Serve the web dashboard here (loopback unless hil.http_allow_remote), e.g. 127.0.0.1:8080.
+    #[arg(long, value_name = "ADDR:PORT")]
+    pub http: Option<std::net::SocketAddr>,
+    /// Serve Prometheus metrics at /metrics here, e.g. 127.0.0.1:9100.
+    #[arg(long, value_name = "ADDR:PORT")]
+    pub metrics: Option<std::net::SocketAddr>,
+}
+
+impl LiveArgs {
+    /// The daemon's live options for `cfg`, loaded from `args`: parameter changes are
+    /// validated by loading the same file with the same overrides plus the live ones.
+    pub fn options(&self, args: &ConfigArgs, cfg: &Config) -> LiveOptions {
+        let (path, base, orig) = (args.config.clone(), args.overrides.clone(), cfg.clone());
+        let validator = move |extra: &[String]| {
+            let all: Vec<String> = base.iter().chain(extra).cloned().collect();
+            let c = Config::load_with_overrides(&path, &all).map_err(|e| e.to_string())?;
+            // What sizes the loop cannot change while it runs (the key check refuses them first).
+            if c.model.modes != orig.model.modes
+                || c.model.span != orig.model.span
+                || c.hil.plant.actuator.delay_ticks != orig.hil.plant.actuator.delay_ticks
+            {
+                return Err(
+                    "rails.span, rails.modes and hil.actuator.delay cannot change while running"
+                        .into(),
+                );
+            }
+            Ok(LiveParams {
+                model: c.model,
+                actuator: c.hil.plant.actuator,
+                watchdog_ticks: c.hil.plant.watchdog_ticks,
+                resync_commands: c.hil.plant.resync_commands,
+            })
+        };
+        LiveOptions {
+            control_socket: cfg.hil.control_socket.path(),
+            control_socket_required: matches!(cfg.hil.control_socket, SocketSetting::Path(_)),
+            http: self.http,
+            metrics: self.metrics,
+            allow_remote: cfg.hil.http_allow_remote,
+            validator: Some(Box::new(validator)),
+            config_name: args.config.display().to_string(),
+        }
+    }
+}
+
+/// Arguments of `ctl`.
+#[derive(Args)]
+pub struct CtlArgs {
+    /// Control socket (default: hil.control_socket of --config, else
+    /// $XDG_RUNTIME_DIR/collector-hil/control.sock or /run/collector-hil/control.sock).
+    #[arg(long)]
+    pub socket: Option<PathBuf>,
+    /// Take the socket path from this config's hil.control_socket.
+    #[arg(long, short)]
+    pub config: Option<PathBuf>,
+    /// Print the reply as JSON (one object).
+    #[arg(long)]
+    pub json: bool,
+    #[command(subcommand)]
+    pub request: CtlRequest,
+}
+
+/// One control request (see docs/control.md).
+#[derive(Subcommand)]
+pub enum CtlRequest {
+    /// Tick, time, speed and its source, state, live overrides.
+    Status,
+    /// Counters (frames per message, rejections per reason, …) and timing percentiles.
+    Stats,
+    /// Switch the speed source: config, bus, or constant (hold the current speed).
+    SpeedSource {
+        /// config | bus | constant
+        source: String,
+    },
+    /// Run at a constant speed, e.g. "120 km/h".
+    SetSpeed {
+        /// Speed with its unit.
+        speed: String,
+    },
+    /// Change a plant parameter between ticks, validated like the config: KEY=VALUE.
+    Set {
+        /// e.g. collector.damping_ratio=0.1 or 'collector.preload=120 lbf'
+        assignment: String,
+    },
+    /// Start a recording (into DIR, or the recorder's default).
+    RecordStart {
+        /// Folder.
+        dir: Option<PathBuf>,
+    },
+    /// Stop the recording.
+    RecordStop,
+    /// Mark an event in the recording.
+    Mark {
+        /// Free text.
+        label: String,
+    },
+}
+
+/// `ctl`: one request, the reply printed for people (or as JSON); a refusal exits 2.
+pub fn ctl(args: CtlArgs) -> Result<()> {
+    let path = match (args.socket, args.config) {
+        (Some(s), _) => s,
+        (None, Some(c)) => Config::load(&c)?
+            .hil
+            .control_socket
+            .path()
+            .context("that config has hil.control_socket = \"off\"")?,
+        (None, None) => control::default_path(),
+    };
+    let req = match args.request {
+        CtlRequest::Status => Request::Status,
+        CtlRequest::Stats => Request::Stats,
+        CtlRequest::SpeedSource { source } => Request::SpeedSource { source },
+        CtlRequest::SetSpeed { speed } => Request::SetSpeed { speed },
+        CtlRequest::Set { assignment } => {
+            let (key, value) = assignment
+                .split_once('=')
+                .with_context(|| format!("`{assignment}`: expected KEY=VALUE"))?;
+            Request::Set {
+                key: key.trim().to_string(),
+                value: value.trim().to_string(),
+            }
+        }
+        CtlRequest::RecordStart { dir } => Request::RecordStart { dir },
+        CtlRequest::RecordStop => Request::RecordStop,
+        CtlRequest::Mark { label } => Request::Mark { label },
+    };
+    let reply = control::send(&path, &req, std::time::Duration::from_secs(5))?;
+    if args.json {
+        println!("{reply}");
+    } else {
+        print!("{}", control::human(&reply));
+    }
+    if reply["ok"] != serde_json::json!(true) {
+        anyhow::bail!("the plant refused the request");
+    }
+    Ok(())
+}

@@ -1,0 +1,293 @@
+//! The loop's end of the live link: requests in, outcomes out, counters published.
+//!
+//! Two rtrb single-producer single-consumer rings join the loop to the non-real-time
+//! side: [`Action`]s in, [`Outcome`]s out. The loop polls once per tick at the tick
+//! boundary and never blocks: pops are wait-free, and an action is only taken when
+//! the outcome ring has room for its answer, so an outcome (which may own the
+//! replaced parameters) is never dropped — and so never freed — on the loop thread.
+//! Counters leave through [`LiveStats`], plain atomics stored with `Relaxed` once
+//! per tick; readers get each counter exact, the set of them at most one tick apart.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use crate::hil::plant::{ActuatorParams, Plant, SpeedOverride};
+use crate::model::ModelParams;
+
+/// Requests in flight between the non-real-time side and the loop.
+pub const RING_CAPACITY: usize = 64;
+
+/// Most actions applied in one tick (bounds the work a burst of requests adds to a tick).
+pub const ACTIONS_PER_TICK: usize = 4;
+
+/// What the plant may change between ticks while running.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LiveParams {
+    /// The physical model (same mode count and span as at the start).
+    pub model: ModelParams,
+    /// The actuator (same transport delay as at the start).
+    pub actuator: ActuatorParams,
+    /// Watchdog, ticks.
+    pub watchdog_ticks: u32,
+    /// Advancing commands that restore active mode after a fallback.
+    pub resync_commands: u32,
+}
+
+/// One request for the loop, applied at a tick boundary.
+#[derive(Debug)]
+pub enum Action {
+    /// Nothing: answers with the tick (marks, recording start/stop).
+    Ping,
+    /// Switch the speed source or set the speed.
+    Speed(SpeedOverride),
+    /// Swap in new (validated) parameters; the old ones come back in the outcome.
+    Params(Box<LiveParams>),
+}
+
+/// The loop's answer to one [`Action`].
+#[derive(Debug)]
+pub enum Outcome {
+    /// Done; in effect from tick `tick + 1`.
+    Applied {
+        /// `Plant::ticks()` when applied.
+        tick: u64,
+    },
+    /// Parameters swapped; `old` is dropped by the receiver, not by the loop.
+    Swapped {
+        /// `Plant::ticks()` when applied.
+        tick: u64,
+        /// The parameters that were in force.
+        old: Box<LiveParams>,
+    },
+}
+
+impl Outcome {
+    /// The tick at which the action was applied.
+    pub fn tick(&self) -> u64 {
+        match self {
+            Outcome::Applied { tick } | Outcome::Swapped { tick, .. } => *tick,
+        }
+    }
+}
+
+/// Apply one action to the plant (the loop calls it at a tick boundary; a replay calls it
+/// before the recorded tick). No allocation: the old parameters move into the outcome.
+pub fn apply<const N: usize>(plant: &mut Plant<N>, action: Action) -> Outcome {
+    let tick = plant.ticks();
+    match action {
+        Action::Ping => Outcome::Applied { tick },
+        Action::Speed(s) => {
+            plant.set_speed_override(s);
+            Outcome::Applied { tick }
+        }
+        Action::Params(mut p) => {
+            plant.swap_live_params(&mut p);
+            Outcome::Swapped { tick, old: p }
+        }
+    }
+}
+
+/// Plant messages counted per message, in this order.
+pub const TX_MESSAGES: [&str; 4] = ["PlantForces", "PlantMotion", "PlantRails", "PlantStatus"];
+/// Received frames counted per kind, in this order.
+pub const RX_KINDS: [&str; 3] = ["DamperCommand", "SpeedCommand", "other"];
+
+/// Counters and state the loop publishes once per tick (atomics: readers never lock).
+#[derive(Debug, Default)]
+pub struct LiveStats {
+    /// Ticks done.
+    pub ticks: AtomicU64,
+    /// Missed deadlines.
+    pub overruns: AtomicU64,
+    /// Ticks skipped by re-phasing.
+    pub skipped_ticks: AtomicU64,
+    /// Frames sent per plant message ([`TX_MESSAGES`]).
+    pub tx: [AtomicU64; 4],
+    /// Frames the bus would not take, per plant message.
+    pub tx_dropped: [AtomicU64; 4],
+    /// Frames received per kind ([`RX_KINDS`]).
+    pub rx: [AtomicU64; 3],
+    /// `DamperCommand` frames received.
+    pub commands_received: AtomicU64,
+    /// Rejected commands: length, counter, range, not finite.
+    pub rejected: [AtomicU64; 4],
+    /// Watchdog fallbacks to passive.
+    pub watchdog_fallbacks: AtomicU64,
+    /// Actuator saturations (ticks).
+    pub actuator_saturations: AtomicU64,
+    /// Output signals saturated by the codec.
+    pub encode_saturations: AtomicU64,
+    /// Ticks with contact lost at either brush.
+    pub contact_lost_ticks: AtomicU64,
+    /// `SpeedCommand` frames refused.
+    pub speed_rejected: AtomicU64,
+    /// Commands stale: 1 while the plant runs passive for want of commands.
+    pub command_stale: AtomicU64,
+    /// Overrun policy tripped: 1 in the fault state.
+    pub overrun_fault: AtomicU64,
+    /// Speed of the last tick, m/s, as `f64::to_bits`.
+    pub speed_bits: AtomicU64,
+    /// Speed source: 0 config, 1 bus, 2 constant.
+    pub speed_source: AtomicU64,
+    /// Loop running: 1 from the first tick until the loop returns.
+    pub running: AtomicU64,
+}
+
+/// Reasons a command is rejected, in the order of [`LiveStats::rejected`].
+pub const REJECT_REASONS: [&str; 4] = ["length", "counter", "range", "not_finite"];
+
+impl LiveStats {
+    /// Last published speed, m/s.
+    pub fn speed(&self) -> f64 {
+        f64::from_bits(self.speed_bits.load(Ordering::Relaxed))
+    }
+}
+
+/// The loop's end: owned by the loop thread.
+pub struct LoopLink {
+    actions: rtrb::Consumer<(u64, Action)>,
+    outcomes: rtrb::Producer<(u64, Outcome)>,
+    stats: Arc<LiveStats>,
+    tx: [u64; 4],
+    tx_dropped: [u64; 4],
+    rx: [u64; 3],
+    ids: [u16; 6],
+}
+
+/// The non-real-time end of the rings (wrapped by `Live`, one request in flight at a time).
+pub struct LinkClient {
+    actions: rtrb::Producer<(u64, Action)>,
+    outcomes: rtrb::Consumer<(u64, Outcome)>,
+    pub(crate) seq: u64,
+}
+
+impl LinkClient {
+    /// Queue an action with a sequence number; gives it back when the ring is full.
+    pub fn push(&mut self, seq: u64, a: Action) -> Result<(), Action> {
+        self.actions
+            .push((seq, a))
+            .map_err(|rtrb::PushError::Full(x)| x.1)
+    }
+
+    /// The next outcome, if the loop has answered.
+    pub fn pop(&mut self) -> Option<(u64, Outcome)> {
+        self.outcomes.pop().ok()
+    }
+}
+
+/// A new link: the loop's end, the client end, and the shared counters.
+pub fn link(ids: &crate::can::Ids) -> (LoopLink, LinkClient, Arc<LiveStats>) {
+    let (ap, ac) = rtrb::RingBuffer::new(RING_CAPACITY);
+    let (op, oc) = rtrb::RingBuffer::new(RING_CAPACITY);
+    let stats = Arc::new(LiveStats::default());
+    (
+        LoopLink {
+            actions: ac,
+            outcomes: op,
+            stats: stats.clone(),
+            tx: [0; 4],
+            tx_dropped: [0; 4],
+            rx: [0; 3],
+            ids: [
+                ids.plant_forces,
+                ids.plant_motion,
+                ids.plant_rails,
+                ids.plant_status,
+                ids.damper_command,
+                ids.speed_command,
+            ],
+        },
+        LinkClient {
+            actions: ap,
+            outcomes: oc,
+            seq: 0,
+        },
+        stats,
+    )
+}
+
+impl LoopLink {
+    /// At the tick boundary: apply up to [`ACTIONS_PER_TICK`] queued actions. Never blocks.
+    pub fn poll<const N: usize>(&mut self, plant: &mut Plant<N>) {
+        for _ in 0..ACTIONS_PER_TICK {
+            // Take an action only when its answer has a slot (see the module docs).
+            if self.outcomes.slots() == 0 {
+                return;
+            }
+            let Ok((seq, action)) = self.actions.pop() else {
+                return;
+            };
+            let outcome = apply(plant, action);
+            // Cannot fail: a slot was free and this is the only producer.
+            let _ = self.outcomes.push((seq, outcome));
+        }
+    }
+
+    /// A frame was received.
+    #[inline]
+    pub fn on_received(&mut self, id: u16) {
+        let k = if id == self.ids[4] {
+            0
+        } else if id == self.ids[5] {
+            1
+        } else {
+            2
+        };
+        self.rx[k] += 1;
+    }
+
+    /// A plant frame was offered to the bus; `sent` false when the bus would not take it.
+    #[inline]
+    pub fn on_sent(&mut self, id: u16, sent: bool) {
+        if let Some(k) = self.ids[..4].iter().position(|&i| i == id) {
+            if sent {
+                self.tx[k] += 1;
+            } else {
+                self.tx_dropped[k] += 1;
+            }
+        }
+    }
+
+    /// After the tick: store the counters (Relaxed atomics, no lock).
+    pub fn publish<const N: usize>(
+        &mut self,
+        plant: &Plant<N>,
+        overruns: u64,
+        skipped_ticks: u64,
+        overrun_fault: bool,
+    ) {
+        let s = &*self.stats;
+        let r = Ordering::Relaxed;
+        let c = plant.counters();
+        s.ticks.store(plant.ticks(), r);
+        s.overruns.store(overruns, r);
+        s.skipped_ticks.store(skipped_ticks, r);
+        for k in 0..4 {
+            s.tx[k].store(self.tx[k], r);
+            s.tx_dropped[k].store(self.tx_dropped[k], r);
+        }
+        for k in 0..3 {
+            s.rx[k].store(self.rx[k], r);
+        }
+        s.commands_received.store(c.commands_received, r);
+        s.rejected[0].store(c.rejected_length, r);
+        s.rejected[1].store(c.rejected_counter, r);
+        s.rejected[2].store(c.rejected_range, r);
+        s.rejected[3].store(c.rejected_not_finite, r);
+        s.watchdog_fallbacks.store(c.watchdog_fallbacks, r);
+        s.actuator_saturations.store(c.actuator_saturations, r);
+        s.encode_saturations.store(c.encode_saturations, r);
+        s.contact_lost_ticks.store(c.contact_lost_ticks, r);
+        s.speed_rejected.store(c.speed_rejected, r);
+        s.command_stale.store(plant.command_stale() as u64, r);
+        s.overrun_fault.store(overrun_fault as u64, r);
+        s.speed_bits.store(plant.applied().speed.to_bits(), r);
+        s.speed_source.store(plant.speed_override().code(), r);
+        s.running.store(1, r);
+    }
+
+    /// The loop returned.
+    pub fn finish(&mut self) {
+        self.stats.running.store(0, Ordering::Relaxed);
+    }
+}

@@ -1,0 +1,267 @@
+//! Prometheus metrics: `GET /metrics` in the OpenMetrics text format (prometheus-client),
+//! served by tiny_http on a non-real-time thread. Each scrape reads the loop's atomics and
+//! snapshots the telemetry histograms; nothing here touches the loop.
+
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use hdrhistogram::Histogram;
+use prometheus_client::collector::Collector;
+use prometheus_client::encoding::{DescriptorEncoder, EncodeMetric};
+use prometheus_client::metrics::MetricType;
+use prometheus_client::metrics::counter::ConstCounter;
+use prometheus_client::metrics::exemplar::Exemplar;
+use prometheus_client::metrics::gauge::ConstGauge;
+use prometheus_client::registry::Registry;
+
+use super::Live;
+use super::link::{REJECT_REASONS, RX_KINDS, TX_MESSAGES};
+use super::web::HttpServer;
+
+/// Histogram bucket upper bounds, seconds (1 µs … 100 ms, then +Inf).
+pub const BUCKETS_S: [f64; 16] = [
+    1e-6, 2e-6, 5e-6, 10e-6, 20e-6, 50e-6, 100e-6, 200e-6, 500e-6, 1e-3, 2e-3, 5e-3, 10e-3, 20e-3,
+    50e-3, 100e-3,
+];
+
+/// The collector the registry calls on each scrape.
+struct LiveCollector(Arc<Live>);
+
+impl std::fmt::Debug for LiveCollector {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("LiveCollector")
+    }
+}
+
+fn counter(e: &mut DescriptorEncoder, name: &str, help: &str, v: u64) -> std::fmt::Result {
+    let c = ConstCounter::new(v);
+    c.encode(e.encode_descriptor(name, help, None, c.metric_type())?)
+}
+
+fn gauge(e: &mut DescriptorEncoder, name: &str, help: &str, v: f64) -> std::fmt::Result {
+    let g = ConstGauge::new(v);
+    g.encode(e.encode_descriptor(name, help, None, g.metric_type())?)
+}
+
+fn labelled(
+    e: &mut DescriptorEncoder,
+    name: &str,
+    help: &str,
+    label: &str,
+    names: &[&str],
+    values: &[AtomicU64],
+) -> std::fmt::Result {
+    let mut fam = e.encode_descriptor(name, help, None, MetricType::Counter)?;
+    for (n, v) in names.iter().zip(values) {
+        let labels = [(label, *n)];
+        ConstCounter::new(v.load(Ordering::Relaxed)).encode(fam.encode_family(&labels)?)?;
+    }
+    Ok(())
+}
+
+fn histogram(
+    e: &mut DescriptorEncoder,
+    name: &str,
+    help: &str,
+    h: &Histogram<u64>,
+) -> std::fmt::Result {
+    let mut buckets = Vec::with_capacity(BUCKETS_S.len() + 1);
+    let mut below = 0u64;
+    for b in BUCKETS_S {
+        let upto = h.count_between(0, (b * 1e9) as u64);
+        buckets.push((b, upto - below));
+        below = upto;
+    }
+    buckets.push((f64::INFINITY, h.len() - below));
+    let sum = h.mean() * h.len() as f64 * 1e-9;
+    let enc = e.encode_descriptor(name, help, None, MetricType::Histogram)?;
+    let mut enc = enc;
+    enc.encode_histogram::<Vec<(String, String)>>(
+        sum,
+        h.len(),
+        &buckets,
+        None::<&HashMap<usize, Exemplar<Vec<(String, String)>, f64>>>,
+    )
+}
+
+impl Collector for LiveCollector {
+    fn encode(&self, mut e: DescriptorEncoder) -> Result<(), std::fmt::Error> {
+        let live = &self.0;
+        let s = live.stats();
+        let r = Ordering::Relaxed;
+        counter(&mut e, "ticks", "Plant ticks done", s.ticks.load(r))?;
+        counter(
+            &mut e,
+            "overruns",
+            "Missed loop deadlines",
+            s.overruns.load(r),
+        )?;
+        counter(
+            &mut e,
+            "skipped_ticks",
+            "Ticks skipped by re-phasing after overruns",
+            s.skipped_ticks.load(r),
+        )?;
+        labelled(
+            &mut e,
+            "frames_sent",
+            "Plant frames sent, per message",
+            "message",
+            &TX_MESSAGES,
+            &s.tx,
+        )?;
+        labelled(
+            &mut e,
+            "frames_dropped",
+            "Plant frames the bus would not take, per message",
+            "message",
+            &TX_MESSAGES,
+            &s.tx_dropped,
+        )?;
+        labelled(
+            &mut e,
+            "frames_received",
+            "Frames received, per message",
+            "message",
+            &RX_KINDS,
+            &s.rx,
+        )?;
+        counter(
+            &mut e,
+            "commands_received",
+            "DamperCommand frames received",
+            s.commands_received.load(r),
+        )?;
+        labelled(
+            &mut e,
+            "commands_rejected",
+            "DamperCommand frames rejected, per reason",
+            "reason",
+            &REJECT_REASONS,
+            &s.rejected,
+        )?;
+        counter(
+            &mut e,
+            "watchdog_fallbacks",
+            "Falls back to passive after the command watchdog expired",
+            s.watchdog_fallbacks.load(r),
+        )?;
+        counter(
+            &mut e,
+            "actuator_saturations",
+            "Ticks with actuator force or coefficient saturated",
+            s.actuator_saturations.load(r),
+        )?;
+        counter(
+            &mut e,
+            "encode_saturations",
+            "Output signals saturated by the codec",
+            s.encode_saturations.load(r),
+        )?;
+        counter(
+            &mut e,
+            "speed_commands_rejected",
+            "SpeedCommand frames refused",
+            s.speed_rejected.load(r),
+        )?;
+        let rate = live.info().rate_hz;
+        gauge(
+            &mut e,
+            "contact_lost_seconds",
+            "Plant time with contact lost at either brush, s",
+            s.contact_lost_ticks.load(r) as f64 / rate,
+        )?;
+        gauge(
+            &mut e,
+            "speed_meters_per_second",
+            "Vehicle speed, m/s",
+            s.speed(),
+        )?;
+        gauge(
+            &mut e,
+            "command_stale",
+            "1 while the damper runs passive for want of valid commands",
+            s.command_stale.load(r) as f64,
+        )?;
+        gauge(
+            &mut e,
+            "fault_state",
+            "1 when the overrun policy put the plant in the fault state",
+            s.overrun_fault.load(r) as f64,
+        )?;
+        gauge(
+            &mut e,
+            "running",
+            "1 while the loop runs",
+            s.running.load(r) as f64,
+        )?;
+        gauge(
+            &mut e,
+            "speed_source",
+            "Speed source: 0 config, 1 bus, 2 constant",
+            s.speed_source.load(r) as f64,
+        )?;
+        let h = live.history();
+        // Samples reach the telemetry side through a bounded ring (dropped when full), so
+        // these histograms can miss a few ticks; the loop's own totals are in the summary.
+        histogram(
+            &mut e,
+            "loop_latency_seconds",
+            "Wake-up latency after the deadline",
+            &h.latency,
+        )?;
+        histogram(
+            &mut e,
+            "loop_compute_seconds",
+            "Compute time per tick (read, step, write)",
+            &h.compute,
+        )?;
+        Ok(())
+    }
+}
+
+/// The registry with every metric of `live` under the `collector_hil` prefix.
+pub fn registry(live: Arc<Live>) -> Registry {
+    let mut reg = Registry::with_prefix("collector_hil");
+    reg.register_collector(Box::new(LiveCollector(live)));
+    reg
+}
+
+/// One scrape's text.
+pub fn scrape(reg: &Registry) -> String {
+    let mut out = String::new();
+    prometheus_client::encoding::text::encode(&mut out, reg).expect("writing to a String");
+    out
+}
+
+/// Serve `GET /metrics` on `addr` (loopback unless `allow_remote`).
+pub fn serve(
+    addr: SocketAddr,
+    allow_remote: bool,
+    live: Arc<Live>,
+) -> Result<HttpServer, super::web::WebError> {
+    let reg = Arc::new(registry(live));
+    HttpServer::start(
+        addr,
+        allow_remote,
+        "metrics",
+        Default::default(),
+        move |req| {
+            if req.url() == "/metrics" || req.url().starts_with("/metrics?") {
+                let body = scrape(&reg);
+                let h = tiny_http::Header::from_bytes(
+                    "Content-Type",
+                    "application/openmetrics-text; version=1.0.0; charset=utf-8",
+                )
+                .expect("static header");
+                let _ = req.respond(tiny_http::Response::from_string(body).with_header(h));
+            } else {
+                let _ = req.respond(
+                    tiny_http::Response::from_string("see /metrics\n").with_status_code(404),
+                );
+            }
+        },
+    )
+}

@@ -1,0 +1,584 @@
+//! Live operation of a running plant: the control socket, the web dashboard and the
+//! Prometheus metrics, all on non-real-time threads.
+//!
+//! Everything meets in [`Live`]: it owns the client end of the loop's [`link`] (requests
+//! go to the loop through a bounded wait-free ring and are applied at a tick
+//! boundary), reads the counters the loop publishes as atomics ([`LiveStats`]), and
+//! keeps a short history of telemetry samples for the plots, fed by whoever drains
+//! the telemetry ring. The socket ([`control`]), the dashboard ([`web`]) and the
+//! metrics endpoint ([`metrics`]) all call [`Live::handle`] / read [`Live`]: one path.
+
+pub mod control;
+pub mod link;
+pub mod metrics;
+pub mod web;
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+use hdrhistogram::Histogram;
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+
+pub use link::{Action, LinkClient, LiveParams, LiveStats, LoopLink, Outcome, apply, link};
+
+use crate::hil::plant::SpeedOverride;
+use crate::units::{Quantity, parse_quantity};
+
+/// How long a request waits for the loop to take it.
+pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// Seconds of samples kept for the plots.
+pub const HISTORY_SECONDS: f64 = 10.0;
+
+/// Plot samples per second at most (the telemetry is decimated to this).
+pub const HISTORY_RATE_HZ: f64 = 500.0;
+
+/// Fastest speed `set-speed` accepts: the top of the `SpeedCommand` signal, so a live speed
+/// is one a bus could also command.
+pub const MAX_SPEED_KMH: f64 = 655.35;
+
+/// Config keys that may change while running (prefixes end in `.`). Everything else (rate,
+/// ids, span, mode count, actuator delay, …) sizes the loop and needs a restart.
+pub const LIVE_KEYS: [&str; 6] = [
+    "collector.",
+    "rails.",
+    "model.",
+    "hil.actuator.",
+    "hil.watchdog",
+    "hil.resync_commands",
+];
+
+/// Keys under a [`LIVE_KEYS`] prefix that still cannot change while running.
+pub const FIXED_KEYS: [&str; 4] = [
+    "rails.span",
+    "rails.modes",
+    "hil.actuator.delay",
+    "rails.initial",
+];
+
+/// One telemetry sample, as the dashboard plots it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Sample {
+    /// Plant tick.
+    pub tick: u64,
+    /// Collector displacement, m.
+    pub collector_disp: f64,
+    /// Brush pressures (upper, lower), N.
+    pub brush_pressure: [f64; 2],
+    /// Damper force the last valid command asked for, N (0 when passive).
+    pub commanded_force: f64,
+    /// Damper force the actuator applied, N.
+    pub applied_force: f64,
+    /// Speed, m/s.
+    pub speed: f64,
+    /// Wake-up latency, ns.
+    pub latency_ns: u64,
+    /// Compute time, ns.
+    pub compute_ns: u64,
+}
+
+/// Feeds the dashboard history from the record ring (one sink on the telemetry thread).
+pub struct LiveSink(pub Arc<Live>);
+
+impl crate::hil::ring::RecordSink for LiveSink {
+    fn record(&mut self, r: &crate::hil::ring::Record) -> std::io::Result<()> {
+        if let crate::hil::ring::Record::Tick(t) = r {
+            self.0.on_sample(&Sample {
+                tick: t.tick,
+                collector_disp: t.outputs.collector_disp,
+                brush_pressure: t.outputs.brush_pressure,
+                commanded_force: t.commanded_force,
+                applied_force: t.applied.damper_force,
+                speed: t.applied.speed,
+                latency_ns: t.latency_ns,
+                compute_ns: t.compute_ns,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What the telemetry side has seen: the recent samples and the timing histograms.
+pub struct History {
+    samples: VecDeque<Sample>,
+    capacity: usize,
+    every: u64,
+    /// Wake-up latency over every sample seen, ns.
+    pub latency: Histogram<u64>,
+    /// Compute time over every sample seen, ns.
+    pub compute: Histogram<u64>,
+    /// Samples seen.
+    pub seen: u64,
+}
+
+impl History {
+    fn new(rate_hz: f64) -> History {
+        let every = (rate_hz / HISTORY_RATE_HZ).ceil().max(1.0) as u64;
+        let capacity = (HISTORY_SECONDS * rate_hz / every as f64).ceil() as usize;
+        let h = || Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("static bounds");
+        History {
+            samples: VecDeque::with_capacity(capacity),
+            capacity,
+            every,
+            latency: h(),
+            compute: h(),
+            seen: 0,
+        }
+    }
+
+    fn push(&mut self, s: &Sample) {
+        self.seen += 1;
+        self.latency.saturating_record(s.latency_ns.max(1));
+        self.compute.saturating_record(s.compute_ns.max(1));
+        if s.tick.is_multiple_of(self.every) {
+            if self.samples.len() == self.capacity {
+                self.samples.pop_front();
+            }
+            self.samples.push_back(*s);
+        }
+    }
+
+    /// Samples with a tick after `after`, oldest first.
+    pub fn since(&self, after: u64) -> Vec<Sample> {
+        let start = self.samples.partition_point(|s| s.tick <= after);
+        self.samples.range(start..).copied().collect()
+    }
+}
+
+/// A live input, for the recording (emitted after the loop applied it).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LiveEvent {
+    /// `Plant::ticks()` when applied: in effect from tick `tick + 1`.
+    pub tick: u64,
+    /// What happened.
+    pub kind: LiveEventKind,
+}
+
+/// The kinds of [`LiveEvent`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "event", rename_all = "kebab-case")]
+pub enum LiveEventKind {
+    /// A config key changed (`key = value` as the override was written).
+    Set {
+        /// Dotted key.
+        key: String,
+        /// TOML value text.
+        value: String,
+    },
+    /// The speed source changed.
+    SpeedSource {
+        /// `config`, `bus` or `constant`.
+        source: String,
+        /// For `constant`, the speed, m/s.
+        speed: Option<f64>,
+    },
+    /// A mark in the recording.
+    Mark {
+        /// Free text.
+        label: String,
+    },
+    /// A recording started.
+    RecordStart {
+        /// Its folder.
+        dir: PathBuf,
+    },
+    /// A recording stopped.
+    RecordStop,
+}
+
+/// Start and stop recordings on request (implemented by the recorder).
+pub trait RecorderControl: Send + Sync {
+    /// Start recording at `tick` (into `dir`, or a folder of the recorder's choice); returns the folder.
+    fn start(&self, dir: Option<&Path>, tick: u64) -> Result<PathBuf, String>;
+    /// Stop the recording at `tick`; returns its folder.
+    fn stop(&self, tick: u64) -> Result<PathBuf, String>;
+}
+
+/// Re-validate the config with these `key=value` overrides (after the ones given at start)
+/// and return what may change live; the error names the key and value.
+pub type Validator = Box<dyn Fn(&[String]) -> Result<LiveParams, String> + Send + Sync>;
+
+/// A request on the control socket or the dashboard (one JSON object per line).
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(tag = "cmd", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Request {
+    /// Tick, time, speed, source, state, active overrides.
+    Status,
+    /// Counters and timing percentiles.
+    Stats,
+    /// Switch the speed source: `config` (the run's speed or profile), `bus`, or
+    /// `constant` (hold the current speed).
+    SpeedSource {
+        /// `config`, `bus` or `constant`.
+        source: String,
+    },
+    /// Run at a constant speed (a quantity with its unit, e.g. `"120 km/h"`).
+    SetSpeed {
+        /// Speed with unit.
+        speed: String,
+    },
+    /// Change a plant parameter: a config key and its value as `--set` takes it.
+    Set {
+        /// Dotted config key.
+        key: String,
+        /// Value (TOML; a bare word or a quantity is taken as a string).
+        value: String,
+    },
+    /// Start a recording.
+    RecordStart {
+        /// Folder (optional).
+        #[serde(default)]
+        dir: Option<PathBuf>,
+    },
+    /// Stop the recording.
+    RecordStop,
+    /// Mark an event in the recording.
+    Mark {
+        /// Free text.
+        label: String,
+    },
+}
+
+/// Fixed facts of the run the status reports.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RunInfo {
+    /// Tick rate, Hz.
+    pub rate_hz: f64,
+    /// The bus, as `Bus::describe` says.
+    pub bus: String,
+    /// The config file.
+    pub config: String,
+}
+
+/// The hub of live operation (shared by the socket, the dashboard and the metrics threads).
+pub struct Live {
+    client: Mutex<LinkClient>,
+    stats: Arc<LiveStats>,
+    history: Mutex<History>,
+    info: RunInfo,
+    validator: Option<Validator>,
+    overrides: Mutex<Vec<(String, String)>>,
+    subscribers: Mutex<Vec<crossbeam_channel::Sender<LiveEvent>>>,
+    recorder: Mutex<Option<Arc<dyn RecorderControl>>>,
+    recording: Mutex<Option<PathBuf>>,
+}
+
+/// Why a request failed (the reply's `error`).
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum LiveError {
+    /// Bad request: names what and why.
+    #[error("{0}")]
+    Invalid(String),
+    /// The loop did not take the request in time.
+    #[error("the loop did not answer within {0:?} (not running, or stopped)")]
+    Timeout(Duration),
+    /// Too many requests queued.
+    #[error("the request queue to the loop is full; retry")]
+    Busy,
+    /// Not available in this run.
+    #[error("{0}")]
+    Unavailable(String),
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panicked holder leaves plain data behind: keep serving.
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl Live {
+    /// The hub for a loop: the client end of its link and its counters.
+    pub fn new(client: LinkClient, stats: Arc<LiveStats>, info: RunInfo) -> Live {
+        Live {
+            client: Mutex::new(client),
+            stats,
+            history: Mutex::new(History::new(info.rate_hz)),
+            info,
+            validator: None,
+            overrides: Mutex::new(Vec::new()),
+            subscribers: Mutex::new(Vec::new()),
+            recorder: Mutex::new(None),
+            recording: Mutex::new(None),
+        }
+    }
+
+    /// Parameter changes are validated by `v` (without one, `set` is refused).
+    pub fn with_validator(mut self, v: Validator) -> Live {
+        self.validator = Some(v);
+        self
+    }
+
+    /// Recording start/stop go to `r`.
+    pub fn set_recorder(&self, r: Arc<dyn RecorderControl>) {
+        *lock(&self.recorder) = Some(r);
+    }
+
+    /// The counters the loop publishes.
+    pub fn stats(&self) -> &LiveStats {
+        &self.stats
+    }
+
+    /// Facts of the run.
+    pub fn info(&self) -> &RunInfo {
+        &self.info
+    }
+
+    /// The telemetry history (locked briefly; the loop never takes this lock).
+    pub fn history(&self) -> MutexGuard<'_, History> {
+        lock(&self.history)
+    }
+
+    /// One telemetry sample (called by the thread that drains the telemetry ring).
+    pub fn on_sample(&self, s: &Sample) {
+        lock(&self.history).push(s);
+    }
+
+    /// Live inputs from now on, for the recording.
+    pub fn subscribe(&self) -> crossbeam_channel::Receiver<LiveEvent> {
+        let (tx, rx) = crossbeam_channel::unbounded();
+        lock(&self.subscribers).push(tx);
+        rx
+    }
+
+    fn emit(&self, tick: u64, kind: LiveEventKind) {
+        let e = LiveEvent { tick, kind };
+        lock(&self.subscribers).retain(|s| s.send(e.clone()).is_ok());
+    }
+
+    /// Send one action to the loop and wait (off the loop) for its outcome.
+    pub fn request(&self, action: Action) -> Result<Outcome, LiveError> {
+        let mut c = lock(&self.client);
+        c.seq += 1;
+        let seq = c.seq;
+        c.push(seq, action).map_err(|_| LiveError::Busy)?;
+        let deadline = Instant::now() + REQUEST_TIMEOUT;
+        loop {
+            while let Some((s, o)) = c.pop() {
+                // Older outcomes belong to requests that timed out; they are dropped here.
+                if s == seq {
+                    return Ok(o);
+                }
+            }
+            if Instant::now() > deadline {
+                return Err(LiveError::Timeout(REQUEST_TIMEOUT));
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
+
+    /// Answer one request (the socket and the dashboard both come here).
+    pub fn handle(&self, req: &Request) -> Value {
+        match self.try_handle(req) {
+            Ok(mut v) => {
+                v["ok"] = json!(true);
+                v
+            }
+            Err(e) => json!({"ok": false, "error": e.to_string()}),
+        }
+    }
+
+    fn try_handle(&self, req: &Request) -> Result<Value, LiveError> {
+        match req {
+            Request::Status => Ok(self.status()),
+            Request::Stats => Ok(self.statistics()),
+            Request::SpeedSource { source } => {
+                let o = match source.as_str() {
+                    "config" => SpeedOverride::Config,
+                    "bus" => SpeedOverride::Bus,
+                    "constant" => SpeedOverride::Constant(self.stats.speed()),
+                    other => {
+                        return Err(LiveError::Invalid(format!(
+                            "speed source `{other}`: expected config, bus or constant"
+                        )));
+                    }
+                };
+                self.set_speed(o)
+            }
+            Request::SetSpeed { speed } => {
+                let v = parse_quantity(speed, Quantity::Speed)
+                    .map_err(|e| LiveError::Invalid(format!("speed `{speed}`: {e}")))?;
+                if !(0.0..=MAX_SPEED_KMH / 3.6).contains(&v) {
+                    return Err(LiveError::Invalid(format!(
+                        "speed `{speed}`: must be within 0..={MAX_SPEED_KMH} km/h"
+                    )));
+                }
+                self.set_speed(SpeedOverride::Constant(v))
+            }
+            Request::Set { key, value } => self.set(key, value),
+            Request::RecordStart { dir } => {
+                let r = lock(&self.recorder)
+                    .clone()
+                    .ok_or_else(|| LiveError::Unavailable("no recorder in this run".into()))?;
+                let tick = self.request(Action::Ping)?.tick();
+                let dir = r.start(dir.as_deref(), tick).map_err(LiveError::Invalid)?;
+                *lock(&self.recording) = Some(dir.clone());
+                self.emit(tick, LiveEventKind::RecordStart { dir: dir.clone() });
+                Ok(json!({"tick": tick, "dir": dir}))
+            }
+            Request::RecordStop => {
+                let r = lock(&self.recorder)
+                    .clone()
+                    .ok_or_else(|| LiveError::Unavailable("no recorder in this run".into()))?;
+                let tick = self.request(Action::Ping)?.tick();
+                self.emit(tick, LiveEventKind::RecordStop);
+                let dir = r.stop(tick).map_err(LiveError::Invalid)?;
+                *lock(&self.recording) = None;
+                Ok(json!({"tick": tick, "dir": dir}))
+            }
+            Request::Mark { label } => {
+                if label.len() > 1000 {
+                    return Err(LiveError::Invalid(
+                        "mark label longer than 1000 bytes".into(),
+                    ));
+                }
+                let tick = self.request(Action::Ping)?.tick();
+                self.emit(
+                    tick,
+                    LiveEventKind::Mark {
+                        label: label.clone(),
+                    },
+                );
+                Ok(json!({"tick": tick}))
+            }
+        }
+    }
+
+    fn set_speed(&self, o: SpeedOverride) -> Result<Value, LiveError> {
+        let tick = self.request(Action::Speed(o))?.tick();
+        let (source, speed) = match o {
+            SpeedOverride::Config => ("config", None),
+            SpeedOverride::Bus => ("bus", None),
+            SpeedOverride::Constant(v) => ("constant", Some(v)),
+        };
+        self.emit(
+            tick,
+            LiveEventKind::SpeedSource {
+                source: source.into(),
+                speed,
+            },
+        );
+        Ok(json!({"tick": tick, "source": source, "speed_m_per_s": speed}))
+    }
+
+    /// The override text for `key = value`: TOML as given, or quoted when it is not TOML
+    /// (so `120 lbf` works without shell-quoting the quotes).
+    pub fn override_text(key: &str, value: &str) -> String {
+        let is_toml = toml::from_str::<toml::Table>(&format!("v = {value}")).is_ok();
+        if is_toml {
+            format!("{key}={value}")
+        } else {
+            format!("{key}={}", toml::Value::String(value.to_string()))
+        }
+    }
+
+    fn set(&self, key: &str, value: &str) -> Result<Value, LiveError> {
+        let live = LIVE_KEYS.iter().any(|p| {
+            if p.ends_with('.') {
+                key.starts_with(p)
+            } else {
+                key == *p
+            }
+        });
+        if !live
+            || FIXED_KEYS
+                .iter()
+                .any(|k| key == *k || key.starts_with(&format!("{k}.")))
+        {
+            return Err(LiveError::Invalid(format!(
+                "`{key}` cannot change while running (live keys: collector.*, rails.* but span/modes/initial, model.*, hil.actuator.* but delay, hil.watchdog, hil.resync_commands)"
+            )));
+        }
+        let v = self
+            .validator
+            .as_ref()
+            .ok_or_else(|| LiveError::Unavailable("parameter changes need the config".into()))?;
+        let mut all: Vec<(String, String)> = lock(&self.overrides).clone();
+        all.retain(|(k, _)| k != key);
+        all.push((key.to_string(), value.to_string()));
+        let texts: Vec<String> = all.iter().map(|(k, v)| Live::override_text(k, v)).collect();
+        let params = v(&texts).map_err(LiveError::Invalid)?;
+        let tick = self.request(Action::Params(Box::new(params)))?.tick();
+        *lock(&self.overrides) = all;
+        self.emit(
+            tick,
+            LiveEventKind::Set {
+                key: key.into(),
+                value: value.into(),
+            },
+        );
+        Ok(json!({"tick": tick, "key": key, "value": value}))
+    }
+
+    /// The `status` reply.
+    pub fn status(&self) -> Value {
+        let s = &*self.stats;
+        let r = Ordering::Relaxed;
+        let tick = s.ticks.load(r);
+        let source = match s.speed_source.load(r) {
+            0 => "config",
+            1 => "bus",
+            _ => "constant",
+        };
+        let overrides: Vec<String> = lock(&self.overrides)
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
+        json!({
+            "running": s.running.load(r) == 1,
+            "tick": tick,
+            "time_s": tick as f64 / self.info.rate_hz,
+            "rate_hz": self.info.rate_hz,
+            "bus": self.info.bus,
+            "config": self.info.config,
+            "speed_m_per_s": s.speed(),
+            "speed_km_per_h": s.speed() * 3.6,
+            "speed_source": source,
+            "state": if s.overrun_fault.load(r) == 1 { "fault" } else { "running" },
+            "command_stale": s.command_stale.load(r) == 1,
+            "overruns": s.overruns.load(r),
+            "overrides": overrides,
+            "recording": *lock(&self.recording),
+        })
+    }
+
+    /// The `stats` reply.
+    pub fn statistics(&self) -> Value {
+        let s = &*self.stats;
+        let r = Ordering::Relaxed;
+        let per = |names: &[&str], v: &[std::sync::atomic::AtomicU64]| -> Value {
+            names
+                .iter()
+                .zip(v)
+                .map(|(n, a)| (n.to_string(), json!(a.load(r))))
+                .collect::<serde_json::Map<_, _>>()
+                .into()
+        };
+        let h = self.history();
+        let pct = |h: &Histogram<u64>| {
+            let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
+            json!({"p50_us": us(0.5), "p99_us": us(0.99), "p999_us": us(0.999), "max_us": h.max() as f64 / 1e3, "count": h.len()})
+        };
+        json!({
+            "tick": s.ticks.load(r),
+            "overruns": s.overruns.load(r),
+            "skipped_ticks": s.skipped_ticks.load(r),
+            "frames_sent": per(&link::TX_MESSAGES, &s.tx),
+            "frames_dropped": per(&link::TX_MESSAGES, &s.tx_dropped),
+            "frames_received": per(&link::RX_KINDS, &s.rx),
+            "commands_received": s.commands_received.load(r),
+            "commands_rejected": per(&link::REJECT_REASONS, &s.rejected),
+            "watchdog_fallbacks": s.watchdog_fallbacks.load(r),
+            "actuator_saturations": s.actuator_saturations.load(r),
+            "encode_saturations": s.encode_saturations.load(r),
+            "speed_rejected": s.speed_rejected.load(r),
+            "contact_lost_ticks": s.contact_lost_ticks.load(r),
+            "contact_lost_s": s.contact_lost_ticks.load(r) as f64 / self.info.rate_hz,
+            "latency": pct(&h.latency),
+            "compute": pct(&h.compute),
+            "telemetry_samples": h.seen,
+        })
+    }
+}

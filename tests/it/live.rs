@@ -1,0 +1,559 @@
+//! Live operation end to end: `run` on the in-process bus with its control socket, `ctl`,
+//! the metrics endpoint, and (when Chromium and playwright-core are installed) the dashboard
+//! in a real browser.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use collector_hil::hil::live::control;
+use collector_hil::hil::live::{Live, LiveParams, Request, RunInfo, link};
+use collector_hil::hil::plant::{Plant, SpeedOverride};
+use serde_json::Value;
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_collector-hil"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+/// A `collector-hil run` child with its live endpoints; killed on drop.
+struct Running {
+    child: Child,
+    socket: PathBuf,
+    dashboard: Option<String>,
+    metrics: Option<String>,
+    _dir: tempfile::TempDir,
+}
+
+impl Running {
+    fn start(extra: &[&str]) -> Running {
+        let dir = tempfile::tempdir().unwrap();
+        let socket = dir.path().join("run/control.sock");
+        let mut child = bin()
+            .args([
+                "run",
+                "-c",
+                "hil-config/closed-loop-demo.toml",
+                "--interface",
+                "inprocess",
+            ])
+            .arg("--set")
+            .arg(format!("hil.control_socket=\"{}\"", socket.display()))
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let want_http = extra.contains(&"--http");
+        let want_metrics = extra.contains(&"--metrics");
+        let mut err = BufReader::new(child.stderr.take().unwrap());
+        let (mut dashboard, mut metrics, mut sock) = (None, None, false);
+        let mut seen = String::new();
+        while !(sock && (dashboard.is_some() || !want_http) && (metrics.is_some() || !want_metrics))
+        {
+            let mut line = String::new();
+            if err.read_line(&mut line).unwrap() == 0 {
+                panic!("run exited before serving: {seen}");
+            }
+            seen.push_str(&line);
+            if let Some(u) = line.trim().strip_prefix("dashboard: ") {
+                dashboard = Some(u.to_string());
+            }
+            if let Some(u) = line.trim().strip_prefix("metrics: ") {
+                metrics = Some(u.to_string());
+            }
+            sock |= line.starts_with("control socket: ");
+        }
+        // Keep draining stderr so the child never blocks on a full pipe.
+        std::thread::spawn(move || std::io::copy(&mut err, &mut std::io::sink()));
+        let run = Running {
+            child,
+            socket,
+            dashboard,
+            metrics,
+            _dir: dir,
+        };
+        // The servers come up just before the loop: wait for its first ticks.
+        run.wait_past(0);
+        run
+    }
+
+    fn ctl(&self, args: &[&str]) -> (bool, String) {
+        let out = bin()
+            .arg("ctl")
+            .arg("--socket")
+            .arg(&self.socket)
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+        )
+    }
+
+    fn json(&self, req: &Request) -> Value {
+        control::send(&self.socket, req, Duration::from_secs(5)).unwrap()
+    }
+
+    /// Wait until the plant is past `tick` (bounded: the test fails rather than hangs).
+    fn wait_past(&self, tick: u64) {
+        let start = Instant::now();
+        while self.json(&Request::Status)["tick"].as_u64().unwrap() <= tick + 2 {
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "plant stuck at tick {tick}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Ctrl-C, as a person stops it; the exit status.
+    fn stop(mut self) -> std::process::ExitStatus {
+        // SAFETY: plain kill(2) on our own child's pid.
+        unsafe { libc::kill(self.child.id() as i32, libc::SIGINT) };
+        self.child.wait().unwrap()
+    }
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        // A failed test must not leave the plant running.
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+fn http_get(url: &str) -> String {
+    let rest = url.strip_prefix("http://").unwrap();
+    let (host, path) = rest.split_once('/').unwrap();
+    let mut s = TcpStream::connect(host).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    write!(
+        s,
+        "GET /{path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut text = String::new();
+    s.read_to_string(&mut text).unwrap();
+    let (head, body) = text.split_once("\r\n\r\n").unwrap();
+    assert!(head.starts_with("HTTP/1.1 200"), "{head}");
+    body.to_string()
+}
+
+/// Prometheus text → (name with labels, value); comments checked for HELP/TYPE pairs.
+fn parse_metrics(text: &str) -> Vec<(String, f64)> {
+    let mut out = Vec::new();
+    let mut typed = 0;
+    for line in text.lines() {
+        if let Some(t) = line.strip_prefix("# TYPE ") {
+            let kind = t.split_whitespace().nth(1).unwrap();
+            assert!(["counter", "gauge", "histogram"].contains(&kind), "{line}");
+            typed += 1;
+            continue;
+        }
+        if line.starts_with('#') || line.is_empty() {
+            continue;
+        }
+        let (name, value) = line
+            .rsplit_once(' ')
+            .unwrap_or_else(|| panic!("bad line {line}"));
+        let v: f64 = if value == "+Inf" {
+            f64::INFINITY
+        } else {
+            value
+                .parse()
+                .unwrap_or_else(|_| panic!("bad value in {line}"))
+        };
+        out.push((name.to_string(), v));
+    }
+    assert!(typed >= 20, "only {typed} metric families");
+    assert!(text.trim_end().ends_with("# EOF"));
+    out
+}
+
+fn metric(m: &[(String, f64)], name: &str) -> f64 {
+    m.iter()
+        .find(|(n, _)| n == name)
+        .unwrap_or_else(|| panic!("no {name}"))
+        .1
+}
+
+#[test]
+fn control_socket_and_metrics_on_a_running_plant() {
+    let run = Running::start(&["--metrics", "127.0.0.1:0"]);
+    let mode = std::fs::metadata(&run.socket).unwrap().permissions().mode();
+    assert_eq!(mode & 0o777, 0o600, "socket mode {mode:o}");
+    let parent = std::fs::metadata(run.socket.parent().unwrap())
+        .unwrap()
+        .permissions()
+        .mode();
+    assert_eq!(parent & 0o777, 0o700);
+
+    // Human and JSON status.
+    let (ok, text) = run.ctl(&["status"]);
+    assert!(
+        ok && text.contains("speed source: config") && text.contains("running: true"),
+        "{text}"
+    );
+    let (ok, text) = run.ctl(&["--json", "status"]);
+    let v: Value = serde_json::from_str(&text).unwrap();
+    assert!(ok && v["ok"] == true && v["rate_hz"] == 1000.0, "{text}");
+
+    // Set the speed: applied at a tick boundary, then the plant runs at it.
+    let (ok, text) = run.ctl(&["--json", "set-speed", "100 km/h"]);
+    assert!(ok, "{text}");
+    let applied = serde_json::from_str::<Value>(&text).unwrap()["tick"]
+        .as_u64()
+        .unwrap();
+    run.wait_past(applied);
+    let s = run.json(&Request::Status);
+    assert_eq!(s["speed_source"], "constant");
+    assert!(
+        (s["speed_km_per_h"].as_f64().unwrap() - 100.0).abs() < 1e-9,
+        "{s}"
+    );
+    let (ok, _) = run.ctl(&["speed-source", "config"]);
+    assert!(ok);
+
+    // Parameters: validated like the config, refused with the key named.
+    let (ok, text) = run.ctl(&["set", "collector.damping_ratio=0.2"]);
+    assert!(ok, "{text}");
+    let (ok, text) = run.ctl(&["set", "collector.preload=120 lbf"]);
+    assert!(ok, "{text}");
+    let s = run.json(&Request::Status);
+    let o: Vec<&str> = s["overrides"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        o,
+        ["collector.damping_ratio=0.2", "collector.preload=120 lbf"]
+    );
+    let bad = run.json(&Request::Set {
+        key: "collector.damping_ratio".into(),
+        value: "50".into(),
+    });
+    assert_eq!(bad["ok"], false);
+    assert!(
+        bad["error"]
+            .as_str()
+            .unwrap()
+            .contains("collector.damping_ratio"),
+        "{bad}"
+    );
+    let bad = run.json(&Request::Set {
+        key: "hil.rate".into(),
+        value: "\"2 kHz\"".into(),
+    });
+    assert!(
+        bad["error"]
+            .as_str()
+            .unwrap()
+            .contains("cannot change while running"),
+        "{bad}"
+    );
+    let bad = run.json(&Request::SetSpeed {
+        speed: "100".into(),
+    });
+    assert_eq!(bad["ok"], false, "a speed without a unit is refused");
+    let (ok, text) = run.ctl(&["set-speed", "900 km/h"]);
+    assert!(!ok && text.contains("655.35"), "{text}");
+    // Mark: answered with the tick it was taken at.
+    let m = run.json(&Request::Mark {
+        label: "bump".into(),
+    });
+    assert!(m["tick"].as_u64().unwrap() > applied, "{m}");
+    // Recording needs a recorder: a clear refusal, not a silent success.
+    let r = run.json(&Request::RecordStart { dir: None });
+    assert_eq!(r["ok"], false);
+    // A malformed line gets an error line back, and the connection stays usable.
+    let mut s = std::os::unix::net::UnixStream::connect(&run.socket).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    writeln!(s, "{{\"cmd\":\"warp\"}}\n{{\"cmd\":\"status\"}}").unwrap();
+    let mut lines = BufReader::new(&s).lines();
+    let e: Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+    assert!(e["error"].as_str().unwrap().contains("bad request"), "{e}");
+    let st: Value = serde_json::from_str(&lines.next().unwrap().unwrap()).unwrap();
+    assert_eq!(st["ok"], true);
+
+    // Metrics: parse the text, counters advance between scrapes, histograms are consistent.
+    let url = run.metrics.clone().unwrap();
+    let a = parse_metrics(&http_get(&url));
+    std::thread::sleep(Duration::from_millis(300));
+    let b = parse_metrics(&http_get(&url));
+    assert!(metric(&b, "collector_hil_ticks_total") > metric(&a, "collector_hil_ticks_total"));
+    let sent = metric(
+        &b,
+        "collector_hil_frames_sent_total{message=\"PlantForces\"}",
+    );
+    assert!(sent > 0.0 && sent <= metric(&b, "collector_hil_ticks_total"));
+    assert_eq!(
+        metric(
+            &b,
+            "collector_hil_commands_rejected_total{reason=\"counter\"}"
+        ),
+        0.0
+    );
+    assert_eq!(metric(&b, "collector_hil_running"), 1.0);
+    let buckets: Vec<f64> = b
+        .iter()
+        .filter(|(n, _)| n.starts_with("collector_hil_loop_latency_seconds_bucket"))
+        .map(|x| x.1)
+        .collect();
+    assert_eq!(buckets.len(), 17);
+    assert!(
+        buckets.windows(2).all(|w| w[0] <= w[1]),
+        "cumulative buckets {buckets:?}"
+    );
+    assert_eq!(
+        *buckets.last().unwrap(),
+        metric(&b, "collector_hil_loop_latency_seconds_count")
+    );
+    assert!(metric(&b, "collector_hil_loop_compute_seconds_count") > 0.0);
+
+    let socket = run.socket.clone();
+    let status = run.stop();
+    assert!(status.success(), "{status}");
+    assert!(!socket.exists(), "socket file left behind");
+}
+
+#[test]
+fn non_loopback_dashboard_is_refused_without_the_config_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args([
+            "run",
+            "-c",
+            "hil-config/closed-loop-demo.toml",
+            "--interface",
+            "inprocess",
+            "--ticks",
+            "10",
+        ])
+        .arg("--set")
+        .arg(format!(
+            "hil.control_socket=\"{}\"",
+            dir.path().join("c.sock").display()
+        ))
+        .args(["--http", "0.0.0.0:0"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("not loopback") && err.contains("hil.http_allow_remote"),
+        "{err}"
+    );
+}
+
+#[test]
+fn ctl_without_a_plant_says_where_it_looked() {
+    let out = bin()
+        .args([
+            "ctl",
+            "--socket",
+            "/nonexistent/collector-hil.sock",
+            "status",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/collector-hil.sock"), "{err}");
+}
+
+fn live_params(cfg: &collector_hil::config::Config) -> LiveParams {
+    LiveParams {
+        model: cfg.model.clone(),
+        actuator: cfg.hil.plant.actuator,
+        watchdog_ticks: cfg.hil.plant.watchdog_ticks,
+        resync_commands: cfg.hil.plant.resync_commands,
+    }
+}
+
+/// Largest |collector displacement| over ticks `from..to` of a plant run at a constant speed,
+/// with the damping ratio switched to `switch` (if any) at tick `from`, through the loop's
+/// own apply path.
+fn amplitude_after(switch: Option<f64>, from: u64, to: u64) -> f64 {
+    let cfg = super::preset("closed-loop-demo.toml", &[]);
+    let h = &cfg.hil;
+    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    // 52.5 mph: the resonance the demo profile crosses.
+    link::apply(
+        &mut plant,
+        link::Action::Speed(SpeedOverride::Constant(52.5 * 0.44704)),
+    );
+    let mut peak: f64 = 0.0;
+    for t in 0..to {
+        if t == from
+            && let Some(z) = switch
+        {
+            let damped = super::preset(
+                "closed-loop-demo.toml",
+                &[&format!("collector.damping_ratio={z}")],
+            );
+            let out = link::apply(
+                &mut plant,
+                link::Action::Params(Box::new(live_params(&damped))),
+            );
+            assert!(matches!(out, link::Outcome::Swapped { tick, .. } if tick == from));
+        }
+        plant.tick();
+        if t >= from {
+            peak = peak.max(plant.outputs().collector_disp.abs());
+        }
+    }
+    peak
+}
+
+#[test]
+fn a_live_damping_change_takes_effect_at_the_tick_boundary() {
+    // Same run up to tick 3000; from there one keeps the config, the other gets ξc = 0.3.
+    let undamped = amplitude_after(None, 3000, 8000);
+    let damped = amplitude_after(Some(0.3), 3000, 8000);
+    assert!(damped < 0.8 * undamped, "damped {damped} vs {undamped}");
+    // Switching to the same parameters changes nothing, bit for bit.
+    let same = amplitude_after(Some(0.0), 3000, 8000);
+    assert_eq!(same.to_bits(), undamped.to_bits());
+}
+
+#[test]
+fn requests_reach_a_running_loop_through_the_rings() {
+    use collector_hil::hil::rt::{LoopParams, SimClock, run_loop};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let cfg = super::preset("closed-loop-demo.toml", &[]);
+    let h = &cfg.hil;
+    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let (mut end, client, stats) = link(&h.plant.ids);
+    let live = Arc::new(Live::new(
+        client,
+        stats,
+        RunInfo {
+            rate_hz: 1000.0,
+            ..Default::default()
+        },
+    ));
+    let stop = Arc::new(AtomicBool::new(false));
+    let (bus, _peer) = collector_hil::can::InProcessBus::pair(1 << 16);
+    let driver = {
+        let (live, stop) = (live.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let r = live.handle(&Request::SetSpeed {
+                speed: "36 km/h".into(),
+            });
+            let p = live.handle(&Request::Mark { label: "x".into() });
+            stop.store(true, Ordering::Relaxed);
+            (r, p)
+        })
+    };
+    let mut bus = bus;
+    // Simulated time: the loop spins as fast as it can until the driver is done.
+    let params = LoopParams {
+        period_ns: 1_000_000,
+        overrun: h.overrun,
+        max_ticks: Some(50_000_000),
+    };
+    run_loop(
+        &mut plant,
+        &mut bus,
+        &mut SimClock::new(|_| 1000),
+        params,
+        &stop,
+        None,
+        &mut (),
+        Some(&mut end),
+    )
+    .unwrap();
+    let (r, p) = driver.join().unwrap();
+    assert_eq!(r["ok"], true, "{r}");
+    assert!(p["tick"].as_u64().unwrap() >= r["tick"].as_u64().unwrap());
+    assert_eq!(plant.speed_override(), SpeedOverride::Constant(10.0));
+    assert_eq!(live.stats().ticks.load(Ordering::Relaxed), plant.ticks());
+    assert_eq!(
+        live.stats().running.load(Ordering::Relaxed),
+        0,
+        "finish() marks the loop stopped"
+    );
+}
+
+/// `node tests/browser/dashboard.mjs` present and runnable (CI installs chromium and playwright-core).
+fn browser() -> Option<(PathBuf, PathBuf)> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let script = root.join("tests/browser/dashboard.mjs");
+    let chromium =
+        PathBuf::from(std::env::var_os("CHROMIUM").unwrap_or("/usr/bin/chromium".into()));
+    let have = chromium.exists()
+        && root
+            .join("tests/browser/node_modules/playwright-core")
+            .exists()
+        && Command::new("node").arg("--version").output().is_ok();
+    if !have {
+        // CI must run it: there a missing browser is a failure, not a skip.
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI: chromium/node/playwright-core missing (see .ci/run)"
+        );
+        eprintln!(
+            "skipping the browser test: needs /usr/bin/chromium, node and `npm ci --prefix tests/browser`"
+        );
+        return None;
+    }
+    Some((script, chromium))
+}
+
+#[test]
+fn dashboard_in_headless_chromium() {
+    let Some((script, chromium)) = browser() else {
+        return;
+    };
+    let run = Running::start(&["--http", "127.0.0.1:0"]);
+    let url = run.dashboard.clone().unwrap();
+    let out_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/browser");
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let shot = out_dir.join("dashboard.png");
+    let _ = std::fs::remove_file(&shot);
+    let out = Command::new("node")
+        .arg(&script)
+        .arg(&url)
+        .arg(&shot)
+        .env("CHROMIUM", &chromium)
+        .output()
+        .unwrap();
+    let log = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "browser test failed:\n{log}");
+    let result: Value = serde_json::from_str(
+        log.lines()
+            .find(|l| l.starts_with("{\"result\""))
+            .expect(&log),
+    )
+    .unwrap();
+    let r = &result["result"];
+    // What the page showed, checked here too (the script asserts as well).
+    assert!(r["tick_after"].as_u64() > r["tick_before"].as_u64(), "{r}");
+    assert!(
+        r["samples_after"].as_u64() > r["samples_before"].as_u64(),
+        "{r}"
+    );
+    assert_eq!(r["speed_after_kmh"].as_f64(), Some(123.0), "{r}");
+    // The page's speed control went through the same path as the socket.
+    assert_eq!(run.json(&Request::Status)["speed_source"], "constant");
+    assert!(
+        std::fs::metadata(&shot).unwrap().len() > 10_000,
+        "screenshot too small"
+    );
+    assert!(run.stop().success());
+}
