@@ -215,7 +215,8 @@ fn dbc_command_writes_the_configured_ids() {
 fn log_format_json_writes_one_object_per_line() {
     let out = bin()
         .args(["--log-format", "json", "run", "--interface", "inprocess"])
-        .args(["--ticks", "20"])
+        // The control socket announces its path as a plain line for `ctl` users.
+        .args(["--ticks", "20", "--set", "hil.control_socket=\"off\""])
         .output()
         .unwrap();
     assert!(out.status.success());

@@ -363,8 +363,8 @@ fn bad_scenario_files_give_errors_naming_file_key_and_value() {
         ),
         (
             &format!("{HEAD}{CRIT}colour = \"red\"\n"),
-            "",
-            "unknown field `colour`",
+            "criterion[0].colour",
+            "unknown key",
         ),
         (
             &format!(
