@@ -14,6 +14,7 @@ pub mod lanes;
 mod linear;
 mod params;
 pub mod profile;
+pub mod rail;
 mod state;
 pub mod stats;
 mod stepper;

@@ -7,6 +7,7 @@ mod futex;
 mod hil_loop;
 mod live;
 mod model_equations;
+mod rail_window;
 mod recording;
 mod report_numbers;
 mod scenarios;
