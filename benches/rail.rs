@@ -9,10 +9,12 @@ use std::path::Path;
 use std::sync::Arc;
 
 use collector_hil::config::Config;
-use collector_hil::integrator::IntegrationParameters;
+use collector_hil::model::IntegrationParameters;
+use collector_hil::model::rail::irregularity::{Band, Psd, Track, generate};
+use collector_hil::model::rail::{
+    RailProfile, SupportKind, VehicleHeave, WindowModel, WindowParams,
+};
 use collector_hil::model::{Model, StepInputs};
-use collector_hil::rail::irregularity::{Band, Psd, Track, generate};
-use collector_hil::rail::{RailProfile, SupportKind, VehicleHeave, WindowModel, WindowParams};
 use collector_hil::units::MPH;
 use criterion::{Criterion, criterion_group, criterion_main};
 

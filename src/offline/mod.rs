@@ -1,10 +1,12 @@
 //! Offline research: the report's closed-form analysis, single runs, the batched
-//! sweep kernel and its window statistics, speed sweeps and the Table 2 study.
+//! sweep kernel and its window statistics, speed sweeps and the Table 2 study, and
+//! the rail comparisons of the window model (`rails`: compare-rails, Monte Carlo).
 //!
 //! May import: `model`, `report`, `units`. Never the real-time layers or `config`.
 
 pub mod analysis;
 pub mod batch;
+pub mod rails;
 pub mod simulate;
 pub mod study;
 pub mod sweep;

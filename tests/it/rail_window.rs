@@ -4,12 +4,12 @@
 use std::sync::Arc;
 
 use collector_hil::model::IntegrationParameters;
-use collector_hil::model::{LOWER, Model, ModelParams, StepInputs, UPPER};
 use collector_hil::model::rail::beam::{BeamBasis, WindowGeometry, hermite};
 use collector_hil::model::rail::irregularity::{Band, Psd, generate, welch_psd};
 use collector_hil::model::rail::{
     RailError, RailProfile, SupportKind, VehicleHeave, WindowModel, WindowParams,
 };
+use collector_hil::model::{LOWER, Model, ModelParams, StepInputs, UPPER};
 use collector_hil::units::MPH;
 
 use super::preset;
@@ -462,7 +462,8 @@ fn irregularity_shifts_the_brush_force_by_the_spring_times_the_height() {
     )
     .unwrap();
     let track =
-        collector_hil::model::rail::irregularity::parse_measured("x_m,height_mm\n-10,1\n10,1\n").unwrap();
+        collector_hil::model::rail::irregularity::parse_measured("x_m,height_mm\n-10,1\n10,1\n")
+            .unwrap();
     let prof = Arc::new(RailProfile {
         track: Some(track),
         scatter: None,
@@ -577,4 +578,63 @@ fn bad_window_parameters_are_named_errors() {
         ),
         Err(RailError::Irregularity(_))
     ));
+}
+
+#[test]
+fn compare_rails_and_monte_carlo_run_every_case() {
+    use collector_hil::offline::rails::{IrregularitySpec, compare, monte_carlo, standard_cases};
+    let cfg = preset("tacrv-1972.toml", &[]);
+    let integ = IntegrationParameters {
+        dt: 2e-4,
+        substeps: 2,
+    };
+    let cases = standard_cases(2, 1, 4, None, 1.5 * cfg.model.span);
+    let speeds = [100.0 * MPH, 275.0 * MPH];
+    let points = compare(&cfg.model, integ, &cases, &speeds, 1.0, 0.5, &|| {}).unwrap();
+    assert_eq!(points.len(), cases.len() * speeds.len());
+    // One collector on simply supported spans is the report model, so the driver must
+    // give the same amplitudes for both.
+    for v in speeds {
+        let get = |name: &str| {
+            points
+                .iter()
+                .find(|p| p.case == name && p.speed == v)
+                .unwrap()
+        };
+        let (r, s) = (get("report"), get("simple"));
+        assert!((r.rail_midspan_osc - s.rail_midspan_osc).abs() <= 1e-9 * r.rail_midspan_osc);
+        assert!((r.brush[LOWER].std_n - s.brush[LOWER].std_n).abs() <= 1e-9 * r.brush[LOWER].std_n);
+        assert!(get("continuous-2c").trailing_brush.is_some());
+    }
+    let spec = IrregularitySpec {
+        psd: Psd::FraClass(6),
+        band: Band {
+            min_wavelength: 1.0,
+            max_wavelength: 60.0,
+        },
+        dx: 0.1,
+        support_sigma: 1e-4,
+    };
+    let mc = |seed| {
+        monte_carlo(
+            &cfg.model,
+            integ,
+            &cases[..2],
+            &spec,
+            &speeds,
+            3,
+            seed,
+            0.5,
+            0.25,
+            &|| {},
+        )
+        .unwrap()
+    };
+    let a = mc(1);
+    assert_eq!(a.len(), 2 * speeds.len());
+    for p in &a {
+        assert!(p.std_n.min <= p.std_n.median && p.std_n.median <= p.std_n.max);
+        assert!(p.std_n.min < p.std_n.max, "seeds differ: {:?}", p.std_n);
+    }
+    assert_eq!(a, mc(1), "seeded");
 }

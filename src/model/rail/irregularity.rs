@@ -447,7 +447,10 @@ pub fn parse_two_columns(
 
 /// A measured height profile from CSV text (`position_m,height_mm`; heights positive down).
 pub fn parse_measured(text: &str) -> Result<Track, (usize, String)> {
-    let p = parse_two_columns(text, [(Quantity::Length, "position"), (Quantity::Length, "height")])?;
+    let p = parse_two_columns(
+        text,
+        [(Quantity::Length, "position"), (Quantity::Length, "height")],
+    )?;
     if let Some((n, _)) = p.iter().enumerate().find(|(_, (_, h))| h.abs() > 0.1) {
         return Err((0, format!("data row {}: height beyond ±0.1 m", n + 1)));
     }

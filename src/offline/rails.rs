@@ -1,0 +1,506 @@
+//! Offline studies of the window model (issue 11): `compare-rails` (single span versus
+//! spans ahead and continuous rail, one and two collectors, over a speed range) and a
+//! Monte Carlo over random rail irregularity (N seeds per speed, bands of the
+//! contact-force statistics). Parallel over cores with rayon; no I/O here except the
+//! CSV writers, which take any `Write`.
+
+use std::io::Write;
+use std::sync::Arc;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::model::rail::irregularity::{Band, Psd, Track, generate};
+use crate::model::rail::{
+    RailError, RailProfile, SupportKind, SupportScatter, VehicleHeave, WindowModel, WindowParams,
+};
+use crate::model::{
+    ContactSummary, IntegrationParameters, LOWER, ModelParams, Running, StepInputs, UPPER,
+};
+use crate::units::to_mph;
+
+/// One rail arrangement to compare.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RailCase {
+    /// Short name for tables and CSV (`report`, `simple`, `continuous`, …).
+    pub name: String,
+    /// The window.
+    pub window: WindowParams,
+}
+
+/// The comparison's cases: the report model, the same window simply supported and
+/// continuous, each with one and with two collectors `spacing` m apart.
+pub fn standard_cases(
+    behind: usize,
+    ahead: usize,
+    elements_per_span: usize,
+    joint_every: Option<usize>,
+    spacing: f64,
+) -> Vec<RailCase> {
+    let w = |support, second| WindowParams {
+        support,
+        spans_behind: behind,
+        spans_ahead: ahead,
+        joint_every: if support == SupportKind::Continuous {
+            joint_every
+        } else {
+            None
+        },
+        elements_per_span,
+        second_collector: second,
+        ..WindowParams::report()
+    };
+    vec![
+        RailCase {
+            name: "report".into(),
+            window: WindowParams::report(),
+        },
+        RailCase {
+            name: "simple".into(),
+            window: w(SupportKind::SimplySupported, None),
+        },
+        RailCase {
+            name: "continuous".into(),
+            window: w(SupportKind::Continuous, None),
+        },
+        RailCase {
+            name: "simple-2c".into(),
+            window: w(SupportKind::SimplySupported, Some(spacing)),
+        },
+        RailCase {
+            name: "continuous-2c".into(),
+            window: w(SupportKind::Continuous, Some(spacing)),
+        },
+    ]
+}
+
+/// Amplitudes and contact statistics of one constant-speed run, over its final window.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct RailPoint {
+    /// Case name.
+    pub case: String,
+    /// Speed, m/s.
+    pub speed: f64,
+    /// First collector: half peak-to-peak displacement, m.
+    pub collector_osc: f64,
+    /// Lower rail at midspan of the first collector's span: half peak-to-peak, m.
+    pub rail_midspan_osc: f64,
+    /// Largest lower-rail displacement under the first collector, m.
+    pub rail_under_max: f64,
+    /// First collector, upper and lower brush pressure.
+    pub brush: [ContactSummary; 2],
+    /// Second collector, upper and lower brush pressure.
+    pub trailing_brush: Option<[ContactSummary; 2]>,
+}
+
+impl RailPoint {
+    /// The worse of the first collector's brushes (larger σ).
+    pub fn worst_brush(&self) -> &ContactSummary {
+        if self.brush[UPPER].std_n >= self.brush[LOWER].std_n {
+            &self.brush[UPPER]
+        } else {
+            &self.brush[LOWER]
+        }
+    }
+}
+
+/// Run one case at one speed for `duration` s, statistics over the last `window` s.
+pub fn run_point(
+    params: &ModelParams,
+    case: &RailCase,
+    integration: IntegrationParameters,
+    speed: f64,
+    duration: f64,
+    window: f64,
+    profiles: [Option<Arc<RailProfile>>; 2],
+) -> Result<RailPoint, RailError> {
+    let mut m = WindowModel::new(params.clone(), case.window.clone(), integration, profiles)?;
+    let steps = (duration / integration.dt).round() as u64;
+    let from = steps.saturating_sub((window / integration.dt).round() as u64);
+    let inputs = StepInputs::passive(speed);
+    let (mut yc, mut mid) = (Running::default(), Running::default());
+    let mut under_max = 0.0f64;
+    let mut brush = [Running::default(); 2];
+    let mut trailing = [Running::default(); 2];
+    for k in 0..steps {
+        m.step(&inputs, VehicleHeave::default());
+        if k < from {
+            continue;
+        }
+        let o = m.outputs();
+        yc.push(o.lead.collector_disp);
+        mid.push(o.lead.rail_midspan[LOWER]);
+        under_max = under_max.max(o.lead.rail_under[LOWER].abs());
+        for i in 0..2 {
+            brush[i].push(o.lead.brush_pressure[i]);
+            if let Some(t) = &o.trailing {
+                trailing[i].push(t.brush_pressure[i]);
+            }
+        }
+    }
+    Ok(RailPoint {
+        case: case.name.clone(),
+        speed,
+        collector_osc: yc.half_range(),
+        rail_midspan_osc: mid.half_range(),
+        rail_under_max: under_max,
+        brush: [brush[0].contact_summary(), brush[1].contact_summary()],
+        trailing_brush: case
+            .window
+            .second_collector
+            .map(|_| [trailing[0].contact_summary(), trailing[1].contact_summary()]),
+    })
+}
+
+/// Every case at every speed, in parallel; points ordered by case, then speed.
+pub fn compare(
+    params: &ModelParams,
+    integration: IntegrationParameters,
+    cases: &[RailCase],
+    speeds: &[f64],
+    duration: f64,
+    window: f64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<RailPoint>, RailError> {
+    for c in cases {
+        c.window.validate(params)?;
+    }
+    let jobs: Vec<(usize, f64)> = (0..cases.len())
+        .flat_map(|c| speeds.iter().map(move |&v| (c, v)))
+        .collect();
+    jobs.par_iter()
+        .map(|&(c, v)| {
+            let p = run_point(
+                params,
+                &cases[c],
+                integration,
+                v,
+                duration,
+                window,
+                [None, None],
+            );
+            progress();
+            p
+        })
+        .collect()
+}
+
+/// CSV of a comparison: one row per case and speed.
+pub fn write_compare_csv(w: &mut dyn Write, points: &[RailPoint]) -> std::io::Result<()> {
+    writeln!(
+        w,
+        "case,speed_mph,collector_osc_m,rail_midspan_osc_m,rail_under_max_m,\
+upper_mean_n,upper_std_n,upper_min_n,lower_mean_n,lower_std_n,lower_min_n,contact_lost_percent,\
+trailing_lower_std_n,trailing_lower_min_n,trailing_contact_lost_percent"
+    )?;
+    for p in points {
+        let (ts, tm, tl) = match &p.trailing_brush {
+            Some(t) => (
+                format!("{:.4}", t[LOWER].std_n),
+                format!("{:.4}", t[LOWER].min_n.min(t[UPPER].min_n)),
+                format!(
+                    "{:.3}",
+                    t[LOWER]
+                        .contact_lost_percent
+                        .max(t[UPPER].contact_lost_percent)
+                ),
+            ),
+            None => (String::new(), String::new(), String::new()),
+        };
+        let b = &p.brush;
+        writeln!(
+            w,
+            "{},{:.2},{:.6e},{:.6e},{:.6e},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{ts},{tm},{tl}",
+            p.case,
+            to_mph(p.speed),
+            p.collector_osc,
+            p.rail_midspan_osc,
+            p.rail_under_max,
+            b[UPPER].mean_n,
+            b[UPPER].std_n,
+            b[UPPER].min_n,
+            b[LOWER].mean_n,
+            b[LOWER].std_n,
+            b[LOWER].min_n,
+            b[LOWER]
+                .contact_lost_percent
+                .max(b[UPPER].contact_lost_percent),
+        )?;
+    }
+    Ok(())
+}
+
+/// Side-by-side summary: per case, the largest rail and collector amplitudes over all
+/// speeds and inside `band` (m/s, e.g. the rail resonant band), and the worst brush σ.
+pub fn compare_summary(points: &[RailPoint], band: (f64, f64)) -> String {
+    let mut names: Vec<&str> = Vec::new();
+    for p in points {
+        if !names.contains(&p.case.as_str()) {
+            names.push(&p.case);
+        }
+    }
+    let mut out = format!(
+        "{:<15} {:>22} {:>22} {:>22} {:>18}\n",
+        "case", "peak rail midspan osc", "rail osc in band", "peak collector osc", "max brush σ"
+    );
+    let reference = points
+        .iter()
+        .filter(|p| p.case == "report" && p.speed >= band.0 && p.speed <= band.1)
+        .map(|p| p.rail_midspan_osc)
+        .fold(0.0, f64::max);
+    for name in names {
+        let of: Vec<&RailPoint> = points.iter().filter(|p| p.case == name).collect();
+        let peak = |f: &dyn Fn(&RailPoint) -> f64, pts: &[&RailPoint]| {
+            pts.iter()
+                .map(|p| (f(p), p.speed))
+                .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+        };
+        let rail = peak(&|p| p.rail_midspan_osc, &of);
+        let in_band: Vec<&RailPoint> = of
+            .iter()
+            .copied()
+            .filter(|p| p.speed >= band.0 && p.speed <= band.1)
+            .collect();
+        let rb = peak(&|p| p.rail_midspan_osc, &in_band);
+        let col = peak(&|p| p.collector_osc, &of);
+        let sigma = peak(&|p| p.worst_brush().std_n, &of);
+        let ratio = if reference > 0.0 {
+            format!("×{:.2}", rb.0 / reference)
+        } else {
+            String::new()
+        };
+        out += &format!(
+            "{:<15} {:>9.4} in @{:>5.1} mph {:>8.4} in {:>7} {:>9.4} in @{:>5.1} mph {:>7.2} N @{:>5.1}\n",
+            name,
+            rb_in(rail.0),
+            to_mph(rail.1),
+            rb_in(rb.0),
+            ratio,
+            rb_in(col.0),
+            to_mph(col.1),
+            sigma.0,
+            to_mph(sigma.1),
+        );
+    }
+    out
+}
+
+fn rb_in(m: f64) -> f64 {
+    crate::units::to_inch(m)
+}
+
+/// A random irregularity for the Monte Carlo: a PSD in a wavelength band, sampled at
+/// `dx`, plus support-height scatter `σ`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IrregularitySpec {
+    /// Spectrum.
+    pub psd: Psd,
+    /// Wavelength band, m.
+    pub band: Band,
+    /// Sample spacing, m.
+    pub dx: f64,
+    /// Support-height scatter σ, m (0: none).
+    pub support_sigma: f64,
+}
+
+impl IrregularitySpec {
+    /// The two rails' profiles for run `seed` covering `length` m of track.
+    pub fn profiles(
+        &self,
+        span: f64,
+        length: f64,
+        seed: u64,
+    ) -> Result<[Option<Arc<RailProfile>>; 2], RailError> {
+        let rail = |r: u64| -> Result<Option<Arc<RailProfile>>, RailError> {
+            let s = seed.wrapping_mul(2).wrapping_add(r);
+            let track = Track::Grid(generate(&self.psd, self.band, length, self.dx, s)?);
+            let scatter = (self.support_sigma > 0.0).then_some(SupportScatter {
+                sigma: self.support_sigma,
+                span,
+                seed: s ^ 0x5555_5555_5555_5555,
+            });
+            if let Some(sc) = &scatter {
+                sc.validate()?;
+            }
+            Ok(Some(Arc::new(RailProfile {
+                track: Some(track),
+                scatter,
+            })))
+        };
+        Ok([rail(0)?, rail(1)?])
+    }
+}
+
+/// Quantiles of one statistic over the seeds at one speed.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct Bands {
+    /// Smallest.
+    pub min: f64,
+    /// 10th percentile.
+    pub p10: f64,
+    /// Median.
+    pub median: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+impl Bands {
+    /// Bands of `xs` (linear interpolation between order statistics).
+    pub fn of(xs: &mut [f64]) -> Bands {
+        xs.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            let t = p * (xs.len() - 1) as f64;
+            let i = t.floor() as usize;
+            let j = (i + 1).min(xs.len() - 1);
+            xs[i] + (xs[j] - xs[i]) * (t - i as f64)
+        };
+        Bands {
+            min: xs[0],
+            p10: q(0.1),
+            median: q(0.5),
+            p90: q(0.9),
+            max: xs[xs.len() - 1],
+        }
+    }
+}
+
+/// Monte Carlo result at one speed for one case.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct MonteCarloPoint {
+    /// Case name.
+    pub case: String,
+    /// Speed, m/s.
+    pub speed: f64,
+    /// Seeds run.
+    pub seeds: usize,
+    /// σ of the worse brush's pressure, N.
+    pub std_n: Bands,
+    /// Smallest pressure of either brush, N.
+    pub min_n: Bands,
+    /// Contact lost, % of the window's steps.
+    pub contact_lost_percent: Bands,
+}
+
+/// `seeds` random irregularities per speed and case, in parallel.
+#[allow(clippy::too_many_arguments)]
+pub fn monte_carlo(
+    params: &ModelParams,
+    integration: IntegrationParameters,
+    cases: &[RailCase],
+    spec: &IrregularitySpec,
+    speeds: &[f64],
+    seeds: usize,
+    base_seed: u64,
+    duration: f64,
+    window: f64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<MonteCarloPoint>, RailError> {
+    for c in cases {
+        c.window.validate(params)?;
+    }
+    if !(1..=10_000).contains(&seeds) {
+        return Err(RailError::Irregularity(format!(
+            "{seeds} Monte Carlo seeds: 1..=10000"
+        )));
+    }
+    let jobs: Vec<(usize, usize, usize)> = (0..cases.len())
+        .flat_map(|c| (0..speeds.len()).flat_map(move |v| (0..seeds).map(move |s| (c, v, s))))
+        .collect();
+    let runs: Vec<RailPoint> = jobs
+        .par_iter()
+        .map(|&(c, v, s)| {
+            let speed = speeds[v];
+            let spacing = cases[c].window.second_collector.unwrap_or(0.0);
+            let length = speed.abs() * duration + spacing + 2.0 * params.span;
+            // The same seed at every speed and case: the bands compare like with like.
+            let profiles = spec.profiles(params.span, length, base_seed.wrapping_add(s as u64))?;
+            let p = run_point(
+                params,
+                &cases[c],
+                integration,
+                speed,
+                duration,
+                window,
+                profiles,
+            );
+            progress();
+            p
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(runs
+        .chunks(seeds)
+        .map(|chunk| {
+            let mut std: Vec<f64> = chunk.iter().map(|p| p.worst_brush().std_n).collect();
+            let mut min: Vec<f64> = chunk
+                .iter()
+                .map(|p| p.brush[UPPER].min_n.min(p.brush[LOWER].min_n))
+                .collect();
+            let mut lost: Vec<f64> = chunk
+                .iter()
+                .map(|p| {
+                    p.brush[UPPER]
+                        .contact_lost_percent
+                        .max(p.brush[LOWER].contact_lost_percent)
+                })
+                .collect();
+            MonteCarloPoint {
+                case: chunk[0].case.clone(),
+                speed: chunk[0].speed,
+                seeds,
+                std_n: Bands::of(&mut std),
+                min_n: Bands::of(&mut min),
+                contact_lost_percent: Bands::of(&mut lost),
+            }
+        })
+        .collect())
+}
+
+/// CSV of a Monte Carlo: one row per case and speed, the bands of each statistic.
+pub fn write_monte_carlo_csv(w: &mut dyn Write, points: &[MonteCarloPoint]) -> std::io::Result<()> {
+    let cols = |name: &str| {
+        ["min", "p10", "median", "p90", "max"]
+            .map(|q| format!("{name}_{q}"))
+            .join(",")
+    };
+    writeln!(
+        w,
+        "case,speed_mph,seeds,{},{},{}",
+        cols("std_n"),
+        cols("min_n"),
+        cols("contact_lost_percent")
+    )?;
+    for p in points {
+        let b = |b: &Bands| {
+            format!(
+                "{:.4},{:.4},{:.4},{:.4},{:.4}",
+                b.min, b.p10, b.median, b.p90, b.max
+            )
+        };
+        writeln!(
+            w,
+            "{},{:.2},{},{},{},{}",
+            p.case,
+            to_mph(p.speed),
+            p.seeds,
+            b(&p.std_n),
+            b(&p.min_n),
+            b(&p.contact_lost_percent)
+        )?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bands_are_order_statistics() {
+        let mut xs = [5.0, 1.0, 4.0, 2.0, 3.0];
+        let b = Bands::of(&mut xs);
+        assert_eq!((b.min, b.median, b.max), (1.0, 3.0, 5.0));
+        assert!((b.p10 - 1.4).abs() < 1e-12 && (b.p90 - 4.6).abs() < 1e-12);
+    }
+}
