@@ -327,13 +327,14 @@ mod tests {
     #[test]
     fn simply_supported_spans_give_n_squared_pi_squared() {
         // A joint at every support: each span is the report's simply supported beam.
+        // Hermite elements overestimate ω by O((nπ/E)⁴): with 16 elements, 2.6e-4 at n = 4.
         let g = WindowGeometry::new(1, 16, Some(1), 0);
         let b = BeamBasis::new(g, 4).unwrap();
         for (n, lam) in b.eigenvalues.iter().enumerate() {
             let exact = ((n + 1) as f64 * std::f64::consts::PI).powi(2);
-            let rel = (lam.sqrt() - exact).abs() / exact;
+            let rel = (lam.sqrt() - exact) / exact;
             assert!(
-                rel < 1e-4,
+                (0.0..5e-4).contains(&rel),
                 "mode {} ω̂ {} vs {exact}: {rel:e}",
                 n + 1,
                 lam.sqrt()
