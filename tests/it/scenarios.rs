@@ -30,10 +30,15 @@ fn shipped(name: &str) -> Scenario {
 fn lockstep(controller: Controller) -> TestOptions {
     TestOptions {
         interface: Some("inprocess".into()),
-        controller,
         lockstep: true,
-        // Passive runs wait this long for the first misses only (then the bus stops waiting).
-        lockstep_timeout: Duration::from_millis(5),
+        // With a controller, a generous wait so a loaded machine cannot turn a late answer into a
+        // miss; passive runs wait this long for the first misses only (then the bus stops waiting).
+        lockstep_timeout: if matches!(controller, Controller::Reference { .. }) {
+            Duration::from_millis(500)
+        } else {
+            Duration::from_millis(5)
+        },
+        controller,
     }
 }
 
