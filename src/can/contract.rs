@@ -219,14 +219,29 @@ pub const SPEED_COMMAND: Message = Message {
     ],
 };
 
+/// `VehicleMotion`: the vehicle-side attachment's heave (mm, mm/s), from a vehicle model
+/// on the bench; taken only when the config's window model reads heave from the bus.
+pub const VEHICLE_MOTION: Message = Message {
+    name: "VehicleMotion",
+    default_id: 0x202,
+    sender: Sender::Vehicle,
+    every_ticks: 1,
+    signals: &[
+        sig("HeaveDisp", 0, 16, Signed, 0.01, -327.68, 327.67, "mm"),
+        sig("HeaveVel", 16, 16, Signed, 0.1, -3276.8, 3276.7, "mm/s"),
+        sig("Counter", 32, 8, Unsigned, 1.0, 0.0, 255.0, ""),
+    ],
+};
+
 /// Every message of the contract.
-pub const MESSAGES: [Message; 6] = [
+pub const MESSAGES: [Message; 7] = [
     PLANT_FORCES,
     PLANT_MOTION,
     PLANT_RAILS,
     PLANT_STATUS,
     DAMPER_COMMAND,
     SPEED_COMMAND,
+    VEHICLE_MOTION,
 ];
 
 /// `DamperCommand.Mode` values.
@@ -306,6 +321,12 @@ pub mod signal {
     pub const SPEED_COMMAND_SPEED: &Signal = &SPEED_COMMAND.signals[0];
     /// `SpeedCommand.Counter`.
     pub const SPEED_COMMAND_COUNTER: &Signal = &SPEED_COMMAND.signals[1];
+    /// `VehicleMotion.HeaveDisp`.
+    pub const HEAVE_DISP: &Signal = &VEHICLE_MOTION.signals[0];
+    /// `VehicleMotion.HeaveVel`.
+    pub const HEAVE_VEL: &Signal = &VEHICLE_MOTION.signals[1];
+    /// `VehicleMotion.Counter`.
+    pub const HEAVE_COUNTER: &Signal = &VEHICLE_MOTION.signals[2];
 }
 
 /// The frame ids in use (from the config).
@@ -323,6 +344,8 @@ pub struct Ids {
     pub damper_command: u16,
     /// `SpeedCommand`.
     pub speed_command: u16,
+    /// `VehicleMotion`.
+    pub vehicle_motion: u16,
 }
 
 impl Ids {
@@ -335,6 +358,7 @@ impl Ids {
             "PlantStatus" => self.plant_status,
             "DamperCommand" => self.damper_command,
             "SpeedCommand" => self.speed_command,
+            "VehicleMotion" => self.vehicle_motion,
             _ => return None,
         })
     }
@@ -349,6 +373,7 @@ impl Default for Ids {
             plant_status: PLANT_STATUS.default_id,
             damper_command: DAMPER_COMMAND.default_id,
             speed_command: SPEED_COMMAND.default_id,
+            vehicle_motion: VEHICLE_MOTION.default_id,
         }
     }
 }

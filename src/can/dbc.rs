@@ -39,6 +39,9 @@ fn comment(name: &str) -> &'static str {
         "SpeedCommand" => {
             "Vehicle speed from a vehicle model, when the plant's speed source is the bus."
         }
+        "VehicleMotion" => {
+            "Vehicle heave at the collector attachment (positive downward), read when the window model takes heave from the bus (rail_model.heave_from_bus)."
+        }
         _ => "",
     }
 }

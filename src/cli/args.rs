@@ -457,6 +457,16 @@ impl LiveArgs {
                         .into(),
                 );
             }
+            // The window model precomputes its modes (and beam bases): only the rest may change.
+            if orig.rail_model.is_some()
+                && (c.model != orig.model || c.rail_model != orig.rail_model)
+            {
+                return Err(
+                    "the window model (rail_model.kind = \"window\") precomputes its modes: \
+                     only hil.* keys (actuator, watchdog) may change while it runs"
+                        .into(),
+                );
+            }
             Ok(LiveParams {
                 model: c.model,
                 actuator: c.hil.plant.actuator,

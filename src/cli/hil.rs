@@ -27,7 +27,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     let h = cfg.hil.integration.h();
     for (i, f) in faults.iter().enumerate() {
         f.spec
-            .check_against(&cfg.model, h)
+            .check_against(&cfg.model, h, cfg.rail_model.is_some())
             .with_context(|| format!("--fault '{f}' (fault {i})"))?;
     }
     opts.faults = collector_hil::hil::fault::FaultTimeline::new(faults, cfg.hil.plant.rate_hz)
@@ -129,6 +129,7 @@ pub fn check_config(args: CheckConfigArgs) -> Result<()> {
         ("PlantStatus", p.ids.plant_status),
         ("DamperCommand", p.ids.damper_command),
         ("SpeedCommand", p.ids.speed_command),
+        ("VehicleMotion", p.ids.vehicle_motion),
     ] {
         row(name, format!("0x{id:03X}"));
     }

@@ -83,7 +83,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             .unwrap_or(10.0),
     };
     let mut summary = None;
-    match &cfg.rail_model {
+    match offline_rail(&cfg)? {
         None => write_atomically(&output, |w| {
             summary = Some(simulate::simulate(
                 &cfg.model,
@@ -337,6 +337,19 @@ pub fn reproduce_all(
     Ok(())
 }
 
+/// The config's window model for an offline run, refusing heave from the bus (there is
+/// no bus offline).
+fn offline_rail(cfg: &Config) -> Result<Option<&collector_hil::model::rail::RailSetup>> {
+    match &cfg.rail_model {
+        Some(r) if r.heave_from_bus => anyhow::bail!(
+            "{}: rail_model.heave_from_bus = true: heave from VehicleMotion frames needs the \
+             real-time loop (run/test); offline, give rail_model.heave_profile",
+            cfg.source.display()
+        ),
+        r => Ok(r.as_ref()),
+    }
+}
+
 /// Run one sweep with a progress bar; write CSV and SVG under `dir` with file stem `stem`.
 pub fn run_sweep(
     cfg: &Config,
@@ -349,7 +362,7 @@ pub fn run_sweep(
     let speeds = grid.speeds();
     let pb = progress(speeds.len(), stem);
     let started = Instant::now();
-    let points = match &cfg.rail_model {
+    let points = match offline_rail(cfg)? {
         None => sweep::sweep(
             &cfg.model,
             cfg.integration,

@@ -70,12 +70,7 @@ pub fn replay(args: ReplayArgs) -> Result<()> {
             cfg.hil.plant.rate_hz
         );
     }
-    let result = replay::replay(
-        &rec,
-        cfg.model.clone(),
-        cfg.hil.integration,
-        cfg.hil.plant.clone(),
-    )?;
+    let result = replay::replay(&rec, &cfg.setup())?;
     let out = args.output.unwrap_or_else(|| args.dir.join("replay"));
     let (names, title) = if changed {
         (

@@ -129,6 +129,7 @@ impl Config {
         crate::hil::Setup {
             model: self.model.clone(),
             hil: self.hil.clone(),
+            rail: self.rail_model.clone(),
         }
     }
 

@@ -80,6 +80,7 @@ pub(super) fn validate_rail_model(
                 ("second_collector", r.second_collector.is_some()),
                 ("suspension_stiffness", r.suspension_stiffness.is_some()),
                 ("heave_profile", r.heave_profile.is_some()),
+                ("heave_from_bus", r.heave_from_bus.is_some()),
                 ("irregularity", r.irregularity.is_some()),
             ];
             if let Some((k, _)) = given.iter().find(|g| g.1) {
@@ -207,11 +208,30 @@ pub(super) fn validate_rail_model(
     window
         .validate(model)
         .map_err(|e| ctx.err("rail_model", "", e.to_string()))?;
+    let no_path = k_v == 0.0 && model.vehicle_damping == 0.0;
+    let heave_from_bus = r.heave_from_bus.unwrap_or(false);
+    if heave_from_bus {
+        let key = "rail_model.heave_from_bus";
+        if r.heave_profile.is_some() {
+            return Err(ctx.err(
+                key,
+                "true",
+                "heave comes from a profile file (heave_profile) or from VehicleMotion frames                  on the bus, not both",
+            ));
+        }
+        if no_path {
+            return Err(ctx.err(
+                key,
+                "true",
+                "heave has no path into the model: set rail_model.suspension_stiffness                  or collector.vehicle_damping",
+            ));
+        }
+    }
     let heave = match &r.heave_profile {
         None => None,
         Some(name) => {
             let key = "rail_model.heave_profile";
-            if k_v == 0.0 && model.vehicle_damping == 0.0 {
+            if no_path {
                 return Err(ctx.err(
                     key,
                     format!("\"{name}\""),
@@ -238,6 +258,7 @@ pub(super) fn validate_rail_model(
         window,
         irregularity,
         heave,
+        heave_from_bus,
     }))
 }
 

@@ -95,6 +95,7 @@ pub(super) struct RawIds {
     pub(super) plant_status: Option<i64>,
     pub(super) damper_command: Option<i64>,
     pub(super) speed_command: Option<i64>,
+    pub(super) vehicle_motion: Option<i64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -163,6 +164,7 @@ pub(super) struct RawRailModel {
     pub(super) second_collector: Option<toml::Value>,
     pub(super) suspension_stiffness: Option<toml::Value>,
     pub(super) heave_profile: Option<String>,
+    pub(super) heave_from_bus: Option<bool>,
     pub(super) irregularity: Option<RawIrregularity>,
 }
 

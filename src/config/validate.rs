@@ -532,6 +532,7 @@ fn validate_hil(
         set("plant_status", r.plant_status, &mut ids.plant_status)?;
         set("damper_command", r.damper_command, &mut ids.damper_command)?;
         set("speed_command", r.speed_command, &mut ids.speed_command)?;
+        set("vehicle_motion", r.vehicle_motion, &mut ids.vehicle_motion)?;
     }
     let all = [
         ids.plant_forces,
@@ -540,6 +541,7 @@ fn validate_hil(
         ids.plant_status,
         ids.damper_command,
         ids.speed_command,
+        ids.vehicle_motion,
     ];
     for (k, a) in all.iter().enumerate() {
         if all[k + 1..].contains(a) {

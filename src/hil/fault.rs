@@ -364,7 +364,23 @@ impl FaultSpec {
     /// Checks that need the model: the defect position within the span, and a stiffness
     /// factor the RK4 step `h` (s) stays stable with. Not for the tick (it allocates):
     /// call it where the fault is accepted (parsing a timeline, the control socket).
-    pub fn check_against(&self, model: &ModelParams, h: f64) -> Result<(), FaultError> {
+    /// With `window_model` (issue 11's window of spans) sag and stiffness changes are
+    /// refused: that model precomputes its modes.
+    pub fn check_against(
+        &self,
+        model: &ModelParams,
+        h: f64,
+        window_model: bool,
+    ) -> Result<(), FaultError> {
+        let kind = self.kind();
+        if window_model && matches!(kind, FaultKind::RailSag | FaultKind::SupportStiffness) {
+            return Err(FaultError::new(
+                "kind",
+                kind.name(),
+                "sag and support-stiffness faults need the report model \
+                 (rail_model.kind = \"report\"): the window model precomputes its modes",
+            ));
+        }
         match self {
             FaultSpec::RailDefect(d) if !(0.0..=model.span).contains(&d.position) => {
                 Err(FaultError::new(

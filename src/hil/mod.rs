@@ -20,6 +20,7 @@ pub mod replay;
 pub mod ring;
 pub mod rt;
 
+use crate::model::rail::{RailError, RailSetup};
 use crate::model::{IntegrationParameters, ModelParams};
 use plant::PlantParams;
 use rt::OverrunPolicy;
@@ -65,4 +66,30 @@ pub struct Setup {
     pub model: ModelParams,
     /// Real-time settings.
     pub hil: HilParams,
+    /// The window model (`[rail_model] kind = "window"`); `None`: the report model.
+    pub rail: Option<RailSetup>,
+}
+
+impl Setup {
+    /// The plant this setup describes, at tick 0: the report model, or the window model.
+    pub fn plant<const N: usize>(&self) -> Result<plant::Plant<N>, RailError> {
+        let (m, h) = (self.model.clone(), &self.hil);
+        match &self.rail {
+            None => Ok(plant::Plant::new(m, h.integration, h.plant.clone())),
+            Some(r) => plant::Plant::with_window(m, h.integration, h.plant.clone(), r),
+        }
+    }
+
+    /// The rail model in one line, for summaries and logs.
+    pub fn describe_rail(&self) -> String {
+        match &self.rail {
+            None => "report (one span, rail modes reset at each support)".into(),
+            Some(r) => r.describe(),
+        }
+    }
+
+    /// Whether the plant reads `VehicleMotion` frames (window model, heave from the bus).
+    pub fn reads_vehicle_motion(&self) -> bool {
+        self.rail.as_ref().is_some_and(|r| r.heave_from_bus)
+    }
 }

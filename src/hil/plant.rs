@@ -16,6 +16,7 @@ use crate::can::{
 };
 use crate::model::IntegrationParameters;
 use crate::model::SpeedProfile;
+use crate::model::rail::{MAX_HEAVE, RailError, RailSetup, VehicleHeave, WindowModel};
 use crate::model::{ContactSummary, Running};
 use crate::model::{LOWER, Model, ModelParams, Outputs, StepInputs, UPPER};
 use crate::model::{MAX_SPAN_CHANGES, SpanChange};
@@ -140,6 +141,10 @@ pub struct Counters {
     pub speed_commands: u64,
     /// `SpeedCommand` frames refused (length, range).
     pub speed_rejected: u64,
+    /// `VehicleMotion` frames taken (window model reading heave from the bus).
+    pub vehicle_motion: u64,
+    /// `VehicleMotion` frames refused (length, range).
+    pub vehicle_motion_rejected: u64,
     /// Frames with ids the plant does not read.
     pub unknown_frames: u64,
     /// The bus is down (the loop reopens it; the plant runs passive).
@@ -180,9 +185,48 @@ impl TickFrames {
     }
 }
 
+/// Track length a random irregularity is generated for in the plant, m; the profile
+/// repeats after it (a generated profile is periodic, so without a seam).
+pub const PLANT_TRACK_LENGTH: f64 = 20_000.0;
+
+/// The rail model a plant integrates.
+enum RailModel<const N: usize> {
+    /// The report's: one span, the rail modes reset on entering the next.
+    Report(Model<N>),
+    /// Issue 11's window of spans (persistent rail modes, continuous rail, second
+    /// collector, irregularity, heave).
+    Window {
+        /// The model (boxed: its state is on the heap anyway).
+        model: Box<WindowModel>,
+        /// Where heave comes from (a profile, the bus, or none).
+        setup: RailSetup,
+    },
+}
+
+impl<const N: usize> RailModel<N> {
+    fn params(&self) -> &ModelParams {
+        match self {
+            RailModel::Report(m) => m.params(),
+            RailModel::Window { model, .. } => model.params(),
+        }
+    }
+    fn integration(&self) -> IntegrationParameters {
+        match self {
+            RailModel::Report(m) => m.integration(),
+            RailModel::Window { model, .. } => model.integration(),
+        }
+    }
+    fn outputs(&self) -> &Outputs {
+        match self {
+            RailModel::Report(m) => m.outputs(),
+            RailModel::Window { model, .. } => &model.outputs().lead,
+        }
+    }
+}
+
 /// The plant emulator for `N` rail modes.
 pub struct Plant<const N: usize> {
-    model: Model<N>,
+    model: RailModel<N>,
     params: PlantParams,
     tick: u64,
     dt: f64,
@@ -221,6 +265,8 @@ pub struct Plant<const N: usize> {
     faults: FaultEngine,
     /// The tick being stepped (`tick` before it advances), for the fault engine.
     stepping: u64,
+    /// Heave from the last valid `VehicleMotion` frame (held when stale).
+    bus_heave: VehicleHeave,
 }
 
 impl<const N: usize> Plant<N> {
@@ -233,7 +279,7 @@ impl<const N: usize> Plant<N> {
         let delay_line = vec![0.0; params.actuator.delay_ticks as usize + 1];
         let faults = FaultEngine::new(params.ids);
         Plant {
-            model: Model::new(model, integration),
+            model: RailModel::Report(Model::new(model, integration)),
             dt: integration.dt,
             params,
             tick: 0,
@@ -261,20 +307,55 @@ impl<const N: usize> Plant<N> {
             commanded_force: 0.0,
             faults,
             stepping: 0,
+            bus_heave: VehicleHeave::default(),
         }
+    }
+
+    /// As [`Plant::new`], integrating the window model of `rail` instead of the report's
+    /// (a random irregularity is generated here for [`PLANT_TRACK_LENGTH`]; not for the tick).
+    pub fn with_window(
+        model: ModelParams,
+        integration: IntegrationParameters,
+        params: PlantParams,
+        rail: &RailSetup,
+    ) -> Result<Plant<N>, RailError> {
+        let profiles = rail.irregularity.profiles(model.span, PLANT_TRACK_LENGTH)?;
+        let window = WindowModel::new(model.clone(), rail.window.clone(), integration, profiles)?;
+        let mut plant = Plant::new(model, integration, params);
+        plant.model = RailModel::Window {
+            model: Box::new(window),
+            setup: rail.clone(),
+        };
+        Ok(plant)
+    }
+
+    /// Whether the plant integrates the window model (`[rail_model] kind = "window"`).
+    pub fn is_window_model(&self) -> bool {
+        matches!(self.model, RailModel::Window { .. })
+    }
+
+    /// Whether `VehicleMotion` frames drive the heave (window model with `heave_from_bus`).
+    pub fn reads_vehicle_motion(&self) -> bool {
+        matches!(&self.model, RailModel::Window { setup, .. } if setup.heave_from_bus)
+    }
+
+    /// Check a fault against this plant's model (span, RK4 step, window model).
+    pub fn check_fault(&self, spec: &FaultSpec) -> Result<(), FaultError> {
+        spec.check_against(
+            self.model.params(),
+            self.model.integration().h(),
+            self.is_window_model(),
+        )
     }
 
     /// Give the plant a fault timeline (before the run), each entry checked against the
     /// model (defect inside the span, stiffness the RK4 step stays stable with).
     pub fn set_faults(&mut self, timeline: FaultTimeline) -> Result<(), FaultError> {
-        let h = self.model.integration().h();
         for (i, e) in timeline.entries().iter().enumerate() {
-            e.spec
-                .check_against(self.model.params(), h)
-                .map_err(|mut err| {
-                    err.key = format!("fault[{i}].{}", err.key);
-                    err
-                })?;
+            self.check_fault(&e.spec).map_err(|mut err| {
+                err.key = format!("fault[{i}].{}", err.key);
+                err
+            })?;
         }
         self.faults.set_timeline(timeline);
         Ok(())
@@ -318,7 +399,15 @@ impl<const N: usize> Plant<N> {
 
     /// Hand the active rail faults to the model (when they changed).
     fn refresh_track(&mut self) {
-        self.model.set_rail_defect(self.faults.rail_defect());
+        let model = match &mut self.model {
+            RailModel::Report(m) => m,
+            RailModel::Window { model, .. } => {
+                // Span changes are refused for the window model (`check_fault`).
+                model.set_rail_defect(self.faults.rail_defect());
+                return;
+            }
+        };
+        model.set_rail_defect(self.faults.rail_defect());
         let none = SpanChange {
             from: 0,
             to: -1,
@@ -327,7 +416,7 @@ impl<const N: usize> Plant<N> {
         };
         let mut changes = [none; MAX_SPAN_CHANGES];
         let n = self.faults.span_changes(&mut changes);
-        self.model.set_span_changes(&changes[..n]);
+        model.set_span_changes(&changes[..n]);
     }
 
     /// Take one received frame.
@@ -352,6 +441,15 @@ impl<const N: usize> Plant<N> {
             }
             self.counters.speed_commands += 1;
             self.bus_speed = speed;
+        } else if f.id == ids.vehicle_motion && self.reads_vehicle_motion() {
+            let disp = can::decode(can::signal::HEAVE_DISP, &f.data) / MM_PER_M;
+            let vel = can::decode(can::signal::HEAVE_VEL, &f.data) / MM_PER_M;
+            if f.len != 8 || !(disp.abs() <= MAX_HEAVE && vel.is_finite()) {
+                self.counters.vehicle_motion_rejected += 1;
+                return;
+            }
+            self.counters.vehicle_motion += 1;
+            self.bus_heave = VehicleHeave { disp, vel };
         } else {
             self.counters.unknown_frames += 1;
         }
@@ -478,7 +576,18 @@ impl<const N: usize> Plant<N> {
         };
         let inputs = self.actuate(command);
         self.applied = inputs;
-        self.model.step(&inputs);
+        match &mut self.model {
+            RailModel::Report(m) => m.step(&inputs),
+            RailModel::Window { model, setup } => {
+                let heave = if setup.heave_from_bus {
+                    self.bus_heave
+                } else {
+                    let t = self.tick as f64 * self.dt;
+                    setup.heave_over(t, t + self.dt)
+                };
+                model.step(&inputs, heave);
+            }
+        }
         self.tick += 1;
         let o = *self.model.outputs();
         let finite = [o.collector_disp, o.collector_vel, o.collector_acc]
@@ -674,7 +783,11 @@ impl<const N: usize> Plant<N> {
     /// gets the old ones, so nothing is freed here. The state carries on; the actuator's
     /// delay line keeps its length (a changed `delay_ticks` in `p` is ignored).
     pub fn swap_live_params(&mut self, p: &mut LiveParams) {
-        self.model.swap_params(&mut p.model);
+        // The window model precomputes its modes: the live validator refuses model
+        // changes for it, so `p.model` equals its parameters and only the rest swaps.
+        if let RailModel::Report(m) = &mut self.model {
+            m.swap_params(&mut p.model);
+        }
         let delay = self.params.actuator.delay_ticks;
         std::mem::swap(&mut self.params.actuator, &mut p.actuator);
         self.params.actuator.delay_ticks = delay;

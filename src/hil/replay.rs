@@ -17,11 +17,9 @@ use std::path::Path;
 
 use crate::can::{self, Frame, Ids, MESSAGES, Message};
 use crate::hil::fault::FaultTimeline;
-use crate::hil::plant::{Counters, Plant, PlantParams, SpeedOverride};
+use crate::hil::plant::{Counters, Plant, SpeedOverride};
 use crate::hil::recording::{FrameRow, Recording, TickRow};
 use crate::hil::ring::Direction;
-use crate::model::IntegrationParameters;
-use crate::model::ModelParams;
 use crate::model::stats::{ContactSummary, Running};
 
 /// Where a replay first differs from the recording.
@@ -181,6 +179,9 @@ pub enum ReplayError {
         /// What is wrong.
         problem: String,
     },
+    /// The window model of the config could not be built.
+    #[error("[rail_model]: {0}")]
+    Rail(#[from] crate::model::rail::RailError),
 }
 
 /// A recorded live fault request, applied before the step of `tick + 1`.
@@ -302,23 +303,17 @@ fn difference(
     }
 }
 
-/// Replay `rec` through a plant built from `model`, `integration` and `plant`
-/// (the recording's own config, or a changed one).
-pub fn replay(
-    rec: &Recording,
-    model: ModelParams,
-    integration: IntegrationParameters,
-    plant: PlantParams,
-) -> Result<ReplayResult, ReplayError> {
-    crate::dispatch_modes!(model.modes, replay_n(rec, model, integration, plant))
+/// Replay `rec` through the plant `setup` describes (the recording's own config, or a
+/// changed one).
+pub fn replay(rec: &Recording, setup: &crate::hil::Setup) -> Result<ReplayResult, ReplayError> {
+    crate::dispatch_modes!(setup.model.modes, replay_n(rec, setup))
 }
 
 fn replay_n<const N: usize>(
     rec: &Recording,
-    model: ModelParams,
-    integration: IntegrationParameters,
-    params: PlantParams,
+    setup: &crate::hil::Setup,
 ) -> Result<ReplayResult, ReplayError> {
+    let params = setup.hil.plant.clone();
     let frames_file = rec.dir.join(crate::hil::recording::files::FRAMES);
     let Some(last) = rec.ticks.last().map(|r| r.tick) else {
         return Err(ReplayError::Empty(rec.dir.display().to_string()));
@@ -340,7 +335,7 @@ fn replay_n<const N: usize>(
     let ids = params.ids;
     let (timeline, fault_events) = recorded_faults(rec, params.rate_hz)?;
     let mut fault_events = fault_events.into_iter().peekable();
-    let mut plant = Plant::<N>::new(model, integration, params);
+    let mut plant: Plant<N> = setup.plant()?;
     if !timeline.is_empty() {
         plant.set_faults(timeline).map_err(|e| ReplayError::Fault {
             file: rec
@@ -437,7 +432,7 @@ fn replay_n<const N: usize>(
         }
         let o = plant.outputs();
         result.trace.push(TracePoint {
-            time_s: n as f64 * integration.dt,
+            time_s: n as f64 * setup.hil.integration.dt,
             speed_m_per_s: plant.applied().speed,
             collector_disp_m: o.collector_disp,
             brush_n: o.brush_pressure,

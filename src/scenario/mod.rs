@@ -353,7 +353,11 @@ impl Scenario {
             let f =
                 crate::hil::fault::TimedFault::from_table(t).map_err(|e| fault_err(Some(i), e))?;
             f.spec
-                .check_against(&config.model, config.hil.integration.h())
+                .check_against(
+                    &config.model,
+                    config.hil.integration.h(),
+                    config.rail_model.is_some(),
+                )
                 .map_err(|e| fault_err(Some(i), e))?;
             entries.push(f);
         }

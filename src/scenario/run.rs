@@ -229,6 +229,9 @@ pub enum RunError {
     /// The scenario's fault timeline does not fit the plant.
     #[error("fault timeline: {0}")]
     Fault(#[from] crate::hil::fault::FaultError),
+    /// The window model could not be built (`[rail_model]`).
+    #[error("[rail_model]: {0}")]
+    Rail(#[from] crate::model::rail::RailError),
 }
 
 /// The judge's sample of one tick record from the loop.
@@ -454,7 +457,7 @@ fn run_n<const N: usize>(
         }
         Controller::External => None,
     };
-    let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant: Plant<N> = cfg.setup().plant()?;
     plant.set_faults(sc.faults.clone())?;
     let book = std::sync::Arc::new(FaultBook::from_timeline(&sc.faults));
     let (tx, rx) = ring::ring(RING_CAPACITY.max(h.telemetry_capacity));
@@ -690,8 +693,10 @@ pub fn replay_frames(sc: &Scenario, rx_log: &[(u64, Frame)], ticks: u64) -> Vec<
 
 fn replay_n<const N: usize>(sc: &Scenario, rx_log: &[(u64, Frame)], ticks: u64) -> Vec<TickSample> {
     let h = &sc.config.hil;
-    let mut plant = Plant::<N>::new(sc.config.model.clone(), h.integration, h.plant.clone());
-    // Checked when the scenario was loaded, so it fits this plant.
+    // Built and checked when the scenario ran, so it fits this plant.
+    let Ok(mut plant) = sc.config.setup().plant::<N>() else {
+        return Vec::new();
+    };
     if plant.set_faults(sc.faults.clone()).is_err() {
         return Vec::new();
     }

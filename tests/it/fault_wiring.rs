@@ -71,13 +71,7 @@ fn the_shipped_actuator_cut_scenario_cuts_the_actuator_and_the_reference_recover
             "noise signal=PlantMotion.CollectorVel sigma=5.0 seed=11 at_tick=9000 for_ticks=1000"
         ]
     );
-    let r = replay::replay(
-        &rec,
-        sc.config.model.clone(),
-        sc.config.hil.integration,
-        sc.config.hil.plant.clone(),
-    )
-    .unwrap();
+    let r = replay::replay(&rec, &sc.config.setup()).unwrap();
     assert!(r.identical(), "{:?}", r.first_difference);
     assert_eq!(r.ticks, sc.ticks());
     // Sample `tick` follows step `tick - 1`: the cut holds steps cut_from..cut_to.
@@ -342,7 +336,7 @@ fn a_scenario_fault_timeline_and_a_live_fault_record_and_replay_byte_identical()
     assert_eq!(mask(9_001), 2);
     assert_ne!(mask(7_501) & (1 << 24), 0);
     assert_eq!(mask(7_801), 0);
-    let r = replay::replay(&rec, cfg.model.clone(), h.integration, h.plant.clone()).unwrap();
+    let r = replay::replay(&rec, &cfg.setup()).unwrap();
     assert!(r.identical(), "{:?}", r.first_difference);
     assert_eq!(r.ticks, ticks);
     assert!(r.frames_compared > 3 * ticks);
@@ -351,7 +345,7 @@ fn a_scenario_fault_timeline_and_a_live_fault_record_and_replay_byte_identical()
     let mut bare = rec.clone();
     bare.manifest.faults.clear();
     bare.events.clear();
-    let r = replay::replay(&bare, cfg.model.clone(), h.integration, h.plant.clone()).unwrap();
+    let r = replay::replay(&bare, &cfg.setup()).unwrap();
     let d = r.first_difference.expect("differs without the faults");
     assert_eq!(d.tick, 6_001, "{d}");
 }

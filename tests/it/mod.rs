@@ -15,6 +15,7 @@ mod notify;
 mod position;
 mod rail_cli;
 mod rail_config;
+mod rail_plant;
 mod rail_window;
 mod recording;
 mod report_numbers;

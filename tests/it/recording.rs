@@ -131,13 +131,7 @@ fn a_recorded_closed_loop_replays_byte_identical() {
         .count();
     assert_eq!(tx, 3000 * 3 + 300);
     assert!(rx >= 2998, "{rx} commands recorded");
-    let r = replay::replay(
-        &rec,
-        cfg.model.clone(),
-        cfg.hil.integration,
-        cfg.hil.plant.clone(),
-    )
-    .unwrap();
+    let r = replay::replay(&rec, &cfg.setup()).unwrap();
     assert!(r.identical(), "{:?}", r.first_difference);
     assert_eq!(r.frames_compared, tx as u64);
     assert_eq!(r.ticks, 3000);
@@ -155,13 +149,7 @@ fn a_replay_with_a_changed_parameter_differs_and_says_where_first() {
         &["rails.natural_frequency=\"120 rad/s\"".to_string()],
     )
     .unwrap();
-    let r = replay::replay(
-        &rec,
-        stiffer.model.clone(),
-        stiffer.hil.integration,
-        stiffer.hil.plant.clone(),
-    )
-    .unwrap();
+    let r = replay::replay(&rec, &stiffer.setup()).unwrap();
     let d = r
         .first_difference
         .clone()
@@ -276,13 +264,7 @@ fn a_run_stopped_by_sigterm_leaves_a_complete_recording_that_replays() {
     assert!(m.stopped_utc.is_some());
     assert!(rec_dir.join("ticks.mf4").exists());
     let cfg = Config::load(Path::new(&m.config.source)).unwrap();
-    let r = replay::replay(
-        &rec,
-        cfg.model.clone(),
-        cfg.hil.integration,
-        cfg.hil.plant.clone(),
-    )
-    .unwrap();
+    let r = replay::replay(&rec, &cfg.setup()).unwrap();
     assert!(r.identical(), "{:?}", r.first_difference);
     assert_eq!(r.frames_compared, m.records.frames_written);
     // And through the command line.
@@ -316,13 +298,7 @@ fn a_run_killed_with_sigkill_leaves_files_readable_up_to_the_last_flush() {
     assert!(!rec.is_complete());
     assert!(rec.ticks.len() > 300, "{} rows", rec.ticks.len());
     let cfg = Config::load(Path::new(&rec.manifest.config.source)).unwrap();
-    let r = replay::replay(
-        &rec,
-        cfg.model.clone(),
-        cfg.hil.integration,
-        cfg.hil.plant.clone(),
-    )
-    .unwrap();
+    let r = replay::replay(&rec, &cfg.setup()).unwrap();
     // Every tick on disk has its frames on disk (frames are flushed first): identical.
     assert!(r.identical(), "{:?}", r.first_difference);
     assert_eq!(r.ticks, rec.ticks.last().unwrap().tick);

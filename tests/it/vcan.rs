@@ -255,13 +255,7 @@ fn vcan_python_controller_run_recorded_replays_byte_identical() {
     assert!(c.commands_received >= ticks - 1, "{c:?}");
     assert_eq!(c.rejected_commands(), 0, "{c:?}");
     let rec = recording::load_recording(dir.path()).unwrap();
-    let r = collector_hil::hil::replay::replay(
-        &rec,
-        cfg.model.clone(),
-        cfg.hil.integration,
-        cfg.hil.plant.clone(),
-    )
-    .unwrap();
+    let r = collector_hil::hil::replay::replay(&rec, &cfg.setup()).unwrap();
     println!(
         "vcan0 python controller: {} ticks, {} frames replayed, identical: {}",
         r.ticks,

@@ -4,7 +4,6 @@ use super::{DaemonError, Result, io};
 use crate::can::InProcessBus;
 use crate::hil::Setup;
 use crate::hil::live;
-use crate::hil::plant::Plant;
 use crate::hil::qos::CpuDmaLatency;
 use crate::hil::ring::{self};
 use crate::hil::rt::{self, LoopParams, MonotonicClock};
@@ -29,7 +28,7 @@ pub(super) fn bench_loop_n<const N: usize>(
 ) -> Result<String> {
     let h = &cfg.hil;
     let (mut bus, _peer) = InProcessBus::pair(1 << 16);
-    let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = cfg.plant::<N>()?;
     let refused = rt::apply_rt_options(h.fifo_priority, h.mlockall, h.cpu);
     for w in &refused {
         warn!("{w}; running without it");

@@ -5,7 +5,6 @@ use super::{DaemonError, Result, io, open_bus};
 use crate::can::{Bus, InProcessBus, SocketCanBus};
 use crate::controller::SkyhookController;
 use crate::hil::Setup;
-use crate::hil::plant::Plant;
 use crate::hil::ring::{self, Record, RecordSink};
 use crate::hil::rt::{self, LoopParams, MonotonicClock, Timing};
 use std::sync::Arc;
@@ -50,7 +49,7 @@ pub(super) fn demo_run<const N: usize>(
             controller_on(bus.as_mut(), ids, &mut ctl, rate, None, &stop)
         })
     });
-    let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = cfg.plant::<N>()?;
     let params = LoopParams {
         period_ns: rt::period_ns(h.plant.rate_hz),
         overrun: h.overrun,

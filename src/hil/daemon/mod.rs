@@ -11,6 +11,7 @@ use std::sync::Arc;
 use super::notify::Progress;
 use crate::can::BusError;
 use crate::can::{Bus, InProcessBus, SocketCanBus};
+use crate::hil::Setup;
 use crate::hil::plant::Counters;
 use crate::hil::recording::{ConfigSource, RecordError, ScenarioSource};
 use crate::hil::rt::{self, TickHook, Timing};
@@ -42,6 +43,9 @@ pub enum DaemonError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The window model could not be built (`[rail_model]`).
+    #[error("[rail_model]: {0}")]
+    Rail(#[from] crate::model::rail::RailError),
     /// The signal handler could not be installed.
     #[error("installing the SIGINT/SIGTERM handler: {0}")]
     Signal(#[from] ctrlc::Error),
@@ -106,8 +110,13 @@ impl TickHook for ProgressHook {
 }
 
 /// The standard ids the plant reads: the kernel filter lets only these through.
-fn plant_filter(ids: &crate::can::Ids) -> [u16; 2] {
-    [ids.damper_command, ids.speed_command]
+fn plant_filter(setup: &Setup) -> Vec<u16> {
+    let ids = &setup.hil.plant.ids;
+    let mut read = vec![ids.damper_command, ids.speed_command];
+    if setup.reads_vehicle_motion() {
+        read.push(ids.vehicle_motion);
+    }
+    read
 }
 
 /// The ids the reference controller reads.
@@ -124,7 +133,7 @@ pub fn frames_summary(c: &Counters, t: &Timing) -> String {
     format!(
         "frames received: {total} = {valid} valid DamperCommand + {} rejected DamperCommand \
          (counter {}, range {}, not finite {}, length {}) + {} SpeedCommand + {} rejected SpeedCommand \
-         + {} unknown id + {} extended id + {} remote (RTR) + {} error frames; \
+         + {} VehicleMotion + {} rejected VehicleMotion + {} unknown id + {} extended id + {} remote (RTR) + {} error frames; \
          {} dropped by the kernel (receive queue full)",
         c.rejected_commands(),
         c.rejected_counter,
@@ -133,6 +142,8 @@ pub fn frames_summary(c: &Counters, t: &Timing) -> String {
         c.rejected_length,
         c.speed_commands,
         c.speed_rejected,
+        c.vehicle_motion,
+        c.vehicle_motion_rejected,
         c.unknown_frames,
         b.extended,
         b.remote,

@@ -9,7 +9,6 @@ use crate::hil::Setup;
 use crate::hil::faultlog::{FaultBook, FaultLogSink};
 use crate::hil::live;
 use crate::hil::notify::{self, NotifyState, Progress, Watchdog};
-use crate::hil::plant::Plant;
 use crate::hil::qos::{CpuDmaLatency, QosOutcome};
 use crate::hil::recording::{ConfigSource, Recorder, RunInfo};
 use crate::hil::ring::{self, Record, RecordSink};
@@ -329,7 +328,7 @@ pub(super) fn run_n<const N: usize>(
     let h = &cfg.hil;
     let stop = rt::stop_on_signal()?;
     let mut bus = open_bus(&h.interface, h.data_bitrate.is_some())?;
-    bus.set_receive_filter(&plant_filter(&h.plant.ids))?;
+    bus.set_receive_filter(&plant_filter(cfg))?;
     let (mut link_end, client, stats) = live::link(&h.plant.ids);
     let mut hub = live::Live::new(
         client,
@@ -343,13 +342,14 @@ pub(super) fn run_n<const N: usize>(
     if let Some(v) = opts.validator.take() {
         hub = hub.with_validator(v);
     }
-    let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = cfg.plant::<N>()?;
     plant.set_faults(opts.faults.clone())?;
     let book = Arc::new(FaultBook::from_timeline(&opts.faults));
     let check = {
-        let (model, step) = (cfg.model.clone(), h.integration.h());
+        let (model, step, window) = (cfg.model.clone(), h.integration.h(), cfg.rail.is_some());
         move |s: &crate::hil::fault::FaultSpec| {
-            s.check_against(&model, step).map_err(|e| e.to_string())
+            s.check_against(&model, step, window)
+                .map_err(|e| e.to_string())
         }
     };
     hub = hub.with_faults(book.clone(), Box::new(check));
@@ -446,7 +446,7 @@ pub(super) fn run_n<const N: usize>(
         overrun: h.overrun,
         max_ticks,
     };
-    info!(bus = %bus.describe(), rate_hz = rate, substeps = h.integration.substeps, bus_load_pct = h.bus_load * 100.0, "plant ready");
+    info!(bus = %bus.describe(), rate_hz = rate, substeps = h.integration.substeps, bus_load_pct = h.bus_load * 100.0, rail_model = %cfg.describe_rail(), "plant ready");
     notify::notify(&[
         NotifyState::Ready,
         NotifyState::Status(&format!("running at {rate:.0} Hz on {}", bus.describe())),
@@ -525,6 +525,7 @@ pub(super) fn run_n<const N: usize>(
     let c = plant.counters();
     let [up, lo] = plant.contact_summary();
     println!("ran {} ticks in {wall:.1} s at {rate:.0} Hz", plant.ticks());
+    println!("rail model: {}", cfg.describe_rail());
     println!("{}", plant_time(plant.ticks(), period, wall));
     if let Some(w) = timing.health_warning(plant.ticks()) {
         println!("{w}");

@@ -18,7 +18,7 @@ pub mod setup;
 pub mod window;
 
 pub use irregularity::{Psd, RailProfile, SupportScatter};
-pub use setup::{HeaveProfile, Irregularity, IrregularitySpec, RailSetup, TrackSource};
+pub use setup::{HeaveProfile, Irregularity, IrregularitySpec, MAX_HEAVE, RailSetup, TrackSource};
 pub use window::{
     CollectorOutputs, ReprojectionCheck, SupportKind, VehicleHeave, WindowModel, WindowOutputs,
     WindowParams,

@@ -137,6 +137,9 @@ impl Irregularity {
     }
 }
 
+/// Largest vehicle heave accepted (profile or bus), m.
+pub const MAX_HEAVE: f64 = 0.5;
+
 /// The collectors' vehicle-side attachment over time: piecewise linear `(t, z)` points,
 /// z positive down, held past the ends (zero velocity there).
 #[derive(Clone, Debug, PartialEq)]
@@ -160,7 +163,10 @@ impl HeaveProfile {
                 )));
             }
         }
-        if let Some(p) = points.iter().find(|p| !p.1.is_finite() || p.1.abs() > 0.5) {
+        if let Some(p) = points
+            .iter()
+            .find(|p| !p.1.is_finite() || p.1.abs() > MAX_HEAVE)
+        {
             return Err(RailError::Irregularity(format!(
                 "heave profile: {} m at {} s is beyond ±0.5 m",
                 p.1, p.0
@@ -205,6 +211,8 @@ pub struct RailSetup {
     pub irregularity: Irregularity,
     /// Vehicle heave over time, if any.
     pub heave: Option<Arc<HeaveProfile>>,
+    /// Heave comes from `VehicleMotion` frames on the bus (the real-time loop only).
+    pub heave_from_bus: bool,
 }
 
 impl RailSetup {
@@ -214,7 +222,43 @@ impl RailSetup {
             window: WindowParams::report(),
             irregularity: Irregularity::none(),
             heave: None,
+            heave_from_bus: false,
         }
+    }
+
+    /// One line for summaries: support, window, collectors, heave, irregularity.
+    pub fn describe(&self) -> String {
+        let w = &self.window;
+        let mut s = format!(
+            "window, {} rail, {} + 1 + {} spans",
+            match w.support {
+                super::SupportKind::SimplySupported => "simply supported",
+                super::SupportKind::Continuous => "continuous",
+            },
+            w.spans_behind,
+            w.spans_ahead
+        );
+        if let Some(k) = w.joint_every {
+            s += &format!(", a joint every {k} supports");
+        }
+        if let Some(d) = w.second_collector {
+            s += &format!(", second collector {d:.3} m behind");
+        }
+        s += match (&self.heave, self.heave_from_bus) {
+            (_, true) => ", heave from VehicleMotion frames",
+            (Some(_), _) => ", heave from a profile",
+            (None, _) => "",
+        };
+        s += match (
+            &self.irregularity.track,
+            self.irregularity.support_sigma > 0.0,
+        ) {
+            (TrackSource::Smooth, false) => "",
+            (TrackSource::Smooth, true) => ", support-height scatter",
+            (TrackSource::Measured(_), _) => ", measured irregularity",
+            (TrackSource::Random { .. }, _) => ", random irregularity",
+        };
+        s
     }
 
     /// Heave over the step `[t0, t1]` (zero without a profile).

@@ -17,6 +17,7 @@ use super::beam::{BeamBasis, WindowGeometry, hermite, hermite_slope};
 use super::irregularity::RailProfile;
 use super::{MAX_ELEMENTS_PER_SPAN, MAX_JOINT_EVERY, MAX_SPANS, RailError};
 use crate::model::IntegrationParameters;
+use crate::model::RailDefect;
 use crate::model::{
     BrushArrangement, LOWER, ModelParams, Outputs, RailInitial, StepInputs, UPPER,
     initial_collector_disp,
@@ -231,6 +232,8 @@ pub struct WindowModel {
     /// `coef[phase][rail]`.
     coef: Vec<[RailCoef; 2]>,
     profiles: [Option<Arc<RailProfile>>; 2],
+    /// A rail defect (fault insertion) on top of the profiles.
+    defect: Option<RailDefect>,
     /// Modes per rail in the window.
     m: usize,
     /// Collectors (1 or 2).
@@ -423,6 +426,7 @@ impl WindowModel {
             basis,
             coef,
             profiles,
+            defect: None,
             m,
             c,
             y: vec![0.0; dim],
@@ -655,10 +659,26 @@ impl WindowModel {
 
     #[inline(always)]
     fn profile(&self, i: usize, x: f64) -> (f64, f64) {
-        match &self.profiles[i] {
+        let (mut h, mut s) = match &self.profiles[i] {
             Some(p) => p.at(x),
             None => (0.0, 0.0),
+        };
+        if let Some(d) = &self.defect
+            && d.rails[i]
+        {
+            let l = self.params.span;
+            let span = (x / l).floor();
+            let (dh, ds) = d.profile(span as i64, x - span * l, l);
+            h += dh;
+            s += ds;
         }
+        (h, s)
+    }
+
+    /// Put a rail defect on the track (or take it away) from the next step; the span
+    /// index counts from the first collector's starting span, as in [`crate::model::Model`].
+    pub fn set_rail_defect(&mut self, defect: Option<RailDefect>) {
+        self.defect = defect;
     }
 
     /// Advance one plant step with inputs and heave held constant.
