@@ -7,7 +7,7 @@ use std::cell::Cell;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
-use collector_hil::can::{Bus, InProcessBus};
+use collector_hil::can::{Bus, InProcessBus, VEHICLE_MOTION, encode_message};
 use collector_hil::config::Config;
 use collector_hil::controller::SkyhookController;
 use collector_hil::hil::plant::Plant;
@@ -57,6 +57,8 @@ struct Bench {
     bus: InProcessBus,
     controller: SkyhookController,
     ids: collector_hil::can::Ids,
+    /// Also send a `VehicleMotion` frame each tick (window model, heave from the bus).
+    heave: bool,
 }
 
 impl TickHook for Bench {
@@ -66,6 +68,11 @@ impl TickHook for Bench {
             self.controller.on_frame(&self.ids, &f);
         }
         self.bus.send(&self.controller.command(&self.ids)).unwrap();
+        if self.heave {
+            let z = 5.0 * (tick as f64 * 0.01).sin();
+            let f = encode_message(&VEHICLE_MOTION, self.ids.vehicle_motion, &[z, 0.0, 0.0]).0;
+            self.bus.send(&f).unwrap();
+        }
         ARMED.with(|a| a.set(tick >= 10));
     }
 }
@@ -80,20 +87,44 @@ impl RecordSink for Count {
 
 #[test]
 fn the_tick_allocates_nothing_with_the_recording_ring_attached() {
+    ticks_allocate_nothing(&[]);
+}
+
+#[test]
+fn the_window_models_tick_allocates_nothing() {
+    // Continuous rail over 8 spans, a second collector, a random irregularity, heave
+    // from the bus: everything the window model does in a tick.
+    ticks_allocate_nothing(&[
+        "rail_model.kind=\"window\"",
+        "rail_model.support=\"continuous\"",
+        "rail_model.spans_behind=3",
+        "rail_model.spans_ahead=4",
+        "rail_model.second_collector=\"7.62 m\"",
+        "rail_model.suspension_stiffness=\"40 lbf/in\"",
+        "rail_model.heave_from_bus=true",
+        "rail_model.irregularity.psd=\"fra-5\"",
+    ]);
+}
+
+fn ticks_allocate_nothing(overrides: &[&str]) {
     // The counter counts: one armed allocation is seen.
     ARMED.with(|a| a.set(true));
     drop(std::hint::black_box(Vec::<u8>::with_capacity(16)));
     ARMED.with(|a| a.set(false));
     assert_eq!(COUNT.with(|c| c.replace(0)), 1);
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/closed-loop-demo.toml");
-    let cfg = Config::load(&path).unwrap();
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let cfg = Config::load_with_overrides(&path, &o).unwrap_or_else(|e| panic!("{e}"));
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant: Plant<1> = cfg.setup().plant().unwrap();
+    let heave = plant.reads_vehicle_motion();
+    assert_eq!(heave, !overrides.is_empty());
     let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
     let mut bench = Bench {
         bus: bench_bus,
         controller: SkyhookController::new(2000.0, h.plant.actuator.max_force),
         ids: h.plant.ids,
+        heave,
     };
     let ticks = 5000u64;
     let (mut tx, rx) = ring::ring(1 << 16);
@@ -127,9 +158,11 @@ fn the_tick_allocates_nothing_with_the_recording_ring_attached() {
     assert_eq!(dropped.total(), 0);
     assert_eq!(timing.telemetry_dropped, 0);
     assert!(plant.counters().commands_received >= ticks - 1);
+    let c = plant.counters();
+    assert_eq!(c.vehicle_motion, if heave { ticks - 1 } else { 0 }, "{c:?}");
     assert_eq!(
         records,
-        ticks + 3 * ticks + ticks / 10 + plant.counters().commands_received
+        ticks + 3 * ticks + ticks / 10 + c.commands_received + c.vehicle_motion
     );
     assert_eq!(
         allocations,

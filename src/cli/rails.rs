@@ -212,6 +212,9 @@ pub struct MonteCarloArgs {
     /// Support-height scatter σ, with unit.
     #[arg(long, default_value = "0 mm", value_parser = length)]
     pub support_sigma: Length,
+    /// Correlation coefficient between the two rails' profiles, 0..=1 (0: independent).
+    #[arg(long, default_value_t = 0.0)]
+    pub correlation: f64,
     /// Output folder: monte-carlo.csv, monte-carlo.svg, summary.txt.
     #[arg(long, short, default_value = "out/monte-carlo")]
     pub output: PathBuf,
@@ -583,11 +586,14 @@ pub fn monte_carlo_cmd(args: MonteCarloArgs) -> Result<()> {
         },
         dx: args.dx.si(),
         support_sigma: args.support_sigma.si(),
+        correlation: args.correlation,
     };
     // Check the spectrum, band and spacing before the long work (a two-sample profile).
     spec.profiles(cfg.model.span, 2.0 * spec.dx, args.seed)
         .map_err(|e| {
-            anyhow::anyhow!("--psd/--min-wavelength/--max-wavelength/--dx/--support-sigma: {e}")
+            anyhow::anyhow!(
+                "--psd/--min-wavelength/--max-wavelength/--dx/--support-sigma/--correlation: {e}"
+            )
         })?;
     check_out_dir(&args.output)?;
     let runs = cases.len() * speeds.len() * args.seeds;
@@ -629,6 +635,10 @@ pub fn monte_carlo_cmd(args: MonteCarloArgs) -> Result<()> {
         spec.band.max_wavelength,
         if spec.support_sigma > 0.0 {
             format!(", support σ {:.1} mm", spec.support_sigma * 1e3)
+        } else {
+            String::new()
+        } + &if spec.correlation > 0.0 {
+            format!(", rails correlated ρ = {}", spec.correlation)
         } else {
             String::new()
         },

@@ -364,10 +364,30 @@ fn irregularity(i: &RawIrregularity, ctx: &Ctx) -> Result<Irregularity, ConfigEr
             TrackSource::Smooth
         }
     };
+    let correlation = match (i.correlation, &track) {
+        (None, _) => 0.0,
+        (Some(r), TrackSource::Random { .. }) if (0.0..=1.0).contains(&r) => r,
+        (Some(r), TrackSource::Random { .. }) => {
+            return Err(ctx.err(
+                &format!("{P}.correlation"),
+                r,
+                "the correlation coefficient between the rails' profiles must be within 0..=1",
+            ));
+        }
+        (Some(r), _) => {
+            return Err(ctx.err(
+                &format!("{P}.correlation"),
+                r,
+                "applies to a PSD-generated profile (`psd`); a measured profile is the same \
+                 on both rails",
+            ));
+        }
+    };
     Ok(Irregularity {
         track,
         support_sigma: sigma,
         seed: seed as u64,
+        correlation,
     })
 }
 

@@ -150,6 +150,7 @@ pub(super) struct RawIrregularity {
     pub(super) spacing: Option<toml::Value>,
     pub(super) seed: Option<i64>,
     pub(super) support_scatter: Option<toml::Value>,
+    pub(super) correlation: Option<f64>,
 }
 
 #[derive(Debug, Default, Deserialize)]

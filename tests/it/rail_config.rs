@@ -191,3 +191,40 @@ fn bad_rail_model_values_are_named() {
         &["unknown field", "span_ahead"],
     );
 }
+
+#[test]
+fn rail_correlation_and_heave_from_the_bus_are_read_and_checked() {
+    let c = parse(
+        "[rail_model]\nkind = \"window\"\nsuspension_stiffness = \"40 lbf/in\"\nheave_from_bus = true\n\
+         [rail_model.irregularity]\npsd = \"fra-4\"\ncorrelation = 0.8\n",
+    )
+    .unwrap();
+    let r = c.rail_model.unwrap();
+    assert!(r.heave_from_bus && r.heave.is_none());
+    assert_eq!(r.irregularity.correlation, 0.8);
+    error_for(
+        "[rail_model]\nkind = \"window\"\n[rail_model.irregularity]\npsd = \"fra-4\"\ncorrelation = 1.5\n",
+        &[
+            "bench.toml",
+            "rail_model.irregularity.correlation",
+            "1.5",
+            "0..=1",
+        ],
+    );
+    error_for(
+        "[rail_model]\nkind = \"window\"\n[rail_model.irregularity]\nsupport_scatter = \"1 mm\"\ncorrelation = 0.5\n",
+        &["rail_model.irregularity.correlation", "PSD-generated"],
+    );
+    error_for(
+        "[rail_model]\nkind = \"window\"\nsuspension_stiffness = \"40 lbf/in\"\nheave_from_bus = true\nheave_profile = \"h.csv\"\n",
+        &["rail_model.heave_from_bus", "not both"],
+    );
+    error_for(
+        "[rail_model]\nheave_from_bus = true\n",
+        &["rail_model.heave_from_bus", "window model only"],
+    );
+    error_for(
+        "[hil.ids]\nvehicle_motion = 0x200\n",
+        &["hil.ids", "0x200", "two messages"],
+    );
+}

@@ -614,6 +614,7 @@ fn compare_rails_and_monte_carlo_run_every_case() {
         },
         dx: 0.1,
         support_sigma: 1e-4,
+        correlation: 0.0,
     };
     let mc = |seed| {
         monte_carlo(
@@ -733,4 +734,67 @@ fn simulate_and_sweep_with_a_one_span_window_equal_the_report_model() {
             );
         }
     }
+}
+
+/// Correlated rails: each keeps the PSD, their sample correlation is ρ (fixed seeds,
+/// 26 km of track in the 1–10 m band), ρ = 0 is the independent streams bit for bit and
+/// ρ = 1 makes the rails equal.
+#[test]
+fn correlated_rail_profiles_have_the_asked_correlation_and_keep_the_psd() {
+    use collector_hil::model::rail::IrregularitySpec;
+    let spec = |correlation| IrregularitySpec {
+        psd: Psd::FraClass(4),
+        band: Band {
+            min_wavelength: 1.0,
+            max_wavelength: 10.0,
+        },
+        dx: 0.1,
+        support_sigma: 0.0,
+        correlation,
+    };
+    let heights = |rho: f64| -> [Vec<f64>; 2] {
+        let [a, b] = spec(rho).profiles(3.81, 20_000.0, 7).unwrap();
+        let grid = |p: Option<Arc<RailProfile>>| match &p.unwrap().track {
+            Some(collector_hil::model::rail::irregularity::Track::Grid(g)) => g.heights.clone(),
+            other => panic!("{other:?}"),
+        };
+        [grid(a), grid(b)]
+    };
+    let corr = |[a, b]: &[Vec<f64>; 2]| {
+        let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+        for (x, y) in a.iter().zip(b) {
+            ab += x * y;
+            aa += x * x;
+            bb += y * y;
+        }
+        (ab / (aa * bb).sqrt(), aa / a.len() as f64)
+    };
+    let independent = heights(0.0);
+    let (r0, var0) = corr(&independent);
+    println!("ρ = 0: sample correlation {r0:.3}");
+    assert!(r0.abs() < 0.1, "{r0}");
+    for rho in [0.5, 0.9] {
+        let h = heights(rho);
+        let (r, var) = corr(&h);
+        println!(
+            "ρ = {rho}: sample correlation {r:.3}, variance ratio {:.3}",
+            var / var0
+        );
+        assert!((r - rho).abs() < 0.1, "{rho}: {r}");
+        // The variance (the PSD's integral) is kept: √ρ² + √(1−ρ)² = 1.
+        assert!((var / var0 - 1.0).abs() < 0.2, "{}", var / var0);
+    }
+    let same = heights(1.0);
+    assert_eq!(same[0], same[1]);
+    // ρ = 0 is the generator's independent streams, unchanged.
+    let plain = generate(
+        &Psd::FraClass(4),
+        spec(0.0).band,
+        20_000.0,
+        0.1,
+        7u64.wrapping_mul(2),
+    )
+    .unwrap();
+    assert_eq!(independent[0], plain.heights);
+    assert!(spec(1.5).profiles(3.81, 10.0, 1).is_err());
 }

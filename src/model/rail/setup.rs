@@ -20,20 +20,51 @@ pub struct IrregularitySpec {
     pub dx: f64,
     /// Support-height scatter σ, m (0: none).
     pub support_sigma: f64,
+    /// Correlation coefficient between the two rails' profiles, 0..=1 (0: independent).
+    pub correlation: f64,
 }
 
+/// Seed offset of the profile the two rails share when they are correlated.
+const COMMON_STREAM: u64 = 0xC0AA_E1A7_ED00_0000;
+
 impl IrregularitySpec {
-    /// The two rails' profiles for run `seed` covering `length` m of track (the rails get
-    /// independent streams `2·seed` and `2·seed + 1`).
+    /// The two rails' profiles for run `seed` covering `length` m of track. The rails get
+    /// independent streams `2·seed` and `2·seed + 1`; with a correlation `ρ > 0` each is
+    /// `√ρ·c + √(1−ρ)·u` with a common profile `c` (same PSD, its own stream), so both
+    /// keep the PSD and their correlation coefficient is `ρ`.
     pub fn profiles(
         &self,
         span: f64,
         length: f64,
         seed: u64,
     ) -> Result<[Option<Arc<RailProfile>>; 2], RailError> {
+        let rho = self.correlation;
+        if !(0.0..=1.0).contains(&rho) {
+            return Err(RailError::Irregularity(format!(
+                "correlation between the rails {rho}: 0..=1"
+            )));
+        }
+        let common = if rho > 0.0 {
+            Some(generate(
+                &self.psd,
+                self.band,
+                length,
+                self.dx,
+                seed ^ COMMON_STREAM,
+            )?)
+        } else {
+            None
+        };
         let rail = |r: u64| -> Result<Option<Arc<RailProfile>>, RailError> {
             let s = seed.wrapping_mul(2).wrapping_add(r);
-            let track = Track::Grid(generate(&self.psd, self.band, length, self.dx, s)?);
+            let mut grid = generate(&self.psd, self.band, length, self.dx, s)?;
+            if let Some(c) = &common {
+                let (a, b) = (rho.sqrt(), (1.0 - rho).sqrt());
+                for (h, hc) in grid.heights.iter_mut().zip(&c.heights) {
+                    *h = a * hc + b * *h;
+                }
+            }
+            let track = Track::Grid(grid);
             let scatter = scatter(self.support_sigma, span, s)?;
             Ok(Some(Arc::new(RailProfile {
                 track: Some(track),
@@ -84,6 +115,8 @@ pub struct Irregularity {
     pub support_sigma: f64,
     /// Seed of the random profile and the scatter.
     pub seed: u64,
+    /// Correlation between the rails' random profiles, 0..=1 (a measured one is shared).
+    pub correlation: f64,
 }
 
 impl Irregularity {
@@ -93,6 +126,7 @@ impl Irregularity {
             track: TrackSource::Smooth,
             support_sigma: 0.0,
             seed: 0,
+            correlation: 0.0,
         }
     }
 
@@ -117,6 +151,7 @@ impl Irregularity {
                 band: *band,
                 dx: *dx,
                 support_sigma: self.support_sigma,
+                correlation: self.correlation,
             }
             .profiles(span, length, self.seed),
             other => {
