@@ -190,6 +190,8 @@ impl TickFrames {
 pub const PLANT_TRACK_LENGTH: f64 = 20_000.0;
 
 /// The rail model a plant integrates.
+// The report model stays inline (its tick chases no pointer); there is one plant per run.
+#[allow(clippy::large_enum_variant)]
 enum RailModel<const N: usize> {
     /// The report's: one span, the rail modes reset on entering the next.
     Report(Model<N>),
