@@ -307,3 +307,62 @@ fn offline_commands_refuse_heave_from_the_bus_by_key() {
         "{e}"
     );
 }
+
+#[test]
+fn a_scenario_runs_on_the_window_model_and_its_folder_replays_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let config =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/closed-loop-demo.toml");
+    let scenario = |name: &str, set: &str| {
+        let path = dir.path().join(format!("{name}.toml"));
+        std::fs::write(
+            &path,
+            format!(
+                "config = {:?}\nset = [{set}]\nspeed = \"52.5 mph\"\nduration = \"3 s\"\n\n\
+                 [[criterion]]\nquantity = \"collector_displacement_max\"\nlimit = \"5 mm\"\n",
+                config.display().to_string()
+            ),
+        )
+        .unwrap();
+        path
+    };
+    let window = scenario(
+        "window",
+        "\"rail_model.kind=\\\"window\\\"\", \"rail_model.support=\\\"continuous\\\"\", \
+         \"rail_model.spans_behind=3\", \"rail_model.spans_ahead=4\"",
+    );
+    let report = scenario("report", "");
+    let out = dir.path().join("out");
+    let run = bin()
+        .args([
+            "test",
+            "--interface",
+            "inprocess",
+            "--controller",
+            "reference",
+            "--lockstep",
+        ])
+        .arg(&window)
+        .arg(&report)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let ticks = |name: &str| std::fs::read_to_string(out.join(name).join("ticks.csv")).unwrap();
+    let (w, r) = (ticks("window"), ticks("report"));
+    assert_eq!(w.lines().count(), r.lines().count());
+    assert_ne!(w, r, "the window scenario ran the report model");
+    let replay = bin()
+        .arg("replay")
+        .arg(out.join("window"))
+        .output()
+        .unwrap();
+    let t = String::from_utf8_lossy(&replay.stdout);
+    assert!(t.contains("identical: 3000 ticks"), "{t}");
+}
