@@ -1,11 +1,6 @@
 //! The tick allocates nothing, with the recording ring attached: a counting global
-//! allocator (its own test binary, so no other test shares it) counts allocations
+//! allocator (its own test binary, so no other test shares it) counts allocator calls
 //! made on the loop thread between the end of tick 10 and the end of the run.
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::path::Path;
-use std::sync::atomic::AtomicBool;
 
 use collector_hil::can::{Bus, InProcessBus, VEHICLE_MOTION, encode_message};
 use collector_hil::config::Config;
@@ -13,42 +8,11 @@ use collector_hil::controller::SkyhookController;
 use collector_hil::hil::plant::Plant;
 use collector_hil::hil::ring::{self, Record, RecordSink};
 use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
 
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<u64> = const { Cell::new(0) };
-}
-
-struct Counting;
-
-// SAFETY: forwards to the system allocator; only counts (thread-local, no allocation).
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let _ = ARMED.try_with(|a| {
-            if a.get() {
-                COUNT.with(|c| c.set(c.get() + 1));
-            }
-        });
-        // SAFETY: same layout contract as the caller's.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: `p` came from `System.alloc` with `l`.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        let _ = ARMED.try_with(|a| {
-            if a.get() {
-                COUNT.with(|c| c.set(c.get() + 1));
-            }
-        });
-        // SAFETY: as for `GlobalAlloc::realloc`.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static ALLOC: Counting = Counting;
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
 
 /// The controller on the other end, stepped after each tick; it arms the counter after
 /// tick 10 (the allocations of the loop's set-up are behind it). Its own work is
@@ -63,7 +27,7 @@ struct Bench {
 
 impl TickHook for Bench {
     fn after_tick(&mut self, tick: u64, _: &Timing) {
-        ARMED.with(|a| a.set(false));
+        counting_alloc::watch(false);
         while let Ok(Some(f)) = self.bus.try_recv() {
             self.controller.on_frame(&self.ids, &f);
         }
@@ -73,7 +37,7 @@ impl TickHook for Bench {
             let f = encode_message(&VEHICLE_MOTION, self.ids.vehicle_motion, &[z, 0.0, 0.0]).0;
             self.bus.send(&f).unwrap();
         }
-        ARMED.with(|a| a.set(tick >= 10));
+        counting_alloc::watch(tick >= 10);
     }
 }
 
@@ -107,11 +71,7 @@ fn the_window_models_tick_allocates_nothing() {
 }
 
 fn ticks_allocate_nothing(overrides: &[&str]) {
-    // The counter counts: one armed allocation is seen.
-    ARMED.with(|a| a.set(true));
-    drop(std::hint::black_box(Vec::<u8>::with_capacity(16)));
-    ARMED.with(|a| a.set(false));
-    assert_eq!(COUNT.with(|c| c.replace(0)), 1);
+    counting_alloc::self_check();
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/closed-loop-demo.toml");
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let cfg = Config::load_with_overrides(&path, &o).unwrap_or_else(|e| panic!("{e}"));
@@ -149,8 +109,8 @@ fn ticks_allocate_nothing(overrides: &[&str]) {
         None,
     )
     .unwrap();
-    ARMED.with(|a| a.set(false));
-    let allocations = COUNT.with(|c| c.get());
+    counting_alloc::watch(false);
+    let allocations = counting_alloc::take_count();
     let dropped = tx.dropped();
     drop(tx);
     let records = consumer.join().unwrap();
