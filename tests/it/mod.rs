@@ -25,6 +25,7 @@ mod soak;
 mod span_and_order;
 mod sweep_resonances;
 mod vcan;
+mod vcan_rail;
 mod vcan_reliability;
 
 use std::path::Path;
