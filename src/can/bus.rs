@@ -53,6 +53,9 @@ pub struct BusStats {
     /// Frames the kernel dropped because the socket's receive queue was full
     /// (the counter `SO_RXQ_OVFL` reports; read every few hundred ticks).
     pub kernel_drops: u64,
+    /// Frames already queued when the kernel receive filter was set (they may carry ids
+    /// the filter refuses): discarded unread.
+    pub before_filter: u64,
 }
 
 /// A CAN bus as the real-time loop sees it: non-blocking send and receive.

@@ -103,6 +103,26 @@ impl SocketCanBus {
         Ok(())
     }
 
+    /// Drop what the socket received between opening and the filter (counted): the
+    /// filter applies to frames arriving after it, not to those already queued.
+    fn discard_queued(&mut self) -> Result<(), BusError> {
+        use socketcan::Socket as _;
+        if self.filter.is_none() {
+            return Ok(());
+        }
+        loop {
+            let read = match &self.socket {
+                Socket::Classical(s) => s.read_frame().map(|_| ()),
+                Socket::Fd(s) => s.read_frame().map(|_| ()),
+            };
+            match read {
+                Ok(()) => self.stats.before_filter += 1,
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return Ok(()),
+                Err(source) => return Err(self.io_error(source)),
+            }
+        }
+    }
+
     fn raw_fd(&self) -> std::os::fd::RawFd {
         use std::os::fd::AsRawFd;
         match &self.socket {
@@ -226,7 +246,8 @@ impl Bus for SocketCanBus {
         let n = ids.len().min(MAX_FILTER_IDS);
         f[..n].copy_from_slice(&ids[..n]);
         self.filter = Some((f, n));
-        self.apply_filter().map_err(|e| self.io_error(e))
+        self.apply_filter().map_err(|e| self.io_error(e))?;
+        self.discard_queued()
     }
 
     fn reopen(&mut self) -> Result<(), BusError> {
@@ -235,7 +256,8 @@ impl Bus for SocketCanBus {
         let fresh = SocketCanBus::open_with(&self.interface, self.fd)?;
         self.socket = fresh.socket;
         self.drops_base = self.stats.kernel_drops;
-        self.apply_filter().map_err(|e| self.io_error(e))
+        self.apply_filter().map_err(|e| self.io_error(e))?;
+        self.discard_queued()
     }
 
     fn describe(&self) -> String {

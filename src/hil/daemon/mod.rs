@@ -128,12 +128,13 @@ fn controller_filter(ids: &crate::can::Ids) -> [u16; 3] {
 /// printed, extended and RTR frames not counted at all).
 pub fn frames_summary(c: &Counters, t: &Timing) -> String {
     let b = &t.bus;
-    let total = t.rx_frames + b.extended + b.remote + b.error_frames;
+    let total = t.rx_frames + b.extended + b.remote + b.error_frames + b.before_filter;
     let valid = c.commands_received - c.rejected_commands();
     format!(
         "frames received: {total} = {valid} valid DamperCommand + {} rejected DamperCommand \
          (counter {}, range {}, not finite {}, length {}) + {} SpeedCommand + {} rejected SpeedCommand \
-         + {} VehicleMotion + {} rejected VehicleMotion + {} unknown id + {} extended id + {} remote (RTR) + {} error frames; \
+         + {} VehicleMotion + {} rejected VehicleMotion + {} unknown id + {} extended id + {} remote (RTR) + {} error frames \
+         + {} queued before the kernel filter (discarded); \
          {} dropped by the kernel (receive queue full)",
         c.rejected_commands(),
         c.rejected_counter,
@@ -148,6 +149,7 @@ pub fn frames_summary(c: &Counters, t: &Timing) -> String {
         b.extended,
         b.remote,
         b.error_frames,
+        b.before_filter,
         b.kernel_drops
     )
 }
@@ -208,15 +210,17 @@ mod tests {
         t.bus.remote = 8;
         t.bus.error_frames = 9;
         t.bus.kernel_drops = 11;
+        t.bus.before_filter = 12;
         let s = frames_summary(&c, &t);
         assert!(
-            s.starts_with("frames received: 47 = 5 valid DamperCommand + 5 rejected"),
+            s.starts_with("frames received: 59 = 5 valid DamperCommand + 5 rejected"),
             "{s}"
         );
         for part in [
             "(counter 2, range 1, not finite 1, length 1)",
             "+ 4 SpeedCommand + 3 rejected SpeedCommand",
             "+ 6 unknown id + 7 extended id + 8 remote (RTR) + 9 error frames",
+            "+ 12 queued before the kernel filter (discarded)",
             "11 dropped by the kernel",
         ] {
             assert!(s.contains(part), "{part} not in {s}");
