@@ -93,8 +93,19 @@ pub struct Config {
     pub hil: HilParams,
     /// `[rail_model]`: `None` is the report model (the default); `Some` the window model
     /// of issue 11 with its irregularity and heave (docs/continuous-rail.md).
-    #[serde(skip)]
+    #[serde(serialize_with = "describe_rail_model")]
     pub rail_model: Option<crate::model::rail::RailSetup>,
+}
+
+/// The rail model in the resolved config (recordings hash it): its one-line description.
+fn describe_rail_model<S: serde::Serializer>(
+    r: &Option<crate::model::rail::RailSetup>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    match r {
+        None => s.serialize_str("report"),
+        Some(r) => s.serialize_str(&r.describe()),
+    }
 }
 
 /// `1000000 bit/s`, or `CAN FD 1000000/2000000 bit/s`.

@@ -216,14 +216,16 @@ pub(super) fn validate_rail_model(
             return Err(ctx.err(
                 key,
                 "true",
-                "heave comes from a profile file (heave_profile) or from VehicleMotion frames                  on the bus, not both",
+                "heave comes from a profile file (heave_profile) or from VehicleMotion frames \
+                 on the bus, not both",
             ));
         }
         if no_path {
             return Err(ctx.err(
                 key,
                 "true",
-                "heave has no path into the model: set rail_model.suspension_stiffness                  or collector.vehicle_damping",
+                "heave has no path into the model: set rail_model.suspension_stiffness \
+                 or collector.vehicle_damping",
             ));
         }
     }

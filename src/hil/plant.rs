@@ -145,6 +145,9 @@ pub struct Counters {
     pub vehicle_motion: u64,
     /// `VehicleMotion` frames refused (length, range).
     pub vehicle_motion_rejected: u64,
+    /// Times the heave from the bus went stale (no valid `VehicleMotion` for the watchdog
+    /// time): its velocity is then taken as 0 and its displacement held.
+    pub vehicle_motion_stale: u64,
     /// Frames with ids the plant does not read.
     pub unknown_frames: u64,
     /// The bus is down (the loop reopens it; the plant runs passive).
@@ -269,6 +272,10 @@ pub struct Plant<const N: usize> {
     stepping: u64,
     /// Heave from the last valid `VehicleMotion` frame (held when stale).
     bus_heave: VehicleHeave,
+    /// Tick (plus skipped ticks) of the last valid `VehicleMotion` frame.
+    last_heave_tick: Option<u64>,
+    /// The bus heave is stale (velocity zeroed until the next valid frame).
+    heave_stale: bool,
 }
 
 impl<const N: usize> Plant<N> {
@@ -310,6 +317,8 @@ impl<const N: usize> Plant<N> {
             faults,
             stepping: 0,
             bus_heave: VehicleHeave::default(),
+            last_heave_tick: None,
+            heave_stale: false,
         }
     }
 
@@ -321,7 +330,16 @@ impl<const N: usize> Plant<N> {
         params: PlantParams,
         rail: &RailSetup,
     ) -> Result<Plant<N>, RailError> {
-        let profiles = rail.irregularity.profiles(model.span, PLANT_TRACK_LENGTH)?;
+        let profiles = rail
+            .irregularity
+            .profiles(model.span, PLANT_TRACK_LENGTH)
+            .map_err(|e| match e {
+                RailError::Irregularity(m) => RailError::Irregularity(format!(
+                    "the plant generates {PLANT_TRACK_LENGTH} m of rail profile \
+                     (rail_model.irregularity.spacing sets its sample count): {m}"
+                )),
+                e => e,
+            })?;
         let window = WindowModel::new(model.clone(), rail.window.clone(), integration, profiles)?;
         let mut plant = Plant::new(model, integration, params);
         plant.model = RailModel::Window {
@@ -452,6 +470,8 @@ impl<const N: usize> Plant<N> {
             }
             self.counters.vehicle_motion += 1;
             self.bus_heave = VehicleHeave { disp, vel };
+            self.last_heave_tick = Some(self.tick + self.skipped);
+            self.heave_stale = false;
         } else {
             self.counters.unknown_frames += 1;
         }
@@ -582,6 +602,16 @@ impl<const N: usize> Plant<N> {
             RailModel::Report(m) => m.step(&inputs),
             RailModel::Window { model, setup } => {
                 let heave = if setup.heave_from_bus {
+                    // As the command watchdog: a bench that stopped sending must not
+                    // keep pushing the collector at its last heave velocity.
+                    let fresh = self.last_heave_tick.is_some_and(|t| {
+                        now.saturating_sub(t) <= self.params.watchdog_ticks as u64
+                    });
+                    if !fresh && !self.heave_stale {
+                        self.heave_stale = true;
+                        self.bus_heave.vel = 0.0;
+                        self.counters.vehicle_motion_stale += self.last_heave_tick.is_some() as u64;
+                    }
                     self.bus_heave
                 } else {
                     let t = self.tick as f64 * self.dt;

@@ -180,7 +180,7 @@ pub enum ReplayError {
         problem: String,
     },
     /// The window model of the config could not be built.
-    #[error("[rail_model]: {0}")]
+    #[error("[rail_model]")]
     Rail(#[from] crate::model::rail::RailError),
 }
 

@@ -227,10 +227,10 @@ pub enum RunError {
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
     /// The scenario's fault timeline does not fit the plant.
-    #[error("fault timeline: {0}")]
+    #[error("fault timeline")]
     Fault(#[from] crate::hil::fault::FaultError),
     /// The window model could not be built (`[rail_model]`).
-    #[error("[rail_model]: {0}")]
+    #[error("[rail_model]")]
     Rail(#[from] crate::model::rail::RailError),
 }
 

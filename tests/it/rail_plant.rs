@@ -188,29 +188,40 @@ fn a_rail_defect_fault_acts_on_the_window_and_sag_faults_are_refused_by_name() {
     let rate = window.hil.plant.rate_hz;
     let timeline =
         |spec: &str| FaultTimeline::new(vec![TimedFault::parse(spec).unwrap()], rate).unwrap();
-    let mut clean: Plant<1> = window.setup().plant().unwrap();
-    let mut faulted: Plant<1> = window.setup().plant().unwrap();
-    faulted
-        .set_faults(timeline(
-            "rail-defect span=1 position=1m shape=step height=5mm",
-        ))
-        .unwrap_or_else(|e| panic!("{e}"));
-    // 52.5 mph crosses the 3.81 m span in 0.16 s: span 1 at 0.16–0.32 s.
-    let (mut before, mut during) = (0.0f64, 0.0f64);
-    for t in 0..400u64 {
-        clean.tick();
-        faulted.tick();
-        let d =
-            (clean.outputs().brush_pressure[UPPER] - faulted.outputs().brush_pressure[UPPER]).abs();
-        if t < 150 {
-            before = before.max(d);
-        } else {
-            during = during.max(d);
+    // The first tick whose upper brush force the fault changes, on `c`'s plant.
+    let first_change = |c: &Config| {
+        let mut clean: Plant<1> = c.setup().plant().unwrap();
+        let mut faulted: Plant<1> = c.setup().plant().unwrap();
+        faulted
+            .set_faults(timeline(
+                "rail-defect span=1 position=1m shape=step height=5mm",
+            ))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let mut first = None;
+        let mut largest = 0.0f64;
+        for t in 0..400u64 {
+            clean.tick();
+            faulted.tick();
+            let d = (clean.outputs().brush_pressure[UPPER]
+                - faulted.outputs().brush_pressure[UPPER])
+                .abs();
+            if d > 0.0 {
+                first.get_or_insert(t);
+            }
+            largest = largest.max(d);
         }
-    }
-    println!("brush force change: {before} N before span 1, {during:.1} N on it");
-    assert_eq!(before, 0.0);
-    assert!(during > 10.0, "{during}");
+        (first.expect("the defect changed nothing"), largest)
+    };
+    // 52.5 mph reaches 1 m into span 1 (4.81 m) at 0.205 s: the step of tick 204.
+    let (w_first, w_largest) = first_change(&window);
+    let (r_first, _) = first_change(&cfg(&[]));
+    println!("defect first felt at tick {w_first} (report model {r_first}), {w_largest:.1} N");
+    assert_eq!(
+        w_first, r_first,
+        "window and report model place the defect apart"
+    );
+    assert!((203..=206).contains(&w_first), "{w_first}");
+    assert!(w_largest > 10.0, "{w_largest}");
     let mut p: Plant<1> = window.setup().plant().unwrap();
     let e = p
         .set_faults(timeline("rail-sag from_span=0 to_span=3 factor=1.5"))
@@ -365,4 +376,89 @@ fn a_scenario_runs_on_the_window_model_and_its_folder_replays_identical() {
         .unwrap();
     let t = String::from_utf8_lossy(&replay.stdout);
     assert!(t.contains("identical: 3000 ticks"), "{t}");
+}
+
+#[test]
+fn the_kernel_filter_lets_vehicle_motion_through_only_when_the_plant_reads_it() {
+    use collector_hil::hil::daemon::plant_filter;
+    let ids = cfg(&[]).hil.plant.ids;
+    let (d, s, v) = (ids.damper_command, ids.speed_command, ids.vehicle_motion);
+    assert_eq!(plant_filter(&cfg(&[]).setup()), vec![d, s]);
+    assert_eq!(plant_filter(&window_cfg(&[]).setup()), vec![d, s]);
+    let bus_heave = window_cfg(&[
+        "rail_model.suspension_stiffness=\"40 lbf/in\"",
+        "rail_model.heave_from_bus=true",
+    ]);
+    assert_eq!(plant_filter(&bus_heave.setup()), vec![d, s, v]);
+}
+
+#[test]
+fn heave_velocity_from_the_bus_enters_the_vehicle_damper_and_goes_to_zero_when_stale() {
+    use collector_hil::model::rail::{VehicleHeave, WindowModel};
+    let c = window_cfg(&[
+        "collector.vehicle_damping=\"20 lbf*s/in\"",
+        "rail_model.heave_from_bus=true",
+    ]);
+    let ids = c.hil.plant.ids;
+    let rail = c.rail_model.clone().unwrap();
+    let mut plant: Plant<1> = c.setup().plant().unwrap();
+    let mut model = WindowModel::new(
+        c.model.clone(),
+        rail.window,
+        c.hil.integration,
+        [None, None],
+    )
+    .unwrap();
+    let watchdog = c.hil.plant.watchdog_ticks as u64;
+    let (sent, ticks) = (500u64, 700u64);
+    let mut moved = 0.0f64;
+    for t in 0..ticks {
+        if t < sent {
+            plant.on_frame(&vehicle_motion(ids.vehicle_motion, 0.002, 0.05, t as u8));
+        }
+        plant.tick();
+        // The last frame came before tick `sent - 1`; past the watchdog the velocity is 0.
+        let vel = if t <= sent - 1 + watchdog { 0.05 } else { 0.0 };
+        model.step(&plant.applied(), VehicleHeave { disp: 0.002, vel });
+        assert_eq!(
+            plant.outputs().collector_disp,
+            model.outputs().lead.collector_disp,
+            "tick {t}"
+        );
+        moved =
+            moved.max((model.outputs().lead.collector_disp - plant.outputs().collector_disp).abs());
+    }
+    assert_eq!(moved, 0.0);
+    assert_eq!(plant.counters().vehicle_motion, sent);
+    assert_eq!(plant.counters().vehicle_motion_stale, 1);
+    // The velocity did act: without it the collector ends elsewhere.
+    let mut still = WindowModel::new(
+        c.model.clone(),
+        c.rail_model.clone().unwrap().window,
+        c.hil.integration,
+        [None, None],
+    )
+    .unwrap();
+    let mut fresh: Plant<1> = c.setup().plant().unwrap();
+    for _ in 0..sent {
+        fresh.tick();
+        still.step(
+            &fresh.applied(),
+            VehicleHeave {
+                disp: 0.002,
+                vel: 0.0,
+            },
+        );
+    }
+    let mut again: Plant<1> = c.setup().plant().unwrap();
+    for t in 0..sent {
+        again.on_frame(&vehicle_motion(ids.vehicle_motion, 0.002, 0.05, t as u8));
+        again.tick();
+    }
+    let d = (again.outputs().collector_disp - still.outputs().lead.collector_disp).abs();
+    println!(
+        "heave velocity 50 mm/s moved the collector {:.4} mm",
+        d * 1e3
+    );
+    assert!(d > 1e-6, "{d}");
 }

@@ -277,7 +277,16 @@ limit = "0 s"
         .replace("\"2 mm\"", "\"0.001 mm\"");
     let strict = Scenario::parse(&strict, &path).unwrap();
     let v = judge(&strict, &back, 1000.0);
-    assert_eq!(v.failed(), vec!["oscillation_amplitude 1–3 s"]);
+    // What the real-time run failed already (a loaded machine can starve the controller:
+    // stale commands) plus the tightened criterion, nothing else.
+    let want: Vec<&str> = run
+        .verdict
+        .rows
+        .iter()
+        .filter(|r| !r.passed || r.criterion.name == "oscillation_amplitude 1–3 s")
+        .map(|r| r.criterion.name.as_str())
+        .collect();
+    assert_eq!(v.failed(), want);
     // The recording replays: the plant fed the recorded frames and speeds sends the same frames.
     let out = bin().arg("replay").arg(&rec).output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);

@@ -44,10 +44,10 @@ pub enum DaemonError {
         source: std::io::Error,
     },
     /// The window model could not be built (`[rail_model]`).
-    #[error("[rail_model]: {0}")]
+    #[error("[rail_model]")]
     Rail(#[from] crate::model::rail::RailError),
     /// The signal handler could not be installed.
-    #[error("installing the SIGINT/SIGTERM handler: {0}")]
+    #[error("installing the SIGINT/SIGTERM handler")]
     Signal(#[from] ctrlc::Error),
     /// The recording could not be written.
     #[error(transparent)]
@@ -62,7 +62,7 @@ pub enum DaemonError {
     #[error(transparent)]
     Web(#[from] live::web::WebError),
     /// A fault of the timeline does not fit the model.
-    #[error("fault timeline: {0}")]
+    #[error("fault timeline")]
     Fault(#[from] crate::hil::fault::FaultError),
 }
 
@@ -110,7 +110,7 @@ impl TickHook for ProgressHook {
 }
 
 /// The standard ids the plant reads: the kernel filter lets only these through.
-fn plant_filter(setup: &Setup) -> Vec<u16> {
+pub fn plant_filter(setup: &Setup) -> Vec<u16> {
     let ids = &setup.hil.plant.ids;
     let mut read = vec![ids.damper_command, ids.speed_command];
     if setup.reads_vehicle_motion() {
@@ -202,10 +202,12 @@ mod tests {
             speed_commands: 4,
             speed_rejected: 3,
             unknown_frames: 6,
+            vehicle_motion: 13,
+            vehicle_motion_rejected: 14,
             ..Counters::default()
         };
         let mut t = Timing::new();
-        t.rx_frames = 10 + 4 + 3 + 6;
+        t.rx_frames = 10 + 4 + 3 + 6 + 13 + 14;
         t.bus.extended = 7;
         t.bus.remote = 8;
         t.bus.error_frames = 9;
@@ -213,12 +215,13 @@ mod tests {
         t.bus.before_filter = 12;
         let s = frames_summary(&c, &t);
         assert!(
-            s.starts_with("frames received: 59 = 5 valid DamperCommand + 5 rejected"),
+            s.starts_with("frames received: 86 = 5 valid DamperCommand + 5 rejected"),
             "{s}"
         );
         for part in [
             "(counter 2, range 1, not finite 1, length 1)",
             "+ 4 SpeedCommand + 3 rejected SpeedCommand",
+            "+ 13 VehicleMotion + 14 rejected VehicleMotion",
             "+ 6 unknown id + 7 extended id + 8 remote (RTR) + 9 error frames",
             "+ 12 queued before the kernel filter (discarded)",
             "11 dropped by the kernel",

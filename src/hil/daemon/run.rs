@@ -537,6 +537,12 @@ pub(super) fn run_n<const N: usize>(
         "commands: {} watchdog fallbacks, {} actuator saturations, {} output saturations",
         c.watchdog_fallbacks, c.actuator_saturations, c.encode_saturations
     );
+    if plant.reads_vehicle_motion() {
+        println!(
+            "heave: {} VehicleMotion frames taken, {} times stale (velocity set to 0, displacement held)",
+            c.vehicle_motion, c.vehicle_motion_stale
+        );
+    }
     let f = plant.fault_counters();
     println!(
         "faults: {} started, {} frames dropped, {} delayed frames discarded, {} received frames discarded, {} falsified signals saturated",

@@ -122,7 +122,7 @@ pub fn apply<const N: usize>(plant: &mut Plant<N>, action: Action) -> Outcome {
 /// Plant messages counted per message, in this order.
 pub const TX_MESSAGES: [&str; 4] = ["PlantForces", "PlantMotion", "PlantRails", "PlantStatus"];
 /// Received frames counted per kind, in this order.
-pub const RX_KINDS: [&str; 3] = ["DamperCommand", "SpeedCommand", "other"];
+pub const RX_KINDS: [&str; 4] = ["DamperCommand", "SpeedCommand", "VehicleMotion", "other"];
 
 /// Counters and state the loop publishes once per tick (atomics: readers never lock).
 #[derive(Debug, Default)]
@@ -138,7 +138,7 @@ pub struct LiveStats {
     /// Frames the bus would not take, per plant message.
     pub tx_dropped: [AtomicU64; 4],
     /// Frames received per kind ([`RX_KINDS`]).
-    pub rx: [AtomicU64; 3],
+    pub rx: [AtomicU64; 4],
     /// `DamperCommand` frames received.
     pub commands_received: AtomicU64,
     /// Rejected commands: length, counter, range, not finite.
@@ -153,6 +153,8 @@ pub struct LiveStats {
     pub contact_lost_ticks: AtomicU64,
     /// `SpeedCommand` frames refused.
     pub speed_rejected: AtomicU64,
+    /// `VehicleMotion` frames refused.
+    pub vehicle_motion_rejected: AtomicU64,
     /// Commands stale: 1 while the plant runs passive for want of commands.
     pub command_stale: AtomicU64,
     /// Overrun policy tripped: 1 in the fault state.
@@ -192,8 +194,8 @@ pub struct LoopLink {
     stats: Arc<LiveStats>,
     tx: [u64; 4],
     tx_dropped: [u64; 4],
-    rx: [u64; 3],
-    ids: [u16; 6],
+    rx: [u64; 4],
+    ids: [u16; 7],
 }
 
 /// The non-real-time end of the rings (wrapped by `Live`, one request in flight at a time).
@@ -229,7 +231,7 @@ pub fn link(ids: &crate::can::Ids) -> (LoopLink, LinkClient, Arc<LiveStats>) {
             stats: stats.clone(),
             tx: [0; 4],
             tx_dropped: [0; 4],
-            rx: [0; 3],
+            rx: [0; 4],
             ids: [
                 ids.plant_forces,
                 ids.plant_motion,
@@ -237,6 +239,7 @@ pub fn link(ids: &crate::can::Ids) -> (LoopLink, LinkClient, Arc<LiveStats>) {
                 ids.plant_status,
                 ids.damper_command,
                 ids.speed_command,
+                ids.vehicle_motion,
             ],
         },
         LinkClient {
@@ -272,8 +275,10 @@ impl LoopLink {
             0
         } else if id == self.ids[5] {
             1
-        } else {
+        } else if id == self.ids[6] {
             2
+        } else {
+            3
         };
         self.rx[k] += 1;
     }
@@ -308,7 +313,7 @@ impl LoopLink {
             s.tx[k].store(self.tx[k], r);
             s.tx_dropped[k].store(self.tx_dropped[k], r);
         }
-        for k in 0..3 {
+        for k in 0..4 {
             s.rx[k].store(self.rx[k], r);
         }
         s.commands_received.store(c.commands_received, r);
@@ -321,6 +326,8 @@ impl LoopLink {
         s.encode_saturations.store(c.encode_saturations, r);
         s.contact_lost_ticks.store(c.contact_lost_ticks, r);
         s.speed_rejected.store(c.speed_rejected, r);
+        s.vehicle_motion_rejected
+            .store(c.vehicle_motion_rejected, r);
         s.command_stale.store(plant.command_stale() as u64, r);
         s.overrun_fault.store(overrun_fault as u64, r);
         s.speed_bits.store(plant.applied().speed.to_bits(), r);

@@ -166,6 +166,12 @@ impl Collector for LiveCollector {
             "SpeedCommand frames refused",
             s.speed_rejected.load(r),
         )?;
+        counter(
+            &mut e,
+            "vehicle_motion_rejected",
+            "VehicleMotion frames refused",
+            s.vehicle_motion_rejected.load(r),
+        )?;
         let rate = live.info().rate_hz;
         gauge(
             &mut e,

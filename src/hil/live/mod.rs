@@ -765,6 +765,7 @@ impl Live {
             "actuator_saturations": s.actuator_saturations.load(r),
             "encode_saturations": s.encode_saturations.load(r),
             "speed_rejected": s.speed_rejected.load(r),
+            "vehicle_motion_rejected": s.vehicle_motion_rejected.load(r),
             "fault_frames_dropped": s.fault_tx_dropped.load(r),
             "fault_frames_discarded": s.fault_rx_dropped.load(r),
             "fault_starts": s.fault_starts.load(r),

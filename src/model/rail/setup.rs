@@ -273,26 +273,41 @@ impl RailSetup {
             w.spans_behind,
             w.spans_ahead
         );
+        if w.support == super::SupportKind::Continuous {
+            s += &format!(", {} elements per span", w.elements_per_span);
+        }
         if let Some(k) = w.joint_every {
             s += &format!(", a joint every {k} supports");
         }
         if let Some(d) = w.second_collector {
             s += &format!(", second collector {d:.3} m behind");
         }
+        if w.suspension_stiffness > 0.0 {
+            s += &format!(", suspension {:.1} N/m", w.suspension_stiffness);
+        }
         s += match (&self.heave, self.heave_from_bus) {
             (_, true) => ", heave from VehicleMotion frames",
             (Some(_), _) => ", heave from a profile",
             (None, _) => "",
         };
-        s += match (
-            &self.irregularity.track,
-            self.irregularity.support_sigma > 0.0,
-        ) {
-            (TrackSource::Smooth, false) => "",
-            (TrackSource::Smooth, true) => ", support-height scatter",
-            (TrackSource::Measured(_), _) => ", measured irregularity",
-            (TrackSource::Random { .. }, _) => ", random irregularity",
-        };
+        let i = &self.irregularity;
+        match &i.track {
+            TrackSource::Smooth => {}
+            TrackSource::Measured(_) => s += ", measured irregularity",
+            TrackSource::Random { psd, band, dx } => {
+                s += &format!(
+                    ", random irregularity {psd:?} {}–{} m at {dx} m, seed {}, correlation {}",
+                    band.min_wavelength, band.max_wavelength, i.seed, i.correlation
+                )
+            }
+        }
+        if i.support_sigma > 0.0 {
+            s += &format!(
+                ", support scatter σ {} mm (seed {})",
+                i.support_sigma * 1e3,
+                i.seed
+            );
+        }
         s
     }
 

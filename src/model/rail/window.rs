@@ -630,7 +630,7 @@ impl WindowModel {
             e += 0.5 * self.window.suspension_stiffness * (yc - self.y_eq).powi(2);
             let x = self.window_x(k, 0.0);
             for i in 0..2 {
-                let r = self.profile(i, self.global_x(k, 0.0)).0;
+                let r = self.profile(i, k, 0.0).0;
                 let d = yc - self.rail_deflection(i, x) - r;
                 e += 0.5 * p.brushes[i].spring_rate * d * d;
             }
@@ -657,18 +657,27 @@ impl WindowModel {
         self.span_index[k] as f64 * self.params.span + self.span_pos[k] + dx
     }
 
+    /// Rail `i`'s surface height and slope under collector `k` moved on by `dx`: the
+    /// irregularity at its track position, and a defect found by the collector's own span
+    /// index and position in it (as the report model does, so a stage on a support cannot
+    /// fall into the neighbouring span by rounding).
     #[inline(always)]
-    fn profile(&self, i: usize, x: f64) -> (f64, f64) {
+    fn profile(&self, i: usize, k: usize, dx: f64) -> (f64, f64) {
         let (mut h, mut s) = match &self.profiles[i] {
-            Some(p) => p.at(x),
+            Some(p) => p.at(self.global_x(k, dx)),
             None => (0.0, 0.0),
         };
         if let Some(d) = &self.defect
             && d.rails[i]
         {
             let l = self.params.span;
-            let span = (x / l).floor();
-            let (dh, ds) = d.profile(span as i64, x - span * l, l);
+            let (mut span, mut pos) = (self.span_index[k], self.span_pos[k] + dx);
+            // A trailing collector may sit past its span's end between its own events.
+            if pos > l {
+                pos -= l;
+                span += 1;
+            }
+            let (dh, ds) = d.profile(span, pos, l);
             h += dh;
             s += ds;
         }
@@ -977,7 +986,7 @@ impl WindowModel {
                     }
                     v_under += v * d;
                 }
-                let (r, dr) = self.profile(i, self.global_x(k, dx));
+                let (r, dr) = self.profile(i, k, dx);
                 let (yc, vc) = (y[2 * k], y[2 * k + 1]);
                 let c_brush = match (k, inputs.brush_damping) {
                     (0, Some(c)) => c,
