@@ -23,6 +23,7 @@ mod signals;
 mod soak;
 mod span_and_order;
 mod sweep_resonances;
+mod systemd_watchdog;
 mod vcan;
 mod vcan_reliability;
 
