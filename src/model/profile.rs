@@ -19,8 +19,10 @@ pub struct SpeedProfile {
 fn column_unit(name: &str) -> Option<String> {
     let name = name.trim();
     if let Some(open) = name.find(['(', '[']) {
-        let close = name.rfind([')', ']'])?;
-        return Some(name[open + 1..close].trim().to_string());
+        // The closing bracket after the opening one (`)(` has none: no unit).
+        let inner = &name[open + 1..];
+        let close = inner.rfind([')', ']'])?;
+        return Some(inner[..close].trim().to_string());
     }
     let (_, unit) = name.split_once('_')?;
     Some(match unit {
@@ -212,6 +214,16 @@ mod tests {
         assert!((p.speed_at(25.0) - 100.0 * MPH).abs() < 1e-12);
         let q = SpeedProfile::parse("time (ms), speed (km/h)\n0, 36\n1000, 72\n").unwrap();
         assert!((q.speed_at(0.5) - 15.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_closing_bracket_before_the_opening_one_is_no_unit_not_a_panic() {
+        // Found by the fuzz harness (tests/it/fuzz_inputs.rs), shrunk to this header;
+        // slicing `name[open + 1..close]` with close < open panicked.
+        assert_eq!(column_unit(")("), None);
+        assert_eq!(column_unit("speed )km/h("), None);
+        assert_eq!(column_unit("speed (km/h)"), Some("km/h".into()));
+        assert!(SpeedProfile::parse(")(,\n").is_err());
     }
 
     #[test]

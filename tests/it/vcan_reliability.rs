@@ -240,6 +240,28 @@ fn vcan_link_down_up_and_delete_recreate_resume_without_restart() {
     assert!(text.ends_with('\n'));
 }
 
+/// Telemetry lines so far and the plant tick of the last whole line (skipped ticks
+/// advance the tick number, executed ticks add a line).
+fn telemetry_position(path: &Path) -> (usize, u64) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let whole = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
+    let tick = whole
+        .lines()
+        .last()
+        .and_then(|l| l.split(',').next()?.parse().ok())
+        .unwrap_or(0);
+    (whole.lines().count(), tick)
+}
+
+/// Seconds of the command-id flood: `COLLECTOR_HIL_FLOOD_S` (3 in CI; 60 by hand for the
+/// matrix's minute, `COLLECTOR_HIL_FLOOD_S=60 VCAN_FILTER=vcan_floods scripts/vcan-test`).
+fn flood_seconds() -> u64 {
+    std::env::var("COLLECTOR_HIL_FLOOD_S")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3)
+}
+
 #[test]
 #[ignore = "needs vcan0 and can-utils: run scripts/vcan-test"]
 fn vcan_floods_are_filtered_or_counted_memory_stays_flat_and_the_run_goes_on() {
@@ -249,26 +271,67 @@ fn vcan_floods_are_filtered_or_counted_memory_stays_flat_and_the_run_goes_on() {
     let ctl = controller();
     wait_lines(&csv, 200, &mut run);
     let rss_before = vm_rss_kib(run.pid());
-    // Foreign ids as fast as the kernel takes them, then the command id at ten times the
-    // plant's rate (1 ms gap at 100 Hz) with random payloads, each for a bounded count.
+    // Foreign ids as fast as the kernel takes them, a bounded count.
     sh(&format!("cangen {IFACE} -g 0 -I 7FF -L 8 -n 50000"));
-    sh(&format!("cangen {IFACE} -g 1 -I 200 -L 8 -D r -n 3000"));
-    let before = lines(&csv);
-    wait_lines(&csv, before + 100, &mut run);
+    // Then the command id at ten times the plant's rate (1 ms gap at 100 Hz) with random
+    // payloads, beside the controller's own commands, for the flood's duration.
+    let secs = flood_seconds();
+    let (lines0, tick0) = telemetry_position(&csv);
+    let t0 = Instant::now();
+    let mut flood = Proc::spawn(
+        Command::new("cangen").args([IFACE, "-g", "1", "-i", "-I", "200", "-L", "8", "-D", "r"]),
+    );
+    let mut rss = vec![vm_rss_kib(run.pid())];
+    while t0.elapsed() < Duration::from_secs(secs) {
+        std::thread::sleep(Duration::from_secs(1));
+        assert!(run.alive(), "the plant exited during the flood");
+        rss.push(vm_rss_kib(run.pid()));
+    }
+    // The flood lasted the whole window.
+    assert!(flood.alive(), "cangen stopped before the end of the flood");
+    let (lines1, tick1) = telemetry_position(&csv);
+    let wall = t0.elapsed().as_secs_f64();
+    drop(flood);
+    // The loop ran through the flood and goes on after it.
+    assert!(lines1 > lines0, "no tick executed during the flood");
+    wait_lines(&csv, lines1 + 100, &mut run);
     let rss_after = vm_rss_kib(run.pid());
+    rss.push(rss_after);
     let (code, out, err) = run.stop();
     assert_eq!(code, Some(0), "{out}\n{err}");
-    drop(ctl);
+    let (ccode, cout, cerr) = ctl.stop();
+    assert_eq!(ccode, Some(0), "{cout}\n{cerr}");
     // The kernel filter: not one foreign frame reached the plant.
     assert_eq!(count_before(&out, "unknown id"), 0, "{out}");
     // The command-id flood was received and rejected by reason (counter/range/...), and
     // what the queue could not hold was counted by the kernel.
-    assert!(count_before(&out, "rejected DamperCommand") > 100, "{out}");
+    let rejected = count_before(&out, "rejected DamperCommand");
+    assert!(rejected > 100, "{out}");
+    let commands = count_before(&out, "valid DamperCommand") + rejected;
+    let drops = count_before(&out, "dropped by the kernel");
+    let sent = count_before(&cout, "frames sent");
+    // What the plant saw of the flood: DamperCommand frames received or dropped by the
+    // kernel, less the controller's own.
+    let flooded = (commands + drops).saturating_sub(sent);
+    let periods = wall * 100.0;
     eprintln!("flood: {out}");
-    eprintln!("RSS {rss_before} KiB -> {rss_after} KiB");
+    eprintln!(
+        "flood of {wall:.1} s: {flooded} command-id frames ({:.0}/s, {:.1}× the plant's 100 Hz), \
+         {} ticks executed of {periods:.0} periods ({:.3}), {} plant ticks elapsed ({:.3}), \
+         {drops} kernel drops; RSS {rss_before} KiB before, {}..{} KiB during, {rss_after} KiB after",
+        flooded as f64 / wall,
+        flooded as f64 / wall / 100.0,
+        lines1 - lines0,
+        (lines1 - lines0) as f64 / periods,
+        tick1 - tick0,
+        (tick1 - tick0) as f64 / periods,
+        rss.iter().min().unwrap(),
+        rss.iter().max().unwrap(),
+    );
+    let peak = *rss.iter().max().unwrap();
     assert!(
-        rss_after < rss_before + 8 * 1024,
-        "RSS grew from {rss_before} KiB to {rss_after} KiB"
+        peak < rss_before + 8 * 1024,
+        "RSS grew from {rss_before} KiB to {peak} KiB"
     );
 }
 
