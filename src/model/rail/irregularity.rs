@@ -371,8 +371,10 @@ fn points_at(p: &[(f64, f64)], x: f64) -> (f64, f64) {
 fn column_unit(name: &str) -> Option<String> {
     let name = name.trim();
     if let Some(open) = name.find(['(', '[']) {
-        let close = name.rfind([')', ']'])?;
-        return Some(name[open + 1..close].trim().to_string());
+        // The closing bracket after the opening one (`)(` has none: no unit).
+        let inner = &name[open + 1..];
+        let close = inner.rfind([')', ']'])?;
+        return Some(inner[..close].trim().to_string());
     }
     let (_, unit) = name.split_once('_')?;
     Some(unit.to_string())
@@ -460,6 +462,14 @@ pub fn parse_measured(text: &str) -> Result<Track, (usize, String)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_closing_bracket_before_the_opening_one_is_no_unit_not_a_panic() {
+        // The speed-profile reader's bug (found by the fuzz harness) in this reader too.
+        assert_eq!(column_unit(")("), None);
+        assert_eq!(column_unit("height (mm)"), Some("mm".into()));
+        assert!(parse_measured(")(,x_m\n0,0\n1,0\n").is_err());
+    }
 
     #[test]
     fn fra_density_in_si_integrates_to_the_same_variance() {
