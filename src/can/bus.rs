@@ -55,6 +55,32 @@ pub struct BusStats {
     pub kernel_drops: u64,
 }
 
+/// A received frame as a bus sorts it: handed to the plant, or counted in [`BusStats`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Received {
+    /// A standard-id data frame (classical or FD): the plant's to judge.
+    Data(Frame),
+    /// An extended-id (29-bit) frame.
+    Extended,
+    /// A remote (RTR) frame.
+    Remote,
+    /// An error frame.
+    Error,
+}
+
+impl BusStats {
+    /// Count `r` if it is not handed on; the frame if it is.
+    pub fn count(&mut self, r: Received) -> Option<Frame> {
+        match r {
+            Received::Data(f) => return Some(f),
+            Received::Extended => self.extended += 1,
+            Received::Remote => self.remote += 1,
+            Received::Error => self.error_frames += 1,
+        }
+        None
+    }
+}
+
 /// A CAN bus as the real-time loop sees it: non-blocking send and receive.
 pub trait Bus: Send {
     /// Queue a frame; `Ok(false)` if the transmit queue is full (dropped, caller counts).

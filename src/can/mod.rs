@@ -13,13 +13,13 @@ mod inprocess;
 mod load;
 mod socketcan;
 
-pub use bus::{Bus, BusError, BusStats};
+pub use bus::{Bus, BusError, BusStats, Received};
 pub use codec::*;
 pub use contract::*;
 pub use frame::Frame;
 pub use inprocess::InProcessBus;
 pub use load::*;
-pub use socketcan::SocketCanBus;
+pub use socketcan::{SocketCanBus, sort_received};
 
 #[cfg(test)]
 mod tests {

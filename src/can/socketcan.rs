@@ -1,6 +1,6 @@
 //! Linux SocketCAN (classical, or CAN FD with bit-rate switching).
 
-use super::bus::{Bus, BusError, BusStats};
+use super::bus::{Bus, BusError, BusStats, Received};
 use super::frame::Frame;
 
 /// Most ids a receive filter holds (the contract's controller-sent messages, with room).
@@ -175,36 +175,18 @@ impl Bus for SocketCanBus {
     }
 
     fn try_recv(&mut self) -> Result<Option<Frame>, BusError> {
-        use socketcan::{CanAnyFrame, CanFrame, EmbeddedFrame, Frame as _, Socket as _};
+        use socketcan::{CanAnyFrame, Socket as _};
         loop {
-            // Remote, error and extended-id frames are not part of the contract: counted
-            // by kind and skipped.
             let read = match &self.socket {
-                Socket::Classical(s) => s.read_frame().map(|f| match f {
-                    CanFrame::Data(f) if !f.is_extended() => {
-                        Ok(Frame::received(f.raw_id(), f.data()))
-                    }
-                    CanFrame::Data(_) => Err(Skipped::Extended),
-                    CanFrame::Remote(_) => Err(Skipped::Remote),
-                    CanFrame::Error(_) => Err(Skipped::Error),
-                }),
-                Socket::Fd(s) => s.read_frame().map(|f| match f {
-                    CanAnyFrame::Normal(f) if !f.is_extended() => {
-                        Ok(Frame::received(f.raw_id(), f.data()))
-                    }
-                    CanAnyFrame::Fd(f) if !f.is_extended() => {
-                        Ok(Frame::received(f.raw_id(), f.data()))
-                    }
-                    CanAnyFrame::Normal(_) | CanAnyFrame::Fd(_) => Err(Skipped::Extended),
-                    CanAnyFrame::Remote(_) => Err(Skipped::Remote),
-                    CanAnyFrame::Error(_) => Err(Skipped::Error),
-                }),
+                Socket::Classical(s) => s.read_frame().map(CanAnyFrame::from),
+                Socket::Fd(s) => s.read_frame(),
             };
             match read {
-                Ok(Ok(frame)) => return Ok(Some(frame)),
-                Ok(Err(Skipped::Extended)) => self.stats.extended += 1,
-                Ok(Err(Skipped::Remote)) => self.stats.remote += 1,
-                Ok(Err(Skipped::Error)) => self.stats.error_frames += 1,
+                Ok(f) => {
+                    if let Some(frame) = self.stats.count(sort_received(&f)) {
+                        return Ok(Some(frame));
+                    }
+                }
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return Ok(None),
                 Err(source) => return Err(self.io_error(source)),
             }
@@ -251,9 +233,21 @@ impl Bus for SocketCanBus {
     }
 }
 
-/// Why a received frame was not handed on.
-enum Skipped {
-    Extended,
-    Remote,
-    Error,
+/// What a frame the kernel handed over is to the plant: remote, error and extended-id
+/// frames are not part of the contract (counted by kind and skipped); a standard data
+/// frame, classical or FD, is kept with its true length and first 8 bytes.
+/// [`SocketCanBus::try_recv`] sorts every frame with this; public for the fuzz harness.
+pub fn sort_received(f: &socketcan::CanAnyFrame) -> Received {
+    use socketcan::{CanAnyFrame, EmbeddedFrame, Frame as _};
+    match f {
+        CanAnyFrame::Normal(f) if !f.is_extended() => {
+            Received::Data(Frame::received(f.raw_id(), f.data()))
+        }
+        CanAnyFrame::Fd(f) if !f.is_extended() => {
+            Received::Data(Frame::received(f.raw_id(), f.data()))
+        }
+        CanAnyFrame::Normal(_) | CanAnyFrame::Fd(_) => Received::Extended,
+        CanAnyFrame::Remote(_) => Received::Remote,
+        CanAnyFrame::Error(_) => Received::Error,
+    }
 }
