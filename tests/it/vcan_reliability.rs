@@ -8,9 +8,11 @@
 use std::io::Read;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use collector_hil::can::{Bus, PLANT_STATUS, SocketCanBus, decode, signal};
+use collector_hil::can::{Bus, Frame, PLANT_STATUS, SocketCanBus, decode, signal};
 
 const IFACE: &str = "vcan0";
 const RATE: &str = "hil.rate=\"100 Hz\"";
@@ -240,19 +242,6 @@ fn vcan_link_down_up_and_delete_recreate_resume_without_restart() {
     assert!(text.ends_with('\n'));
 }
 
-/// Telemetry lines so far and the plant tick of the last whole line (skipped ticks
-/// advance the tick number, executed ticks add a line).
-fn telemetry_position(path: &Path) -> (usize, u64) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let whole = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
-    let tick = whole
-        .lines()
-        .last()
-        .and_then(|l| l.split(',').next()?.parse().ok())
-        .unwrap_or(0);
-    (whole.lines().count(), tick)
-}
-
 /// Seconds of the command-id flood: `COLLECTOR_HIL_FLOOD_S` (3 in CI; 60 by hand for the
 /// matrix's minute, `COLLECTOR_HIL_FLOOD_S=60 VCAN_FILTER=vcan_floods scripts/vcan-test`).
 fn flood_seconds() -> u64 {
@@ -271,27 +260,56 @@ fn vcan_floods_are_filtered_or_counted_memory_stays_flat_and_the_run_goes_on() {
     let ctl = controller();
     wait_lines(&csv, 200, &mut run);
     let rss_before = vm_rss_kib(run.pid());
+    // A quiet window first: the share of periods executed without a flood, to compare.
+    let secs = flood_seconds();
+    let (q0, tq) = (lines(&csv), Instant::now());
+    std::thread::sleep(Duration::from_secs(secs.min(10)));
+    let quiet_share = (lines(&csv) - q0) as f64 / (tq.elapsed().as_secs_f64() * 100.0);
     // Foreign ids as fast as the kernel takes them, a bounded count.
     sh(&format!("cangen {IFACE} -g 0 -I 7FF -L 8 -n 50000"));
-    // Then the command id at ten times the plant's rate (1 ms gap at 100 Hz) with random
-    // payloads, beside the controller's own commands, for the flood's duration.
-    let secs = flood_seconds();
-    let (lines0, tick0) = telemetry_position(&csv);
-    let t0 = Instant::now();
-    let mut flood = Proc::spawn(
-        Command::new("cangen").args([IFACE, "-g", "1", "-i", "-I", "200", "-L", "8", "-D", "r"]),
-    );
+    // Then the command id at ten times the plant's rate, 1000 frames/s with random
+    // payloads, beside the controller's own commands, for the flood's duration. Paced on
+    // the elapsed milliseconds (a late wake-up sends the backlog), so the rate holds where
+    // a sleep per frame (cangen -g 1: 387/s in the VM) cannot.
+    let stop = Arc::new(AtomicBool::new(false));
+    let flooder = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut bus = SocketCanBus::open(IFACE).unwrap();
+            let start = Instant::now();
+            let (mut sent, mut refused, mut x) = (0u64, 0u64, 0x9E37_79B9_7F4A_7C15u64);
+            while !stop.load(Ordering::Relaxed) {
+                let due = start.elapsed().as_millis() as u64;
+                while sent < due {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    match bus.send(&Frame::new(0x200, x.to_le_bytes())) {
+                        Ok(true) => sent += 1,
+                        // Queue full: counted, tried again on the next wake-up.
+                        Ok(false) => {
+                            refused += 1;
+                            break;
+                        }
+                        Err(e) => panic!("flood on {IFACE}: {e}"),
+                    }
+                }
+                std::thread::sleep(Duration::from_micros(500));
+            }
+            (sent, refused, start.elapsed().as_secs_f64())
+        })
+    };
+    let (lines0, t0) = (lines(&csv), Instant::now());
     let mut rss = vec![vm_rss_kib(run.pid())];
     while t0.elapsed() < Duration::from_secs(secs) {
         std::thread::sleep(Duration::from_secs(1));
         assert!(run.alive(), "the plant exited during the flood");
         rss.push(vm_rss_kib(run.pid()));
     }
-    // The flood lasted the whole window.
-    assert!(flood.alive(), "cangen stopped before the end of the flood");
-    let (lines1, tick1) = telemetry_position(&csv);
+    let lines1 = lines(&csv);
     let wall = t0.elapsed().as_secs_f64();
-    drop(flood);
+    stop.store(true, Ordering::Relaxed);
+    let (sent, refused, flood_wall) = flooder.join().expect("the flood thread failed");
     // The loop ran through the flood and goes on after it.
     assert!(lines1 > lines0, "no tick executed during the flood");
     wait_lines(&csv, lines1 + 100, &mut run);
@@ -309,22 +327,23 @@ fn vcan_floods_are_filtered_or_counted_memory_stays_flat_and_the_run_goes_on() {
     assert!(rejected > 100, "{out}");
     let commands = count_before(&out, "valid DamperCommand") + rejected;
     let drops = count_before(&out, "dropped by the kernel");
-    let sent = count_before(&cout, "frames sent");
-    // What the plant saw of the flood: DamperCommand frames received or dropped by the
-    // kernel, less the controller's own.
-    let flooded = (commands + drops).saturating_sub(sent);
+    let controller = count_before(&cout, "frames sent");
+    // Every flood frame reached the plant or its kernel drop count (none vanish
+    // uncounted); beyond the flood the plant took in at most the controller's commands
+    // (the two share one id; the controller started before and ran on after the plant).
+    assert!(commands + drops >= sent, "{sent} sent:\n{out}");
+    assert!(commands + drops <= sent + controller, "{out}\n{cout}");
     let periods = wall * 100.0;
     eprintln!("flood: {out}");
     eprintln!(
-        "flood of {wall:.1} s: {flooded} command-id frames ({:.0}/s, {:.1}× the plant's 100 Hz), \
-         {} ticks executed of {periods:.0} periods ({:.3}), {} plant ticks elapsed ({:.3}), \
-         {drops} kernel drops; RSS {rss_before} KiB before, {}..{} KiB during, {rss_after} KiB after",
-        flooded as f64 / wall,
-        flooded as f64 / wall / 100.0,
+        "flood of {flood_wall:.1} s: {sent} command-id frames sent ({:.0}/s, {:.2}× the plant's \
+         100 Hz), {refused} refused by a full queue; {} ticks executed of {periods:.0} periods \
+         ({:.3}; {quiet_share:.3} in the quiet window before); {drops} kernel drops; RSS \
+         {rss_before} KiB before, {}..{} KiB during, {rss_after} KiB after",
+        sent as f64 / flood_wall,
+        sent as f64 / flood_wall / 100.0,
         lines1 - lines0,
         (lines1 - lines0) as f64 / periods,
-        tick1 - tick0,
-        (tick1 - tick0) as f64 / periods,
         rss.iter().min().unwrap(),
         rss.iter().max().unwrap(),
     );
