@@ -8,9 +8,11 @@
 use std::io::Read;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use collector_hil::can::{Bus, PLANT_STATUS, SocketCanBus, decode, signal};
+use collector_hil::can::{Bus, Frame, PLANT_STATUS, SocketCanBus, decode, signal};
 
 const IFACE: &str = "vcan0";
 const RATE: &str = "hil.rate=\"100 Hz\"";
@@ -240,6 +242,15 @@ fn vcan_link_down_up_and_delete_recreate_resume_without_restart() {
     assert!(text.ends_with('\n'));
 }
 
+/// Seconds of the command-id flood: `COLLECTOR_HIL_FLOOD_S` (3 in CI; 60 by hand for the
+/// matrix's minute, `COLLECTOR_HIL_FLOOD_S=60 VCAN_FILTER=vcan_floods scripts/vcan-test`).
+fn flood_seconds() -> u64 {
+    std::env::var("COLLECTOR_HIL_FLOOD_S")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3)
+}
+
 #[test]
 #[ignore = "needs vcan0 and can-utils: run scripts/vcan-test"]
 fn vcan_floods_are_filtered_or_counted_memory_stays_flat_and_the_run_goes_on() {
@@ -249,26 +260,97 @@ fn vcan_floods_are_filtered_or_counted_memory_stays_flat_and_the_run_goes_on() {
     let ctl = controller();
     wait_lines(&csv, 200, &mut run);
     let rss_before = vm_rss_kib(run.pid());
-    // Foreign ids as fast as the kernel takes them, then the command id at ten times the
-    // plant's rate (1 ms gap at 100 Hz) with random payloads, each for a bounded count.
+    // A quiet window first: the share of periods executed without a flood, to compare.
+    let secs = flood_seconds();
+    let (q0, tq) = (lines(&csv), Instant::now());
+    std::thread::sleep(Duration::from_secs(secs.min(10)));
+    let quiet_share = (lines(&csv) - q0) as f64 / (tq.elapsed().as_secs_f64() * 100.0);
+    // Foreign ids as fast as the kernel takes them, a bounded count.
     sh(&format!("cangen {IFACE} -g 0 -I 7FF -L 8 -n 50000"));
-    sh(&format!("cangen {IFACE} -g 1 -I 200 -L 8 -D r -n 3000"));
-    let before = lines(&csv);
-    wait_lines(&csv, before + 100, &mut run);
+    // Then the command id at ten times the plant's rate, 1000 frames/s with random
+    // payloads, beside the controller's own commands, for the flood's duration. Paced on
+    // the elapsed milliseconds (a late wake-up sends the backlog), so the rate holds where
+    // a sleep per frame (cangen -g 1: 387/s in the VM) cannot.
+    let stop = Arc::new(AtomicBool::new(false));
+    let flooder = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut bus = SocketCanBus::open(IFACE).unwrap();
+            let start = Instant::now();
+            let (mut sent, mut refused, mut x) = (0u64, 0u64, 0x9E37_79B9_7F4A_7C15u64);
+            while !stop.load(Ordering::Relaxed) {
+                let due = start.elapsed().as_millis() as u64;
+                while sent < due {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    match bus.send(&Frame::new(0x200, x.to_le_bytes())) {
+                        Ok(true) => sent += 1,
+                        // Queue full: counted, tried again on the next wake-up.
+                        Ok(false) => {
+                            refused += 1;
+                            break;
+                        }
+                        Err(e) => panic!("flood on {IFACE}: {e}"),
+                    }
+                }
+                std::thread::sleep(Duration::from_micros(500));
+            }
+            (sent, refused, start.elapsed().as_secs_f64())
+        })
+    };
+    let (lines0, t0) = (lines(&csv), Instant::now());
+    let mut rss = vec![vm_rss_kib(run.pid())];
+    while t0.elapsed() < Duration::from_secs(secs) {
+        std::thread::sleep(Duration::from_secs(1));
+        assert!(run.alive(), "the plant exited during the flood");
+        rss.push(vm_rss_kib(run.pid()));
+    }
+    let lines1 = lines(&csv);
+    let wall = t0.elapsed().as_secs_f64();
+    stop.store(true, Ordering::Relaxed);
+    let (sent, refused, flood_wall) = flooder.join().expect("the flood thread failed");
+    // The loop ran through the flood and goes on after it.
+    assert!(lines1 > lines0, "no tick executed during the flood");
+    wait_lines(&csv, lines1 + 100, &mut run);
     let rss_after = vm_rss_kib(run.pid());
+    rss.push(rss_after);
     let (code, out, err) = run.stop();
     assert_eq!(code, Some(0), "{out}\n{err}");
-    drop(ctl);
+    let (ccode, cout, cerr) = ctl.stop();
+    assert_eq!(ccode, Some(0), "{cout}\n{cerr}");
     // The kernel filter: not one foreign frame reached the plant.
     assert_eq!(count_before(&out, "unknown id"), 0, "{out}");
     // The command-id flood was received and rejected by reason (counter/range/...), and
     // what the queue could not hold was counted by the kernel.
-    assert!(count_before(&out, "rejected DamperCommand") > 100, "{out}");
+    let rejected = count_before(&out, "rejected DamperCommand");
+    assert!(rejected > 100, "{out}");
+    let commands = count_before(&out, "valid DamperCommand") + rejected;
+    let drops = count_before(&out, "dropped by the kernel");
+    let controller = count_before(&cout, "frames sent");
+    // Every flood frame reached the plant or its kernel drop count (none vanish
+    // uncounted); beyond the flood the plant took in at most the controller's commands
+    // (the two share one id; the controller started before and ran on after the plant).
+    assert!(commands + drops >= sent, "{sent} sent:\n{out}");
+    assert!(commands + drops <= sent + controller, "{out}\n{cout}");
+    let periods = wall * 100.0;
     eprintln!("flood: {out}");
-    eprintln!("RSS {rss_before} KiB -> {rss_after} KiB");
+    eprintln!(
+        "flood of {flood_wall:.1} s: {sent} command-id frames sent ({:.0}/s, {:.2}× the plant's \
+         100 Hz), {refused} refused by a full queue; {} ticks executed of {periods:.0} periods \
+         ({:.3}; {quiet_share:.3} in the quiet window before); {drops} kernel drops; RSS \
+         {rss_before} KiB before, {}..{} KiB during, {rss_after} KiB after",
+        sent as f64 / flood_wall,
+        sent as f64 / flood_wall / 100.0,
+        lines1 - lines0,
+        (lines1 - lines0) as f64 / periods,
+        rss.iter().min().unwrap(),
+        rss.iter().max().unwrap(),
+    );
+    let peak = *rss.iter().max().unwrap();
     assert!(
-        rss_after < rss_before + 8 * 1024,
-        "RSS grew from {rss_before} KiB to {rss_after} KiB"
+        peak < rss_before + 8 * 1024,
+        "RSS grew from {rss_before} KiB to {peak} KiB"
     );
 }
 
