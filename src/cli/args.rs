@@ -8,7 +8,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use collector_hil::config::{Config, SweepParams, validate_sweep};
 use collector_hil::hil::daemon::LiveOptions;
-use collector_hil::hil::live::LiveParams;
 use collector_hil::hil::live::control::SocketSetting;
 use collector_hil::offline::study::Parameter;
 use collector_hil::report::output::write_atomically;
@@ -443,34 +442,18 @@ impl LiveArgs {
     /// The daemon's live options for `cfg`, loaded from `args`: parameter changes are
     /// validated by loading the same file with the same overrides plus the live ones.
     pub fn options(&self, args: &ConfigArgs, cfg: &Config) -> LiveOptions {
-        let (path, base, orig) = (args.config.clone(), args.overrides.clone(), cfg.clone());
-        let validator = move |extra: &[String]| {
+        let (path, base) = (args.config.clone(), args.overrides.clone());
+        let validator = cfg.live_validator(move |extra: &[String]| {
             let all: Vec<String> = base.iter().chain(extra).cloned().collect();
-            let c = Config::load_with_overrides(&path, &all).map_err(|e| e.to_string())?;
-            // What sizes the loop cannot change while it runs (the key check refuses them first).
-            if c.model.modes != orig.model.modes
-                || c.model.span != orig.model.span
-                || c.hil.plant.actuator.delay_ticks != orig.hil.plant.actuator.delay_ticks
-            {
-                return Err(
-                    "rails.span, rails.modes and hil.actuator.delay cannot change while running"
-                        .into(),
-                );
-            }
-            Ok(LiveParams {
-                model: c.model,
-                actuator: c.hil.plant.actuator,
-                watchdog_ticks: c.hil.plant.watchdog_ticks,
-                resync_commands: c.hil.plant.resync_commands,
-            })
-        };
+            Config::load_with_overrides(&path, &all)
+        });
         LiveOptions {
             control_socket: cfg.hil.control_socket.path(),
             control_socket_required: matches!(cfg.hil.control_socket, SocketSetting::Path(_)),
             http: self.http,
             metrics: self.metrics,
             allow_remote: cfg.hil.http_allow_remote,
-            validator: Some(Box::new(validator)),
+            validator: Some(validator),
             config_name: args.config.display().to_string(),
             faults: Default::default(),
             record_config: None,

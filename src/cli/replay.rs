@@ -1,10 +1,10 @@
 //! `replay` and what `run --record` keeps of the config.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
-use collector_hil::config::Config;
+use collector_hil::config::{Config, ConfigError};
 use collector_hil::hil::daemon::RecordRequest;
 use collector_hil::hil::recording::{self, ConfigSource};
 use collector_hil::hil::replay;
@@ -40,19 +40,43 @@ pub struct ReplayDiffers(pub String);
 
 /// The config a replay runs: `--config FILE` with `--set`, or the recorded text with the
 /// recorded overrides and then `--set`, its relative paths anchored where it was recorded.
-fn replay_config(rec: &recording::Recording, args: &ReplayArgs) -> Result<Config> {
-    let m = &rec.manifest;
-    Ok(match &args.config {
-        Some(file) => Config::load_with_overrides(file, &args.overrides)?,
-        None => {
-            let path = rec.dir.join(&m.config.file);
-            let text = std::fs::read_to_string(&path)
-                .with_context(|| format!("reading {}", path.display()))?;
-            let mut all = m.config.overrides.clone();
-            all.extend(args.overrides.iter().cloned());
-            Config::parse_with_overrides(&text, Path::new(&m.config.source), &all)?
+#[derive(Clone)]
+enum ReplayConfig {
+    /// `--config FILE` and `--set`.
+    File(PathBuf, Vec<String>),
+    /// The recorded text, where it was recorded, the recorded overrides and `--set`.
+    Recorded(String, PathBuf, Vec<String>),
+}
+
+impl ReplayConfig {
+    fn of(rec: &recording::Recording, args: &ReplayArgs) -> Result<ReplayConfig> {
+        let m = &rec.manifest;
+        Ok(match &args.config {
+            Some(file) => ReplayConfig::File(file.clone(), args.overrides.clone()),
+            None => {
+                let path = rec.dir.join(&m.config.file);
+                let text = std::fs::read_to_string(&path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                let mut all = m.config.overrides.clone();
+                all.extend(args.overrides.iter().cloned());
+                ReplayConfig::Recorded(text, PathBuf::from(&m.config.source), all)
+            }
+        })
+    }
+
+    /// The config, with `extra` (recorded live `set`s) on top of every other override.
+    fn load(&self, extra: &[String]) -> Result<Config, ConfigError> {
+        match self {
+            ReplayConfig::File(file, o) => {
+                let all: Vec<String> = o.iter().chain(extra).cloned().collect();
+                Config::load_with_overrides(file, &all)
+            }
+            ReplayConfig::Recorded(text, source, o) => {
+                let all: Vec<String> = o.iter().chain(extra).cloned().collect();
+                Config::parse_with_overrides(text, source, &all)
+            }
         }
-    })
+    }
 }
 
 /// `replay DIR [--config FILE] [--set KEY=VALUE]… [-o OUT]`, or `replay DIR --scenario S.toml` (re-judge).
@@ -62,7 +86,8 @@ pub fn replay(args: ReplayArgs) -> Result<()> {
     }
     let rec = recording::load_recording(&args.dir)?;
     let changed = args.config.is_some() || !args.overrides.is_empty();
-    let cfg = replay_config(&rec, &args)?;
+    let recipe = ReplayConfig::of(&rec, &args)?;
+    let cfg = recipe.load(&[])?;
     let rate = rec.manifest.rate_hz;
     if (cfg.hil.plant.rate_hz - rate).abs() > 1e-9 * rate {
         anyhow::bail!(
@@ -70,11 +95,14 @@ pub fn replay(args: ReplayArgs) -> Result<()> {
             cfg.hil.plant.rate_hz
         );
     }
-    let result = replay::replay(
+    // Recorded live `set`s are re-validated on the replayed config, as the run's socket did.
+    let validate = cfg.live_validator(move |extra: &[String]| recipe.load(extra));
+    let result = replay::replay_with(
         &rec,
         cfg.model.clone(),
         cfg.hil.integration,
         cfg.hil.plant.clone(),
+        Some(&*validate),
     )?;
     let out = args.output.unwrap_or_else(|| args.dir.join("replay"));
     let (names, title) = if changed {

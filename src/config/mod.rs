@@ -124,6 +124,40 @@ fn name_override(mut e: ConfigError, overrides: &[String]) -> ConfigError {
 pub const MAX_BUS_LOAD: f64 = 0.70;
 
 impl Config {
+    /// The validator of live parameter changes (`ctl set`, and a replay of a recorded
+    /// `set`) for a plant running this config: `reload` loads the same config with the
+    /// live `key=value` overrides on top; what sizes the loop (rail modes, span, actuator
+    /// delay) must not change.
+    pub fn live_validator<F>(&self, reload: F) -> crate::hil::live::Validator
+    where
+        F: Fn(&[String]) -> Result<Config, ConfigError> + Send + Sync + 'static,
+    {
+        let (modes, span, delay) = (
+            self.model.modes,
+            self.model.span,
+            self.hil.plant.actuator.delay_ticks,
+        );
+        Box::new(move |extra: &[String]| {
+            let c = reload(extra).map_err(|e| e.to_string())?;
+            // What sizes the loop cannot change while it runs (the key check refuses them first).
+            if c.model.modes != modes
+                || c.model.span != span
+                || c.hil.plant.actuator.delay_ticks != delay
+            {
+                return Err(
+                    "rails.span, rails.modes and hil.actuator.delay cannot change while running"
+                        .into(),
+                );
+            }
+            Ok(crate::hil::plant::LiveParams {
+                model: c.model,
+                actuator: c.hil.plant.actuator,
+                watchdog_ticks: c.hil.plant.watchdog_ticks,
+                resync_commands: c.hil.plant.resync_commands,
+            })
+        })
+    }
+
     /// The model and real-time settings the daemon runs with.
     pub fn setup(&self) -> crate::hil::Setup {
         crate::hil::Setup {

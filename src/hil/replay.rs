@@ -5,7 +5,10 @@
 //! received before the step (in order, from `frames.csv`), the speed it applied
 //! (`ticks.csv`, fed through `SpeedOverride::Constant`, so a speed profile or bus
 //! speed is reproduced bit for bit), and after the step the loop's overrun count
-//! and fault flag (`Plant::set_timing`). Every frame the plant produces is then
+//! and fault flag (`Plant::set_timing`). The live requests of `events.csv` (faults,
+//! speed source, parameter changes — the last re-validated against the config by a
+//! [`SetValidator`]) are applied at the tick boundary where the loop applied them,
+//! through the loop's own [`live::apply`]. Every frame the plant produces is then
 //! compared byte for byte with the frame the loop recorded for that tick; the
 //! first difference is reported by tick, message and signal.
 //!
@@ -17,7 +20,8 @@ use std::path::Path;
 
 use crate::can::{self, Frame, Ids, MESSAGES, Message};
 use crate::hil::fault::FaultTimeline;
-use crate::hil::plant::{Counters, Plant, PlantParams, SpeedOverride};
+use crate::hil::live::{self, Action};
+use crate::hil::plant::{Counters, LiveParams, Plant, PlantParams, SpeedOverride};
 use crate::hil::recording::{FrameRow, Recording, TickRow};
 use crate::hil::ring::Direction;
 use crate::model::IntegrationParameters;
@@ -171,6 +175,20 @@ pub enum ReplayError {
     /// Nothing to replay.
     #[error("{0}: the recording has no ticks")]
     Empty(String),
+    /// A recorded live input (`events.csv` row) cannot be applied.
+    #[error("{file}: row at tick {tick}: {kind} `{value}`: {problem}")]
+    Event {
+        /// The file (`events.csv`).
+        file: String,
+        /// Tick of the row.
+        tick: u64,
+        /// Its kind (`set`, `speed`, …).
+        kind: String,
+        /// Its value as recorded.
+        value: String,
+        /// What is wrong.
+        problem: String,
+    },
     /// A recorded fault (manifest timeline or `events.csv` row) cannot be applied.
     #[error("{file}: fault `{fault}`: {problem}")]
     Fault {
@@ -183,17 +201,47 @@ pub enum ReplayError {
     },
 }
 
-/// A recorded live fault request, applied before the step of `tick + 1`.
-enum FaultEvent {
-    Start(crate::hil::fault::FaultSpec, Option<u64>),
-    Stop(Option<u8>),
+/// A recorded live input (`events.csv`), applied at the boundary before tick `tick + 1`
+/// the way the loop applied it ([`live::apply`]).
+enum LiveInput {
+    /// `fault-start`: what, and for how many ticks.
+    FaultStart(crate::hil::fault::FaultSpec, Option<u64>),
+    /// `fault-stop`: a slot, or all.
+    FaultStop(Option<u8>),
+    /// `speed`: the speed source override.
+    Speed(SpeedOverride),
+    /// `set`: the live parameters the change gave (re-validated like the run did).
+    Params(Box<LiveParams>),
 }
 
-/// The recording's fault timeline (manifest) and live fault requests (`events.csv`).
-fn recorded_faults(
+/// Checks a recorded live `set` the way the run did: the config with these `key=value`
+/// overrides, or why not (the CLI builds it from the recording's config).
+pub type SetValidator<'a> = &'a (dyn Fn(&[String]) -> Result<LiveParams, String> + Send + Sync);
+
+/// A `speed` row's value as `event_row` writes it: `config`, `bus` or `constant V m/s`.
+fn parse_speed(value: &str) -> Result<SpeedOverride, String> {
+    let words: Vec<&str> = value.split_whitespace().collect();
+    match words.as_slice() {
+        ["config"] => Ok(SpeedOverride::Config),
+        ["bus"] => Ok(SpeedOverride::Bus),
+        ["constant", v, "m/s"] => match v.parse::<f64>() {
+            Ok(v) if v.is_finite() && v >= 0.0 => Ok(SpeedOverride::Constant(v)),
+            _ => Err(format!(
+                "`{v}` is not a speed in m/s (a finite number >= 0)"
+            )),
+        },
+        _ => Err("expected `config`, `bus` or `constant <speed> m/s`".into()),
+    }
+}
+
+/// The recording's fault timeline (manifest) and its live inputs (`events.csv`, in tick
+/// order; rows of one tick in file order). `set` rows are re-validated by `validate` in
+/// order, each on top of the ones before it, as the control socket did.
+fn recorded_inputs(
     rec: &Recording,
     rate_hz: f64,
-) -> Result<(FaultTimeline, Vec<(u64, FaultEvent)>), ReplayError> {
+    validate: Option<SetValidator<'_>>,
+) -> Result<(FaultTimeline, Vec<(u64, LiveInput)>), ReplayError> {
     use crate::hil::fault::{Duration, TimedFault};
     let manifest = rec.dir.join(crate::hil::recording::files::MANIFEST);
     let events_file = rec.dir.join(crate::hil::recording::files::EVENTS);
@@ -211,7 +259,15 @@ fn recorded_faults(
     let timeline = FaultTimeline::new(entries, rate_hz)
         .map_err(|e| err(&manifest, "faults", e.to_string()))?;
     let mut events = Vec::new();
+    let mut overrides: Vec<(String, String)> = Vec::new();
     for e in &rec.events {
+        let bad = |problem: String| ReplayError::Event {
+            file: events_file.display().to_string(),
+            tick: e.tick,
+            kind: e.kind.clone(),
+            value: e.value.clone(),
+            problem,
+        };
         match e.kind.as_str() {
             "fault-start" => {
                 let t = TimedFault::parse(&e.value)
@@ -221,7 +277,7 @@ fn recorded_faults(
                     Some(Duration::Ticks(n)) => Some(n),
                     Some(Duration::Time(s)) => Some(((s * rate_hz).round() as u64).max(1)),
                 };
-                events.push((e.tick, FaultEvent::Start(t.spec, ticks)));
+                events.push((e.tick, LiveInput::FaultStart(t.spec, ticks)));
             }
             "fault-stop" => {
                 let slot = match e.value.as_str() {
@@ -230,9 +286,35 @@ fn recorded_faults(
                         err(&events_file, v, "expected a fault id or `all`".into())
                     })?),
                 };
-                events.push((e.tick, FaultEvent::Stop(slot)));
+                events.push((e.tick, LiveInput::FaultStop(slot)));
             }
-            _ => {}
+            "speed" => events.push((
+                e.tick,
+                LiveInput::Speed(parse_speed(&e.value).map_err(bad)?),
+            )),
+            "set" => {
+                let (key, value) = e
+                    .value
+                    .split_once('=')
+                    .map(|(k, v)| (k.trim(), v))
+                    .filter(|(k, _)| !k.is_empty())
+                    .ok_or_else(|| bad("expected KEY=VALUE".into()))?;
+                live::check_live_key(key).map_err(bad)?;
+                let v = validate.ok_or_else(|| {
+                    bad("a live parameter change is re-validated against the recording's config: replay it with `collector-hil replay` (or give `replay_with` a validator)".into())
+                })?;
+                let all = live::overrides_with(&overrides, key, value);
+                let params = v(&live::override_texts(&all)).map_err(bad)?;
+                overrides = all;
+                events.push((e.tick, LiveInput::Params(Box::new(params))));
+            }
+            // Marks and recording start/stop change nothing in the plant.
+            "mark" | "record-start" | "record-stop" => {}
+            other => {
+                return Err(bad(format!(
+                    "unknown event kind `{other}` (expected set, speed, fault-start, fault-stop, mark, record-start or record-stop)"
+                )));
+            }
         }
     }
     events.sort_by_key(|e| e.0);
@@ -303,14 +385,31 @@ fn difference(
 }
 
 /// Replay `rec` through a plant built from `model`, `integration` and `plant`
-/// (the recording's own config, or a changed one).
+/// (the recording's own config, or a changed one). A recording with a live `set` in its
+/// `events.csv` needs [`replay_with`] and a validator.
 pub fn replay(
     rec: &Recording,
     model: ModelParams,
     integration: IntegrationParameters,
     plant: PlantParams,
 ) -> Result<ReplayResult, ReplayError> {
-    crate::dispatch_modes!(model.modes, replay_n(rec, model, integration, plant))
+    replay_with(rec, model, integration, plant, None)
+}
+
+/// [`replay`], re-applying the recorded live parameter changes (`set` rows of
+/// `events.csv`) through `validate`, which loads the replayed config with the given
+/// `key=value` overrides on top, as the run's control socket did.
+pub fn replay_with(
+    rec: &Recording,
+    model: ModelParams,
+    integration: IntegrationParameters,
+    plant: PlantParams,
+    validate: Option<SetValidator<'_>>,
+) -> Result<ReplayResult, ReplayError> {
+    crate::dispatch_modes!(
+        model.modes,
+        replay_n(rec, model, integration, plant, validate)
+    )
 }
 
 fn replay_n<const N: usize>(
@@ -318,6 +417,7 @@ fn replay_n<const N: usize>(
     model: ModelParams,
     integration: IntegrationParameters,
     params: PlantParams,
+    validate: Option<SetValidator<'_>>,
 ) -> Result<ReplayResult, ReplayError> {
     let frames_file = rec.dir.join(crate::hil::recording::files::FRAMES);
     let Some(last) = rec.ticks.last().map(|r| r.tick) else {
@@ -338,8 +438,11 @@ fn replay_n<const N: usize>(
         );
     }
     let ids = params.ids;
-    let (timeline, fault_events) = recorded_faults(rec, params.rate_hz)?;
-    let mut fault_events = fault_events.into_iter().peekable();
+    let (timeline, inputs) = recorded_inputs(rec, params.rate_hz, validate)?;
+    let mut inputs = inputs.into_iter().peekable();
+    // The speed source a live `speed` row set: the speed of a tick without a row in
+    // ticks.csv (a tick with one gets its recorded speed, bit for bit).
+    let mut speed_source = SpeedOverride::Config;
     let mut plant = Plant::<N>::new(model, integration, params);
     if !timeline.is_empty() {
         plant.set_faults(timeline).map_err(|e| ReplayError::Fault {
@@ -373,18 +476,23 @@ fn replay_n<const N: usize>(
     let mut missing_rows = 0u64;
     let mut recorded_tx: Vec<Frame> = Vec::with_capacity(8);
     for n in 1..=last {
-        // Live fault requests were applied at the boundary before this tick's frames.
-        while let Some((_, e)) = fault_events.next_if(|(t, _)| *t < n) {
-            match e {
-                FaultEvent::Start(spec, ticks) => {
-                    // A refusal here was a refusal in the run too (same engine, same state).
-                    let _ = plant.start_fault(spec, ticks);
+        // Live requests were applied at the boundary before this tick's frames, through
+        // the same `live::apply` as the loop's. A refused fault start here was refused in
+        // the run too (same engine, same state).
+        while let Some((_, e)) = inputs.next_if(|(t, _)| *t < n) {
+            let action = match e {
+                LiveInput::FaultStart(spec, duration_ticks) => Action::FaultStart {
+                    spec,
+                    duration_ticks,
+                },
+                LiveInput::FaultStop(slot) => Action::FaultStop(slot),
+                LiveInput::Speed(s) => {
+                    speed_source = s;
+                    Action::Speed(s)
                 }
-                FaultEvent::Stop(Some(slot)) => {
-                    plant.stop_fault(slot);
-                }
-                FaultEvent::Stop(None) => plant.stop_all_faults(),
-            }
+                LiveInput::Params(p) => Action::Params(p),
+            };
+            let _ = live::apply(&mut plant, action);
         }
         // Frames of earlier ticks (should not exist) are skipped.
         while frames.peek().is_some_and(|f| f.tick < n) {
@@ -407,7 +515,7 @@ fn replay_n<const N: usize>(
             Some(r) => plant.set_speed_override(SpeedOverride::Constant(r.speed_m_per_s)),
             None => {
                 missing_rows += 1;
-                plant.set_speed_override(SpeedOverride::Config);
+                plant.set_speed_override(speed_source);
             }
         }
         let produced = plant.tick();
@@ -447,7 +555,7 @@ fn replay_n<const N: usize>(
     }
     if missing_rows > 0 {
         warnings.push(format!(
-            "{missing_rows} ticks have no row in ticks.csv: their speed came from the config"
+            "{missing_rows} ticks have no row in ticks.csv: their speed came from the speed source in force (the config's, or the last live `speed` change)"
         ));
     }
     result.counters = *plant.counters();

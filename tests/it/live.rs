@@ -698,3 +698,159 @@ fn dashboard_in_headless_chromium() {
     );
     assert!(run.stop().success());
 }
+
+/// `collector-hil replay DIR` with this events.csv in place of the recorded one: (exit
+/// code, stdout + stderr).
+fn replay_with_events(rec: &Path, events: &str) -> (Option<i32>, String) {
+    std::fs::write(rec.join("events.csv"), events).unwrap();
+    let out = bin().arg("replay").arg(rec).output().unwrap();
+    (
+        out.status.code(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}
+
+/// Issue 10: a live `set` and a live speed change over the control socket are recorded in
+/// events.csv and `replay` re-applies them at the tick boundary the loop did: the run
+/// replays identical; without the `set` row it does not (first difference after it); a
+/// bad row is an error naming events.csv, the tick and the value; and ticks whose row in
+/// ticks.csv is lost get their speed from the recorded `speed` change.
+#[test]
+fn live_set_and_speed_changes_are_recorded_and_replay_identical() {
+    use collector_hil::hil::recording::load_recording;
+    use collector_hil::hil::replay;
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let mut run = Running::start(&["--ticks", "5000", "--record", rec.to_str().unwrap()]);
+    run.wait_past(300);
+    let (ok, out) = run.ctl(&["set", "rails.natural_frequency=130 rad/s"]);
+    assert!(ok, "set: {out}");
+    let t = run.json(&Request::Status)["tick"].as_u64().unwrap();
+    run.wait_past(t + 300);
+    let (ok, out) = run.ctl(&["set-speed", "80 km/h"]);
+    assert!(ok, "set-speed: {out}");
+    let status = run.child.wait().unwrap();
+    assert!(status.success(), "{status}");
+
+    let events = std::fs::read_to_string(rec.join("events.csv")).unwrap();
+    let row = |kind: &str| -> (u64, String) {
+        events
+            .lines()
+            .find_map(|l| {
+                let mut f = l.splitn(3, ',');
+                let tick = f.next()?.parse().ok()?;
+                (f.next()? == kind).then(|| (tick, f.next().unwrap_or("").to_string()))
+            })
+            .unwrap_or_else(|| panic!("no {kind} row: {events}"))
+    };
+    let (set_at, set) = row("set");
+    let (speed_at, speed) = row("speed");
+    assert_eq!(set, "rails.natural_frequency=130 rad/s");
+    assert_eq!(speed, format!("constant {:?} m/s", 80.0 / 3.6));
+    assert!(set_at > 300 && speed_at > set_at + 300, "{events}");
+
+    let (code, text) = replay_with_events(&rec, &events);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("identical: 5000 ticks"), "{text}");
+
+    // Without the set row the same inputs drive the old plant: it differs, from the tick
+    // after the change on.
+    let without_set: String = events
+        .lines()
+        .filter(|l| !l.contains(",set,"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let (code, text) = replay_with_events(&rec, &without_set);
+    assert_eq!(code, Some(1), "{text}");
+    let first: u64 = text
+        .split_once("differs: first at tick ")
+        .and_then(|(_, r)| r.split(':').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(
+        first > set_at,
+        "first difference at {first}, set at {set_at}"
+    );
+
+    // Bad rows: named by file, tick and value, exit 2, nothing replayed.
+    for (bad, want) in [
+        (
+            "rails.natural_frequency=fast".to_string(),
+            "rails.natural_frequency=fast",
+        ),
+        ("rails.modes=3".to_string(), "cannot change while running"),
+        ("no-equals-sign".to_string(), "expected KEY=VALUE"),
+    ] {
+        let edited = events.replace(&set, &bad);
+        let (code, text) = replay_with_events(&rec, &edited);
+        assert_eq!(code, Some(2), "{bad}: {text}");
+        assert!(
+            text.contains("events.csv")
+                && text.contains(&format!("tick {set_at}"))
+                && text.contains(&bad)
+                && text.contains(want),
+            "{bad}: {text}"
+        );
+    }
+    let edited = events.replace(&speed, "warp 9");
+    let (code, text) = replay_with_events(&rec, &edited);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(
+        text.contains("events.csv") && text.contains(&format!("tick {speed_at}: speed `warp 9`")),
+        "{text}"
+    );
+    std::fs::write(rec.join("events.csv"), &events).unwrap();
+
+    // Ticks whose row is lost (a writer that fell behind): their speed is the live one.
+    let mut r = load_recording(&rec).unwrap();
+    // The recorded config, as `replay` loads it (relative paths from where it was recorded).
+    let text = std::fs::read_to_string(rec.join(&r.manifest.config.file)).unwrap();
+    let (source, base) = (
+        PathBuf::from(&r.manifest.config.source),
+        r.manifest.config.overrides.clone(),
+    );
+    let load = move |extra: &[String]| {
+        let all: Vec<String> = base.iter().chain(extra).cloned().collect();
+        collector_hil::config::Config::parse_with_overrides(&text, &source, &all)
+    };
+    let cfg = load(&[]).unwrap();
+    let validate = cfg.live_validator(load);
+    // A stretch after the speed change with no overrun in it: a tick without its row keeps
+    // the overrun count of the row before, and the status frame carries it.
+    let timing_at = |t: u64| {
+        let x = r.ticks.iter().find(|x| x.tick == t).unwrap();
+        (x.overruns, x.fault)
+    };
+    let from = (speed_at + 10..4_900)
+        .find(|&t| timing_at(t - 1) == timing_at(t + 60))
+        .expect("a quiet stretch");
+    r.ticks.retain(|x| !(from..from + 50).contains(&x.tick));
+    let h = &cfg.hil;
+    let go = |r: &collector_hil::hil::recording::Recording| {
+        replay::replay_with(
+            r,
+            cfg.model.clone(),
+            h.integration,
+            h.plant.clone(),
+            Some(&*validate),
+        )
+        .unwrap()
+    };
+    let replayed = go(&r);
+    assert!(replayed.identical(), "{:?}", replayed.first_difference);
+    assert!(replayed.warnings.iter().any(|w| w.contains("50 ticks")));
+    // Without the speed row those ticks run at the config's (profile) speed instead.
+    r.events.retain(|e| e.kind != "speed");
+    let d = go(&r)
+        .first_difference
+        .expect("differs without the speed row");
+    assert_eq!(d.tick, from, "{d}");
+    // The library entry point without a validator refuses a recorded `set`, naming it.
+    let e =
+        replay::replay(&r, cfg.model.clone(), h.integration, h.plant.clone()).expect_err("refused");
+    assert!(e.to_string().contains("events.csv"), "{e}");
+}

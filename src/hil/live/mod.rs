@@ -62,6 +62,47 @@ pub const FIXED_KEYS: [&str; 4] = [
     "rails.initial",
 ];
 
+/// Whether `key` may change while running ([`LIVE_KEYS`] but not [`FIXED_KEYS`]); the error
+/// names the key and the keys that may change. The control socket and a replay of a
+/// recorded `set` both check it.
+pub fn check_live_key(key: &str) -> Result<(), String> {
+    let live = LIVE_KEYS.iter().any(|p| {
+        if p.ends_with('.') {
+            key.starts_with(p)
+        } else {
+            key == *p
+        }
+    });
+    if !live
+        || FIXED_KEYS
+            .iter()
+            .any(|k| key == *k || key.starts_with(&format!("{k}.")))
+    {
+        return Err(format!(
+            "`{key}` cannot change while running (live keys: collector.*, rails.* but span/modes/initial, model.*, hil.actuator.* but delay, hil.watchdog, hil.resync_commands)"
+        ));
+    }
+    Ok(())
+}
+
+/// The live overrides after `key = value`: `current` without `key`, then `key = value` (a
+/// later change of a key replaces the earlier one).
+pub fn overrides_with(
+    current: &[(String, String)],
+    key: &str,
+    value: &str,
+) -> Vec<(String, String)> {
+    let mut all: Vec<(String, String)> =
+        current.iter().filter(|(k, _)| k != key).cloned().collect();
+    all.push((key.to_string(), value.to_string()));
+    all
+}
+
+/// The `--set` texts a [`Validator`] gets for live overrides ([`Live::override_text`] each).
+pub fn override_texts(all: &[(String, String)]) -> Vec<String> {
+    all.iter().map(|(k, v)| Live::override_text(k, v)).collect()
+}
+
 /// One telemetry sample, as the dashboard plots it.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Sample {
@@ -664,31 +705,13 @@ impl Live {
     }
 
     fn set(&self, key: &str, value: &str) -> Result<Value, LiveError> {
-        let live = LIVE_KEYS.iter().any(|p| {
-            if p.ends_with('.') {
-                key.starts_with(p)
-            } else {
-                key == *p
-            }
-        });
-        if !live
-            || FIXED_KEYS
-                .iter()
-                .any(|k| key == *k || key.starts_with(&format!("{k}.")))
-        {
-            return Err(LiveError::Invalid(format!(
-                "`{key}` cannot change while running (live keys: collector.*, rails.* but span/modes/initial, model.*, hil.actuator.* but delay, hil.watchdog, hil.resync_commands)"
-            )));
-        }
+        check_live_key(key).map_err(LiveError::Invalid)?;
         let v = self
             .validator
             .as_ref()
             .ok_or_else(|| LiveError::Unavailable("parameter changes need the config".into()))?;
-        let mut all: Vec<(String, String)> = lock(&self.overrides).clone();
-        all.retain(|(k, _)| k != key);
-        all.push((key.to_string(), value.to_string()));
-        let texts: Vec<String> = all.iter().map(|(k, v)| Live::override_text(k, v)).collect();
-        let params = v(&texts).map_err(LiveError::Invalid)?;
+        let all = overrides_with(&lock(&self.overrides), key, value);
+        let params = v(&override_texts(&all)).map_err(LiveError::Invalid)?;
         let tick = self.request(Action::Params(Box::new(params)))?.tick();
         *lock(&self.overrides) = all;
         self.emit(
