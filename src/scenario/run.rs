@@ -363,6 +363,60 @@ fn scenario_recorder(
     )?)
 }
 
+/// `record-start`/`record-stop` in `test`: refused, the scenario's folder is the recording.
+struct TestFolder(Option<PathBuf>);
+
+impl TestFolder {
+    fn refuse(&self) -> String {
+        match &self.0 {
+            Some(d) => format!(
+                "`test` records every scenario run into its folder ({}): record-start/record-stop are for `run`",
+                d.display()
+            ),
+            None => {
+                "this scenario run is not recorded: record-start/record-stop are for `run`".into()
+            }
+        }
+    }
+}
+
+impl crate::hil::live::RecorderControl for TestFolder {
+    fn start(&self, _: Option<&Path>, _: u64) -> Result<PathBuf, String> {
+        Err(self.refuse())
+    }
+    fn stop(&self, _: u64) -> Result<PathBuf, String> {
+        Err(self.refuse())
+    }
+}
+
+/// The verdict's note on live inputs that changed the run (`None`: none did): the verdict
+/// judges the run as it went, not the scenario file alone.
+fn live_note(events: impl Iterator<Item = crate::hil::live::LiveEvent>) -> Option<String> {
+    use crate::hil::live::LiveEventKind as K;
+    let mut seen: Vec<String> = Vec::new();
+    for e in events {
+        let what = match &e.kind {
+            K::Set { key, value } => format!("set {key}={value}"),
+            K::SpeedSource {
+                source,
+                speed: Some(v),
+            } => format!("speed {source} {v:.3} m/s"),
+            K::SpeedSource { source, .. } => format!("speed {source}"),
+            K::FaultStart { fault, .. } => format!("fault-start {fault}"),
+            K::FaultStop { slot: Some(s) } => format!("fault-stop {s}"),
+            K::FaultStop { slot: None } => "fault-stop all".into(),
+            K::Mark { .. } | K::RecordStart { .. } | K::RecordStop => continue,
+        };
+        seen.push(format!("tick {}: {what}", e.tick));
+    }
+    (!seen.is_empty()).then(|| {
+        format!(
+            "live inputs over the control socket changed this run ({}); they are in events.csv and `replay` re-applies them",
+            seen.join("; ")
+        )
+    })
+}
+
 /// Run one scenario and judge it. `progress` is called a few times per second.
 pub fn run_scenario(
     sc: &Scenario,
@@ -458,7 +512,7 @@ fn run_n<const N: usize>(
     plant.set_faults(sc.faults.clone())?;
     let book = std::sync::Arc::new(FaultBook::from_timeline(&sc.faults));
     let (tx, rx) = ring::ring(RING_CAPACITY.max(h.telemetry_capacity));
-    let recorder = match &opts.record_dir {
+    let mut recorder = match &opts.record_dir {
         Some(dir) => {
             let mut r = scenario_recorder(sc, dir, &interface, opts.lockstep, tx.capacity())?;
             // The timeline goes into the manifest, so `replay FOLDER` applies it too.
@@ -467,19 +521,50 @@ fn run_n<const N: usize>(
         }
         None => None,
     };
-    // Live operation, as `run` serves it: requests reach the loop through the link's rings.
+    // Live operation, as `run` serves it: requests reach the loop through the link's rings;
+    // parameter changes, speed changes and faults go into the recording's events.csv, so
+    // `replay FOLDER` re-applies them.
+    let mut live_inputs = None;
     let (mut link_end, mut live_sink, _servers) = match &opts.live {
         Some(l) => {
             let (end, client, stats) = crate::hil::live::link(&ids);
-            let hub = std::sync::Arc::new(crate::hil::live::Live::new(
-                client,
-                stats,
-                crate::hil::live::RunInfo {
-                    rate_hz: rate,
-                    bus: plant_bus.describe(),
-                    config: sc.source.display().to_string(),
-                },
-            ));
+            let validator = {
+                let (path, base) = (sc.config_path.clone(), sc.overrides.clone());
+                cfg.live_validator(move |extra: &[String]| {
+                    let all: Vec<String> = base.iter().chain(extra).cloned().collect();
+                    crate::config::Config::load_with_overrides(&path, &all)
+                })
+            };
+            let check = {
+                let (model, step) = (cfg.model.clone(), h.integration.h());
+                move |s: &crate::hil::fault::FaultSpec| {
+                    s.check_against(&model, step).map_err(|e| e.to_string())
+                }
+            };
+            let hub = std::sync::Arc::new(
+                crate::hil::live::Live::new(
+                    client,
+                    stats,
+                    crate::hil::live::RunInfo {
+                        rate_hz: rate,
+                        bus: plant_bus.describe(),
+                        config: sc.source.display().to_string(),
+                    },
+                )
+                .with_validator(validator)
+                .with_faults(book.clone(), Box::new(check)),
+            );
+            hub.set_recorder(std::sync::Arc::new(TestFolder(opts.record_dir.clone())));
+            if let Some(r) = recorder.as_mut() {
+                let events = hub.subscribe();
+                r.add_event_source(Box::new(move || {
+                    events
+                        .try_recv()
+                        .ok()
+                        .map(|e| crate::hil::daemon::event_row(&e))
+                }))?;
+            }
+            live_inputs = Some(hub.subscribe());
             let served = crate::hil::daemon::serve_live(
                 &crate::hil::daemon::LiveOptions {
                     control_socket: l.control_socket.clone(),
@@ -636,6 +721,9 @@ fn run_n<const N: usize>(
     let wall = started.elapsed().as_secs_f64();
     let sim = plant.ticks() as f64 / rate;
     let mut verdict = judge(sc, &samples, rate);
+    if let Some(note) = live_inputs.and_then(|rx| live_note(rx.try_iter())) {
+        verdict.notes.push(note);
+    }
     if let Controller::External = opts.controller
         && interface == "inprocess"
     {

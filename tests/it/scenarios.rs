@@ -662,3 +662,128 @@ fn test_serves_the_control_socket_while_a_scenario_runs() {
     let _ = child.wait();
     assert!(tick > 0);
 }
+
+/// Issue 10: over `test`'s control socket a live `set` and a live fault are taken and
+/// recorded into the scenario's folder (events.csv), so `replay FOLDER` stays identical
+/// (and differs without the fault's row); the verdict notes the live inputs; record-start
+/// is refused with the reason (the folder already is the recording).
+#[test]
+fn test_takes_live_set_and_faults_into_its_recording_and_replays_identical() {
+    let _cpu = super::cpu_heavy();
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("c.sock");
+    let scenario = dir.path().join("live-dwell.toml");
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/closed-loop-demo.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "config = {:?}\nspeed = \"52.5 mph\"\nduration = \"6 s\"\n\n[[criterion]]\nquantity = \"collector_displacement_max\"\nlimit = \"50 mm\"\n",
+            config.display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let child = bin()
+        .arg("test")
+        .arg(&scenario)
+        .args([
+            "--interface",
+            "inprocess",
+            "--controller",
+            "reference",
+            "-o",
+        ])
+        .arg(&out)
+        .arg("--control-socket")
+        .arg(&sock)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let ctl = |args: &[&str]| {
+        let o = bin()
+            .args(["ctl", "--json", "--socket"])
+            .arg(&sock)
+            .args(args)
+            .output()
+            .unwrap();
+        let v: serde_json::Value =
+            serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null);
+        (o.status.success(), v)
+    };
+    let start = std::time::Instant::now();
+    let wait_past = |tick: u64| loop {
+        let (ok, v) = ctl(&["status"]);
+        if ok && v["tick"].as_u64().is_some_and(|t| t > tick) {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the scenario did not reach tick {tick}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    wait_past(500);
+    let (ok, v) = ctl(&["set", "collector.damping_ratio=0.2"]);
+    assert!(ok, "set: {v}");
+    let set_at = v["tick"].as_u64().unwrap();
+    let (ok, v) = ctl(&[
+        "fault",
+        "start",
+        "noise signal=PlantMotion.CollectorVel sigma=5 seed=2 for_ticks=400",
+    ]);
+    assert!(ok, "fault start: {v}");
+    let fault_at = v["tick"].as_u64().unwrap();
+    let (ok, v) = ctl(&[
+        "record-start",
+        dir.path().join("elsewhere").to_str().unwrap(),
+    ]);
+    assert!(!ok, "record-start taken in test: {v}");
+    assert!(
+        v["error"]
+            .as_str()
+            .is_some_and(|e| e.contains("records every scenario run into its folder")),
+        "{v}"
+    );
+    let done = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&done.stdout);
+    assert!(done.status.success(), "{stdout}");
+    assert!(
+        stdout.contains("live inputs over the control socket changed this run")
+            && stdout.contains("set collector.damping_ratio=0.2")
+            && stdout.contains("fault-start noise"),
+        "{stdout}"
+    );
+    let folder = out.join("live-dwell");
+    let events = std::fs::read_to_string(folder.join("events.csv")).unwrap();
+    assert!(
+        events.contains(&format!("{set_at},set,collector.damping_ratio=0.2"))
+            && events.contains(&format!(
+                "{fault_at},fault-start,noise signal=PlantMotion.CollectorVel sigma=5.0 seed=2 at_tick={fault_at} for_ticks=400"
+            )),
+        "{events}"
+    );
+    let replay = |events: &str| {
+        std::fs::write(folder.join("events.csv"), events).unwrap();
+        let o = bin().arg("replay").arg(&folder).output().unwrap();
+        (
+            o.status.code(),
+            format!(
+                "{}{}",
+                String::from_utf8_lossy(&o.stdout),
+                String::from_utf8_lossy(&o.stderr)
+            ),
+        )
+    };
+    let (code, text) = replay(&events);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("identical: 6000 ticks"), "{text}");
+    let without_fault: String = events
+        .lines()
+        .filter(|l| !l.contains(",fault-start,"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let (code, text) = replay(&without_fault);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("differs: first at tick"), "{text}");
+}
