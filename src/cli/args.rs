@@ -373,6 +373,10 @@ pub struct BenchLoopArgs {
     /// Attach and exercise the live link (requests, telemetry, metrics) while measuring.
     #[arg(long)]
     pub live: bool,
+    /// Run with a fault (repeatable), the `run --fault` text form, e.g.
+    /// 'noise signal=PlantMotion.CollectorVel sigma=5 seed=1' (docs/faults.md).
+    #[arg(long = "fault", value_name = "FAULT", value_parser = fault)]
+    pub faults: Vec<collector_hil::hil::fault::TimedFault>,
 }
 
 /// Arguments of `dbc`.

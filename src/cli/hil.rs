@@ -236,6 +236,7 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<()> {
         rate,
         ticks,
         live,
+        faults,
     } = args;
     // The in-process bus has no bit rate: give the load check a fast one.
     config
@@ -246,9 +247,17 @@ pub fn bench_loop(args: BenchLoopArgs) -> Result<()> {
         .push("hil.bitrate_bit_per_s=8000000".into());
     config.overrides.push("hil.status_every_ticks=100".into());
     let cfg = config.load()?;
+    let h = cfg.hil.integration.h();
+    for (i, f) in faults.iter().enumerate() {
+        f.spec
+            .check_against(&cfg.model, h)
+            .with_context(|| format!("--fault '{f}' (fault {i})"))?;
+    }
+    let faults = collector_hil::hil::fault::FaultTimeline::new(faults, cfg.hil.plant.rate_hz)
+        .context("--fault")?;
     print!(
         "{}",
-        collector_hil::hil::daemon::bench_loop(&cfg.setup(), ticks, live)?
+        collector_hil::hil::daemon::bench_loop(&cfg.setup(), ticks, live, faults)?
     );
     Ok(())
 }

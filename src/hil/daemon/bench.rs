@@ -18,18 +18,33 @@ use tracing::warn;
 /// into the dashboard history, and every 50 ms a status, a statistics reply, a metrics
 /// scrape and a request through the rings (a speed-source switch that keeps the speed) —
 /// so the figures show what live operation costs the loop.
-pub fn bench_loop(cfg: &Setup, ticks: u64, live: bool) -> Result<String> {
-    crate::dispatch_modes!(cfg.model.modes, bench_loop_n(cfg, ticks, live))
+///
+/// `faults`: a fault timeline in the plant (`bench-loop --fault`), so the figures show what
+/// active faults cost the tick.
+pub fn bench_loop(
+    cfg: &Setup,
+    ticks: u64,
+    live: bool,
+    faults: crate::hil::fault::FaultTimeline,
+) -> Result<String> {
+    crate::dispatch_modes!(cfg.model.modes, bench_loop_n(cfg, ticks, live, faults))
 }
 
 pub(super) fn bench_loop_n<const N: usize>(
     cfg: &Setup,
     ticks: u64,
     with_live: bool,
+    faults: crate::hil::fault::FaultTimeline,
 ) -> Result<String> {
     let h = &cfg.hil;
     let (mut bus, _peer) = InProcessBus::pair(1 << 16);
     let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let fault_texts: Vec<String> = crate::hil::faultlog::FaultBook::from_timeline(&faults)
+        .entries()
+        .into_iter()
+        .map(|e| e.text)
+        .collect();
+    plant.set_faults(faults)?;
     let refused = rt::apply_rt_options(h.fifo_priority, h.mlockall, h.cpu);
     for w in &refused {
         warn!("{w}; running without it");
@@ -129,8 +144,19 @@ pub(super) fn bench_loop_n<const N: usize>(
         .health_warning(plant.ticks())
         .map(|w| format!("{w}\n"))
         .unwrap_or_default();
+    let faults_line = if fault_texts.is_empty() {
+        "faults: none".to_string()
+    } else {
+        format!(
+            "faults: {} ({} started, {} frames dropped, {} falsified signals saturated)",
+            fault_texts.join("; "),
+            plant.fault_counters().started,
+            plant.fault_counters().tx_dropped,
+            plant.fault_counters().signal_saturations
+        )
+    };
     Ok(format!(
-        "bench-loop: {} ticks at {:.0} Hz, {} RK4 substep(s) per tick, {} rail mode(s){}\n{rt_line}\n{}\n{}\noverruns {} ({:.3} %), skipped ticks {}\n{health}",
+        "bench-loop: {} ticks at {:.0} Hz, {} RK4 substep(s) per tick, {} rail mode(s){}\n{faults_line}\n{rt_line}\n{}\n{}\noverruns {} ({:.3} %), skipped ticks {}\n{health}",
         plant.ticks(),
         h.plant.rate_hz,
         h.integration.substeps,
