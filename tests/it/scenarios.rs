@@ -666,7 +666,8 @@ fn test_serves_the_control_socket_while_a_scenario_runs() {
 /// Issue 10: over `test`'s control socket a live `set` and a live fault are taken and
 /// recorded into the scenario's folder (events.csv), so `replay FOLDER` stays identical
 /// (and differs without the fault's row); the verdict notes the live inputs; record-start
-/// is refused with the reason (the folder already is the recording).
+/// is refused with the reason (the folder already is the recording). Lock-step, so no
+/// tick depends on how the machine schedules the plant and the controller.
 #[test]
 fn test_takes_live_set_and_faults_into_its_recording_and_replays_identical() {
     let _cpu = super::cpu_heavy();
@@ -677,7 +678,7 @@ fn test_takes_live_set_and_faults_into_its_recording_and_replays_identical() {
     std::fs::write(
         &scenario,
         format!(
-            "config = {:?}\nspeed = \"52.5 mph\"\nduration = \"6 s\"\n\n[[criterion]]\nquantity = \"collector_displacement_max\"\nlimit = \"50 mm\"\n",
+            "config = {:?}\nspeed = \"52.5 mph\"\nduration = \"60 s\"\n\n[[criterion]]\nquantity = \"collector_displacement_max\"\nlimit = \"500 mm\"\n",
             config.display().to_string()
         ),
     )
@@ -686,13 +687,10 @@ fn test_takes_live_set_and_faults_into_its_recording_and_replays_identical() {
     let child = bin()
         .arg("test")
         .arg(&scenario)
-        .args([
-            "--interface",
-            "inprocess",
-            "--controller",
-            "reference",
-            "-o",
-        ])
+        .args(["--interface", "inprocess", "--controller", "reference"])
+        // Lock-step: no tick depends on how the machine schedules the threads (60 s of
+        // plant time take a few seconds, time enough for the requests below).
+        .args(["--lockstep", "--lockstep-timeout", "500 ms", "-o"])
         .arg(&out)
         .arg("--control-socket")
         .arg(&sock)
@@ -777,7 +775,7 @@ fn test_takes_live_set_and_faults_into_its_recording_and_replays_identical() {
     };
     let (code, text) = replay(&events);
     assert_eq!(code, Some(0), "{text}");
-    assert!(text.contains("identical: 6000 ticks"), "{text}");
+    assert!(text.contains("identical: 60000 ticks"), "{text}");
     let without_fault: String = events
         .lines()
         .filter(|l| !l.contains(",fault-start,"))
