@@ -4,7 +4,9 @@
 //! The inputs of tick n are exactly what the loop gave the plant: the frames it
 //! received before the step (in order, from `frames.csv`), the speed it applied
 //! (`ticks.csv`, fed through `SpeedOverride::Constant`, so a speed profile or bus
-//! speed is reproduced bit for bit), and after the step the loop's overrun count
+//! speed is reproduced bit for bit), the deadlines the loop skipped before it after an
+//! overrun (from consecutive deadlines, `wall_ns - latency_ns`; `Plant::skip_ticks`, so
+//! the watchdog counts the same wall time), and after the step the loop's overrun count
 //! and fault flag (`Plant::set_timing`). The live requests of `events.csv` (faults,
 //! speed source, parameter changes — the last re-validated against the config by a
 //! [`SetValidator`]) are applied at the tick boundary where the loop applied them,
@@ -474,8 +476,33 @@ fn replay_n<const N: usize>(
         warnings: Vec::new(),
     };
     let mut missing_rows = 0u64;
+    let mut skipped = 0u64;
     let mut recorded_tx: Vec<Frame> = Vec::with_capacity(8);
+    let period = m.period_ns.max(1);
+    // The row of the tick before (for the deadlines the loop skipped).
+    let mut prev_row: Option<&TickRow> = None;
     for n in 1..=last {
+        while rows.peek().is_some_and(|r| r.tick < n) {
+            rows.next();
+        }
+        let row = rows.peek().filter(|r| r.tick == n).copied();
+        // Deadlines the loop skipped after tick n - 1 (re-phasing after an overrun): its
+        // watchdog counted them as wall time (`Plant::skip_ticks`). A tick's deadline is
+        // its wake-up less its latency; deadlines lie on the period grid.
+        if let (Some(p), Some(r)) = (prev_row, row)
+            && p.tick + 1 == r.tick
+        {
+            let (a, b) = (
+                p.wall_ns.saturating_sub(p.latency_ns),
+                r.wall_ns.saturating_sub(r.latency_ns),
+            );
+            let periods = (b.saturating_sub(a) + period / 2) / period;
+            if periods > 1 {
+                plant.skip_ticks(periods - 1);
+                skipped += periods - 1;
+            }
+        }
+        prev_row = row;
         // Live requests were applied at the boundary before this tick's frames, through
         // the same `live::apply` as the loop's. A refused fault start here was refused in
         // the run too (same engine, same state).
@@ -507,10 +534,6 @@ fn replay_n<const N: usize>(
             }
             frames.next();
         }
-        while rows.peek().is_some_and(|r| r.tick < n) {
-            rows.next();
-        }
-        let row = rows.peek().filter(|r| r.tick == n).copied();
         match row {
             Some(r) => plant.set_speed_override(SpeedOverride::Constant(r.speed_m_per_s)),
             None => {
@@ -552,6 +575,11 @@ fn replay_n<const N: usize>(
             applied_force_n: plant.applied().damper_force,
         });
         result.ticks = n;
+    }
+    if skipped > 0 {
+        warnings.push(format!(
+            "the loop skipped {skipped} deadlines after overruns (re-phasing): the replayed watchdog counts them as the run's did"
+        ));
     }
     if missing_rows > 0 {
         warnings.push(format!(

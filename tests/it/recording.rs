@@ -24,14 +24,18 @@ struct Skyhook {
     bus: InProcessBus,
     controller: SkyhookController,
     ids: collector_hil::can::Ids,
+    /// Ticks after which it sends nothing (a controller that falls silent).
+    silent: std::ops::Range<u64>,
 }
 
 impl TickHook for Skyhook {
-    fn after_tick(&mut self, _: u64, _: &Timing) {
+    fn after_tick(&mut self, tick: u64, _: &Timing) {
         while let Ok(Some(f)) = self.bus.try_recv() {
             self.controller.on_frame(&self.ids, &f);
         }
-        self.bus.send(&self.controller.command(&self.ids)).unwrap();
+        if !self.silent.contains(&tick) {
+            self.bus.send(&self.controller.command(&self.ids)).unwrap();
+        }
     }
 }
 
@@ -46,6 +50,21 @@ fn config_source(cfg: &Config, overrides: &[&str]) -> ConfigSource {
 
 /// Record `ticks` of the closed loop (skyhook over the in-process bus, simulated clock) into `dir`.
 fn record_closed_loop(name: &str, overrides: &[&str], ticks: u64, dir: &Path) -> Config {
+    let (cfg, _, counters) = record_closed_loop_with(name, overrides, ticks, dir, |_| 20_000, 0..0);
+    assert!(counters.commands_received >= ticks - 1);
+    cfg
+}
+
+/// [`record_closed_loop`] with the simulated compute time of each tick (by tick index) and
+/// ticks after which the controller is silent; also the loop's timing and the counters.
+fn record_closed_loop_with(
+    name: &str,
+    overrides: &[&str],
+    ticks: u64,
+    dir: &Path,
+    compute: fn(u64) -> u64,
+    silent: std::ops::Range<u64>,
+) -> (Config, Timing, collector_hil::hil::plant::Counters) {
     let cfg = preset(name, overrides);
     let h = &cfg.hil;
     let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
@@ -54,6 +73,7 @@ fn record_closed_loop(name: &str, overrides: &[&str], ticks: u64, dir: &Path) ->
         bus: bench_bus,
         controller: SkyhookController::new(2000.0, h.plant.actuator.max_force),
         ids: h.plant.ids,
+        silent,
     };
     // Big enough that nothing is dropped while the writer catches up (a simulated clock
     // runs the loop far faster than real time).
@@ -83,7 +103,7 @@ fn record_closed_loop(name: &str, overrides: &[&str], ticks: u64, dir: &Path) ->
     let timing = run_loop(
         &mut plant,
         &mut plant_bus,
-        &mut SimClock::new(|_| 20_000),
+        &mut SimClock::new(compute),
         params,
         &AtomicBool::new(false),
         Some(&mut tx),
@@ -107,8 +127,52 @@ fn record_closed_loop(name: &str, overrides: &[&str], ticks: u64, dir: &Path) ->
     assert_eq!(m.records.dropped.total(), 0, "{:?}", m.records);
     assert!(m.records.complete);
     assert_eq!(m.records.ticks_written, ticks);
-    assert!(plant.counters().commands_received >= ticks - 1);
-    cfg
+    let c = *plant.counters();
+    (cfg, timing, c)
+}
+
+/// A stall of the loop (overrun, skipped deadlines) while the controller is silent trips
+/// the watchdog sooner than the executed ticks alone would (it counts wall time): the
+/// replay hands the plant the skipped deadlines too, from the recorded wake-ups and
+/// latencies, and reproduces the fallback byte for byte; with the deadlines evened out
+/// (nothing skipped) it does not.
+#[test]
+fn a_recorded_stall_with_skipped_ticks_replays_byte_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    // Silent after ticks 2995..3001; the tick with index 2998 takes 8 ms (8 deadlines at 1 kHz).
+    let stall = |k: u64| if k == 2998 { 8_000_000 } else { 20_000 };
+    let (cfg, timing, counters) = record_closed_loop_with(
+        "closed-loop-demo.toml",
+        &[],
+        4000,
+        dir.path(),
+        stall,
+        2995..3001,
+    );
+    assert!(timing.skipped_ticks >= 7, "{}", timing.summary());
+    assert!(counters.watchdog_fallbacks >= 1, "{counters:?}");
+    let h = &cfg.hil;
+    let rec = recording::load_recording(dir.path()).unwrap();
+    let r = replay::replay(&rec, cfg.model.clone(), h.integration, h.plant.clone()).unwrap();
+    assert!(r.identical(), "{:?}", r.first_difference);
+    assert_eq!(r.counters.watchdog_fallbacks, counters.watchdog_fallbacks);
+    assert!(
+        r.warnings.iter().any(|w| w.contains("skipped")),
+        "{:?}",
+        r.warnings
+    );
+    // The same recording with every deadline on time: the watchdog holds, the frames differ.
+    let mut even = rec.clone();
+    let period = rec.manifest.period_ns;
+    for row in &mut even.ticks {
+        row.wall_ns = row.tick * period;
+        row.latency_ns = 0;
+    }
+    let r = replay::replay(&even, cfg.model.clone(), h.integration, h.plant.clone()).unwrap();
+    let d = r
+        .first_difference
+        .expect("differs without the skipped deadlines");
+    assert!((2995..3030).contains(&d.tick), "{d}");
 }
 
 #[test]
