@@ -1,54 +1,18 @@
 //! The tick allocates nothing, with the recording ring attached: a counting global
-//! allocator (its own test binary, so no other test shares it) counts allocations
+//! allocator (its own test binary, so no other test shares it) counts allocator calls
 //! made on the loop thread between the end of tick 10 and the end of the run.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::path::Path;
-use std::sync::atomic::AtomicBool;
-
-use collector_hil::can::{Bus, InProcessBus};
+use collector_hil::can::{Bus, InProcessBus, VEHICLE_MOTION, encode_message};
 use collector_hil::config::Config;
 use collector_hil::controller::SkyhookController;
 use collector_hil::hil::plant::Plant;
 use collector_hil::hil::ring::{self, Record, RecordSink};
 use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
 
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<u64> = const { Cell::new(0) };
-}
-
-struct Counting;
-
-// SAFETY: forwards to the system allocator; only counts (thread-local, no allocation).
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let _ = ARMED.try_with(|a| {
-            if a.get() {
-                COUNT.with(|c| c.set(c.get() + 1));
-            }
-        });
-        // SAFETY: same layout contract as the caller's.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: `p` came from `System.alloc` with `l`.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        let _ = ARMED.try_with(|a| {
-            if a.get() {
-                COUNT.with(|c| c.set(c.get() + 1));
-            }
-        });
-        // SAFETY: as for `GlobalAlloc::realloc`.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static ALLOC: Counting = Counting;
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
 
 /// The controller on the other end, stepped after each tick; it arms the counter after
 /// tick 10 (the allocations of the loop's set-up are behind it). Its own work is
@@ -57,16 +21,23 @@ struct Bench {
     bus: InProcessBus,
     controller: SkyhookController,
     ids: collector_hil::can::Ids,
+    /// Also send a `VehicleMotion` frame each tick (window model, heave from the bus).
+    heave: bool,
 }
 
 impl TickHook for Bench {
     fn after_tick(&mut self, tick: u64, _: &Timing) {
-        ARMED.with(|a| a.set(false));
+        counting_alloc::watch(false);
         while let Ok(Some(f)) = self.bus.try_recv() {
             self.controller.on_frame(&self.ids, &f);
         }
         self.bus.send(&self.controller.command(&self.ids)).unwrap();
-        ARMED.with(|a| a.set(tick >= 10));
+        if self.heave {
+            let z = 5.0 * (tick as f64 * 0.01).sin();
+            let f = encode_message(&VEHICLE_MOTION, self.ids.vehicle_motion, &[z, 0.0, 0.0]).0;
+            self.bus.send(&f).unwrap();
+        }
+        counting_alloc::watch(tick >= 10);
     }
 }
 
@@ -80,20 +51,40 @@ impl RecordSink for Count {
 
 #[test]
 fn the_tick_allocates_nothing_with_the_recording_ring_attached() {
-    // The counter counts: one armed allocation is seen.
-    ARMED.with(|a| a.set(true));
-    drop(std::hint::black_box(Vec::<u8>::with_capacity(16)));
-    ARMED.with(|a| a.set(false));
-    assert_eq!(COUNT.with(|c| c.replace(0)), 1);
+    ticks_allocate_nothing(&[]);
+}
+
+#[test]
+fn the_window_models_tick_allocates_nothing() {
+    // Continuous rail over 8 spans, a second collector, a random irregularity, heave
+    // from the bus: everything the window model does in a tick.
+    ticks_allocate_nothing(&[
+        "rail_model.kind=\"window\"",
+        "rail_model.support=\"continuous\"",
+        "rail_model.spans_behind=3",
+        "rail_model.spans_ahead=4",
+        "rail_model.second_collector=\"7.62 m\"",
+        "rail_model.suspension_stiffness=\"40 lbf/in\"",
+        "rail_model.heave_from_bus=true",
+        "rail_model.irregularity.psd=\"fra-5\"",
+    ]);
+}
+
+fn ticks_allocate_nothing(overrides: &[&str]) {
+    counting_alloc::self_check();
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/closed-loop-demo.toml");
-    let cfg = Config::load(&path).unwrap();
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let cfg = Config::load_with_overrides(&path, &o).unwrap_or_else(|e| panic!("{e}"));
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant: Plant<1> = cfg.setup().plant().unwrap();
+    let heave = plant.reads_vehicle_motion();
+    assert_eq!(heave, !overrides.is_empty());
     let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
     let mut bench = Bench {
         bus: bench_bus,
         controller: SkyhookController::new(2000.0, h.plant.actuator.max_force),
         ids: h.plant.ids,
+        heave,
     };
     let ticks = 5000u64;
     let (mut tx, rx) = ring::ring(1 << 16);
@@ -118,8 +109,8 @@ fn the_tick_allocates_nothing_with_the_recording_ring_attached() {
         None,
     )
     .unwrap();
-    ARMED.with(|a| a.set(false));
-    let allocations = COUNT.with(|c| c.get());
+    counting_alloc::watch(false);
+    let allocations = counting_alloc::take_count();
     let dropped = tx.dropped();
     drop(tx);
     let records = consumer.join().unwrap();
@@ -127,9 +118,11 @@ fn the_tick_allocates_nothing_with_the_recording_ring_attached() {
     assert_eq!(dropped.total(), 0);
     assert_eq!(timing.telemetry_dropped, 0);
     assert!(plant.counters().commands_received >= ticks - 1);
+    let c = plant.counters();
+    assert_eq!(c.vehicle_motion, if heave { ticks - 1 } else { 0 }, "{c:?}");
     assert_eq!(
         records,
-        ticks + 3 * ticks + ticks / 10 + plant.counters().commands_received
+        ticks + 3 * ticks + ticks / 10 + c.commands_received + c.vehicle_motion
     );
     assert_eq!(
         allocations,

@@ -97,13 +97,7 @@ pub fn replay(args: ReplayArgs) -> Result<()> {
     }
     // Recorded live `set`s are re-validated on the replayed config, as the run's socket did.
     let validate = cfg.live_validator(move |extra: &[String]| recipe.load(extra));
-    let result = replay::replay_with(
-        &rec,
-        cfg.model.clone(),
-        cfg.hil.integration,
-        cfg.hil.plant.clone(),
-        Some(&*validate),
-    )?;
+    let result = replay::replay_with(&rec, &cfg.setup(), Some(&*validate))?;
     let out = args.output.unwrap_or_else(|| args.dir.join("replay"));
     let (names, title) = if changed {
         (

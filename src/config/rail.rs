@@ -80,6 +80,7 @@ pub(super) fn validate_rail_model(
                 ("second_collector", r.second_collector.is_some()),
                 ("suspension_stiffness", r.suspension_stiffness.is_some()),
                 ("heave_profile", r.heave_profile.is_some()),
+                ("heave_from_bus", r.heave_from_bus.is_some()),
                 ("irregularity", r.irregularity.is_some()),
             ];
             if let Some((k, _)) = given.iter().find(|g| g.1) {
@@ -207,11 +208,30 @@ pub(super) fn validate_rail_model(
     window
         .validate(model)
         .map_err(|e| ctx.err("rail_model", "", e.to_string()))?;
+    let no_path = k_v == 0.0 && model.vehicle_damping == 0.0;
+    let heave_from_bus = r.heave_from_bus.unwrap_or(false);
+    if heave_from_bus {
+        let key = "rail_model.heave_from_bus";
+        if r.heave_profile.is_some() {
+            return Err(ctx.err(
+                key,
+                "true",
+                "heave comes from a profile file (heave_profile) or from VehicleMotion frames                  on the bus, not both",
+            ));
+        }
+        if no_path {
+            return Err(ctx.err(
+                key,
+                "true",
+                "heave has no path into the model: set rail_model.suspension_stiffness                  or collector.vehicle_damping",
+            ));
+        }
+    }
     let heave = match &r.heave_profile {
         None => None,
         Some(name) => {
             let key = "rail_model.heave_profile";
-            if k_v == 0.0 && model.vehicle_damping == 0.0 {
+            if no_path {
                 return Err(ctx.err(
                     key,
                     format!("\"{name}\""),
@@ -238,6 +258,7 @@ pub(super) fn validate_rail_model(
         window,
         irregularity,
         heave,
+        heave_from_bus,
     }))
 }
 
@@ -343,10 +364,30 @@ fn irregularity(i: &RawIrregularity, ctx: &Ctx) -> Result<Irregularity, ConfigEr
             TrackSource::Smooth
         }
     };
+    let correlation = match (i.correlation, &track) {
+        (None, _) => 0.0,
+        (Some(r), TrackSource::Random { .. }) if (0.0..=1.0).contains(&r) => r,
+        (Some(r), TrackSource::Random { .. }) => {
+            return Err(ctx.err(
+                &format!("{P}.correlation"),
+                r,
+                "the correlation coefficient between the rails' profiles must be within 0..=1",
+            ));
+        }
+        (Some(r), _) => {
+            return Err(ctx.err(
+                &format!("{P}.correlation"),
+                r,
+                "applies to a PSD-generated profile (`psd`); a measured profile is the same \
+                 on both rails",
+            ));
+        }
+    };
     Ok(Irregularity {
         track,
         support_sigma: sigma,
         seed: seed as u64,
+        correlation,
     })
 }
 

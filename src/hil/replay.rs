@@ -23,11 +23,9 @@ use std::path::Path;
 use crate::can::{self, Frame, Ids, MESSAGES, Message};
 use crate::hil::fault::FaultTimeline;
 use crate::hil::live::{self, Action};
-use crate::hil::plant::{Counters, LiveParams, Plant, PlantParams, SpeedOverride};
+use crate::hil::plant::{Counters, LiveParams, Plant, SpeedOverride};
 use crate::hil::recording::{FrameRow, Recording, TickRow};
 use crate::hil::ring::Direction;
-use crate::model::IntegrationParameters;
-use crate::model::ModelParams;
 use crate::model::stats::{ContactSummary, Running};
 
 /// Where a replay first differs from the recording.
@@ -201,6 +199,9 @@ pub enum ReplayError {
         /// What is wrong.
         problem: String,
     },
+    /// The window model of the config could not be built.
+    #[error("[rail_model]: {0}")]
+    Rail(#[from] crate::model::rail::RailError),
 }
 
 /// A recorded live input (`events.csv`), applied at the boundary before tick `tick + 1`
@@ -386,16 +387,11 @@ fn difference(
     }
 }
 
-/// Replay `rec` through a plant built from `model`, `integration` and `plant`
-/// (the recording's own config, or a changed one). A recording with a live `set` in its
-/// `events.csv` needs [`replay_with`] and a validator.
-pub fn replay(
-    rec: &Recording,
-    model: ModelParams,
-    integration: IntegrationParameters,
-    plant: PlantParams,
-) -> Result<ReplayResult, ReplayError> {
-    replay_with(rec, model, integration, plant, None)
+/// Replay `rec` through the plant `setup` describes (the recording's own config, or a
+/// changed one). A recording with a live `set` in its `events.csv` needs [`replay_with`]
+/// and a validator.
+pub fn replay(rec: &Recording, setup: &crate::hil::Setup) -> Result<ReplayResult, ReplayError> {
+    replay_with(rec, setup, None)
 }
 
 /// [`replay`], re-applying the recorded live parameter changes (`set` rows of
@@ -403,24 +399,18 @@ pub fn replay(
 /// `key=value` overrides on top, as the run's control socket did.
 pub fn replay_with(
     rec: &Recording,
-    model: ModelParams,
-    integration: IntegrationParameters,
-    plant: PlantParams,
+    setup: &crate::hil::Setup,
     validate: Option<SetValidator<'_>>,
 ) -> Result<ReplayResult, ReplayError> {
-    crate::dispatch_modes!(
-        model.modes,
-        replay_n(rec, model, integration, plant, validate)
-    )
+    crate::dispatch_modes!(setup.model.modes, replay_n(rec, setup, validate))
 }
 
 fn replay_n<const N: usize>(
     rec: &Recording,
-    model: ModelParams,
-    integration: IntegrationParameters,
-    params: PlantParams,
+    setup: &crate::hil::Setup,
     validate: Option<SetValidator<'_>>,
 ) -> Result<ReplayResult, ReplayError> {
+    let params = setup.hil.plant.clone();
     let frames_file = rec.dir.join(crate::hil::recording::files::FRAMES);
     let Some(last) = rec.ticks.last().map(|r| r.tick) else {
         return Err(ReplayError::Empty(rec.dir.display().to_string()));
@@ -445,7 +435,7 @@ fn replay_n<const N: usize>(
     // The speed source a live `speed` row set: the speed of a tick without a row in
     // ticks.csv (a tick with one gets its recorded speed, bit for bit).
     let mut speed_source = SpeedOverride::Config;
-    let mut plant = Plant::<N>::new(model, integration, params);
+    let mut plant: Plant<N> = setup.plant()?;
     if !timeline.is_empty() {
         plant.set_faults(timeline).map_err(|e| ReplayError::Fault {
             file: rec
@@ -568,7 +558,7 @@ fn replay_n<const N: usize>(
         }
         let o = plant.outputs();
         result.trace.push(TracePoint {
-            time_s: n as f64 * integration.dt,
+            time_s: n as f64 * setup.hil.integration.dt,
             speed_m_per_s: plant.applied().speed,
             collector_disp_m: o.collector_disp,
             brush_n: o.brush_pressure,

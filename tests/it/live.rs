@@ -829,16 +829,9 @@ fn live_set_and_speed_changes_are_recorded_and_replay_identical() {
         .find(|&t| timing_at(t - 1) == timing_at(t + 60))
         .expect("a quiet stretch");
     r.ticks.retain(|x| !(from..from + 50).contains(&x.tick));
-    let h = &cfg.hil;
+    let setup = cfg.setup();
     let go = |r: &collector_hil::hil::recording::Recording| {
-        replay::replay_with(
-            r,
-            cfg.model.clone(),
-            h.integration,
-            h.plant.clone(),
-            Some(&*validate),
-        )
-        .unwrap()
+        replay::replay_with(r, &setup, Some(&*validate)).unwrap()
     };
     let replayed = go(&r);
     assert!(replayed.identical(), "{:?}", replayed.first_difference);
@@ -850,7 +843,6 @@ fn live_set_and_speed_changes_are_recorded_and_replay_identical() {
         .expect("differs without the speed row");
     assert_eq!(d.tick, from, "{d}");
     // The library entry point without a validator refuses a recorded `set`, naming it.
-    let e =
-        replay::replay(&r, cfg.model.clone(), h.integration, h.plant.clone()).expect_err("refused");
+    let e = replay::replay(&r, &setup).expect_err("refused");
     assert!(e.to_string().contains("events.csv"), "{e}");
 }

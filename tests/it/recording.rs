@@ -151,9 +151,8 @@ fn a_recorded_stall_with_skipped_ticks_replays_byte_identical() {
     );
     assert!(timing.skipped_ticks >= 7, "{}", timing.summary());
     assert!(counters.watchdog_fallbacks >= 1, "{counters:?}");
-    let h = &cfg.hil;
     let rec = recording::load_recording(dir.path()).unwrap();
-    let r = replay::replay(&rec, cfg.model.clone(), h.integration, h.plant.clone()).unwrap();
+    let r = replay::replay(&rec, &cfg.setup()).unwrap();
     assert!(r.identical(), "{:?}", r.first_difference);
     assert_eq!(r.counters.watchdog_fallbacks, counters.watchdog_fallbacks);
     assert!(
@@ -168,7 +167,7 @@ fn a_recorded_stall_with_skipped_ticks_replays_byte_identical() {
         row.wall_ns = row.tick * period;
         row.latency_ns = 0;
     }
-    let r = replay::replay(&even, cfg.model.clone(), h.integration, h.plant.clone()).unwrap();
+    let r = replay::replay(&even, &cfg.setup()).unwrap();
     let d = r
         .first_difference
         .expect("differs without the skipped deadlines");
@@ -195,13 +194,7 @@ fn a_recorded_closed_loop_replays_byte_identical() {
         .count();
     assert_eq!(tx, 3000 * 3 + 300);
     assert!(rx >= 2998, "{rx} commands recorded");
-    let r = replay::replay(
-        &rec,
-        cfg.model.clone(),
-        cfg.hil.integration,
-        cfg.hil.plant.clone(),
-    )
-    .unwrap();
+    let r = replay::replay(&rec, &cfg.setup()).unwrap();
     assert!(r.identical(), "{:?}", r.first_difference);
     assert_eq!(r.frames_compared, tx as u64);
     assert_eq!(r.ticks, 3000);
@@ -219,13 +212,7 @@ fn a_replay_with_a_changed_parameter_differs_and_says_where_first() {
         &["rails.natural_frequency=\"120 rad/s\"".to_string()],
     )
     .unwrap();
-    let r = replay::replay(
-        &rec,
-        stiffer.model.clone(),
-        stiffer.hil.integration,
-        stiffer.hil.plant.clone(),
-    )
-    .unwrap();
+    let r = replay::replay(&rec, &stiffer.setup()).unwrap();
     let d = r
         .first_difference
         .clone()
@@ -340,13 +327,7 @@ fn a_run_stopped_by_sigterm_leaves_a_complete_recording_that_replays() {
     assert!(m.stopped_utc.is_some());
     assert!(rec_dir.join("ticks.mf4").exists());
     let cfg = Config::load(Path::new(&m.config.source)).unwrap();
-    let r = replay::replay(
-        &rec,
-        cfg.model.clone(),
-        cfg.hil.integration,
-        cfg.hil.plant.clone(),
-    )
-    .unwrap();
+    let r = replay::replay(&rec, &cfg.setup()).unwrap();
     assert!(r.identical(), "{:?}", r.first_difference);
     assert_eq!(r.frames_compared, m.records.frames_written);
     // And through the command line.
@@ -380,13 +361,7 @@ fn a_run_killed_with_sigkill_leaves_files_readable_up_to_the_last_flush() {
     assert!(!rec.is_complete());
     assert!(rec.ticks.len() > 300, "{} rows", rec.ticks.len());
     let cfg = Config::load(Path::new(&rec.manifest.config.source)).unwrap();
-    let r = replay::replay(
-        &rec,
-        cfg.model.clone(),
-        cfg.hil.integration,
-        cfg.hil.plant.clone(),
-    )
-    .unwrap();
+    let r = replay::replay(&rec, &cfg.setup()).unwrap();
     // Every tick on disk has its frames on disk (frames are flushed first): identical.
     assert!(r.identical(), "{:?}", r.first_difference);
     assert_eq!(r.ticks, rec.ticks.last().unwrap().tick);

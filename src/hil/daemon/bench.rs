@@ -4,7 +4,6 @@ use super::{DaemonError, Result, io};
 use crate::can::InProcessBus;
 use crate::hil::Setup;
 use crate::hil::live;
-use crate::hil::plant::Plant;
 use crate::hil::qos::CpuDmaLatency;
 use crate::hil::ring::{self};
 use crate::hil::rt::{self, LoopParams, MonotonicClock};
@@ -38,7 +37,7 @@ pub(super) fn bench_loop_n<const N: usize>(
 ) -> Result<String> {
     let h = &cfg.hil;
     let (mut bus, _peer) = InProcessBus::pair(1 << 16);
-    let mut plant = Plant::<N>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = cfg.plant::<N>()?;
     let fault_texts: Vec<String> = crate::hil::faultlog::FaultBook::from_timeline(&faults)
         .entries()
         .into_iter()
