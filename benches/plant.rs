@@ -1,13 +1,19 @@
-//! Plant step cost (N = 1 and N = 8 rail modes) and sweep throughput.
+//! Plant step cost (N = 1 and N = 8 rail modes), the plant tick without and with active
+//! faults, and sweep throughput.
 
 use std::hint::black_box;
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 use collector_hil::config::Config;
+
+#[path = "common/demo_plant.rs"]
+mod demo;
 use collector_hil::model::{Model, StepInputs};
 use collector_hil::offline::sweep::sweep;
 use collector_hil::units::MPH;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use demo::{CASES, TICKS_PER_PLANT, check_active, demo_plant};
 
 fn preset(overrides: &[&str]) -> Config {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/tacrv-1972.toml");
@@ -24,6 +30,35 @@ fn plant_step(c: &mut Criterion) {
     let eight = preset(&["rails.modes=8"]);
     let mut m8 = Model::<8>::new(eight.model.clone(), eight.integration);
     g.bench_function("modes_8", |b| b.iter(|| m8.step(black_box(&inputs))));
+    g.finish();
+}
+
+/// `Plant::tick` (the whole tick the loop times as compute, bus aside) without and with
+/// active faults: noise on a signal, a rail defect under the brushes, both.
+fn plant_tick_with_faults(c: &mut Criterion) {
+    let mut g = c.benchmark_group("plant_tick_with_faults");
+    for (name, faults) in CASES {
+        // Each fault is active on the timed ticks (checked once, not timed).
+        check_active(name, faults);
+        let make = demo_plant(faults);
+        g.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                let mut done = 0;
+                while done < iters {
+                    let mut p = make();
+                    let n = (iters - done).min(TICKS_PER_PLANT);
+                    let t = Instant::now();
+                    for _ in 0..n {
+                        black_box(p.tick());
+                    }
+                    total += t.elapsed();
+                    done += n;
+                }
+                total
+            })
+        });
+    }
     g.finish();
 }
 
@@ -50,5 +85,10 @@ fn sweep_throughput(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, plant_step, sweep_throughput);
+criterion_group!(
+    benches,
+    plant_step,
+    plant_tick_with_faults,
+    sweep_throughput
+);
 criterion_main!(benches);
