@@ -18,7 +18,8 @@ pub fn record_request(
     dir: PathBuf,
     command: &str,
 ) -> Result<RecordRequest> {
-    let text = std::fs::read_to_string(&args.config)
+    // A preset built into the binary has no file: read it the way the config was loaded.
+    let text = collector_hil::config::presets::read(&args.config)
         .with_context(|| format!("reading {}", args.config.display()))?;
     Ok(RecordRequest {
         dir,

@@ -328,7 +328,7 @@ fn scenario_recorder(
     ring_capacity: usize,
 ) -> Result<Recorder, RunError> {
     let read = |p: &Path| {
-        std::fs::read_to_string(p).map_err(|source| RunError::Read {
+        crate::config::presets::read(p).map_err(|source| RunError::Read {
             path: p.to_path_buf(),
             source,
         })

@@ -373,3 +373,52 @@ fn a_run_killed_with_sigkill_leaves_files_readable_up_to_the_last_flush() {
         r.warnings
     );
 }
+
+/// Outside the repository the config is a preset built into the binary: `run --record`
+/// keeps its text all the same, and the recording replays identical.
+#[test]
+fn a_recording_of_a_built_in_preset_made_in_any_folder_replays_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let bin = env!("CARGO_BIN_EXE_collector-hil");
+    let out = Command::new(bin)
+        .current_dir(dir.path())
+        .args([
+            "run",
+            "-c",
+            "tacrv-1972",
+            "--interface",
+            "inprocess",
+            "--ticks",
+            "500",
+        ])
+        .arg("--set")
+        .arg(format!(
+            "hil.control_socket=\"{}\"",
+            dir.path().join("c.sock").display()
+        ))
+        .arg("--record")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(rec.join("config.toml")).unwrap();
+    assert!(text.contains("[rails]"), "{text}");
+    let replay = Command::new(bin)
+        .current_dir(dir.path())
+        .arg("replay")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    let r = String::from_utf8_lossy(&replay.stdout);
+    assert!(
+        r.contains("identical: 500 ticks"),
+        "{r}{}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
+}
