@@ -50,7 +50,7 @@ pub struct FrameRecord {
 }
 
 /// One tick: timing, what the plant applied, what it computed, its counters.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct TickRecord {
     /// Plant tick count after this tick's step (1 for the first tick).
     pub tick: u64,
@@ -153,7 +153,11 @@ pub struct RecordRx {
 
 /// A ring of `capacity` records (allocated here, once, before the loop starts).
 pub fn ring(capacity: usize) -> (RecordTx, RecordRx) {
-    let (producer, consumer) = rtrb::RingBuffer::new(capacity.max(1));
+    let (mut producer, mut consumer) = rtrb::RingBuffer::new(capacity.max(1));
+    // Write every slot once now: its pages are resident before the loop starts, so the
+    // first pass of the tick through the ring takes no page fault.
+    while producer.push(Record::Tick(TickRecord::default())).is_ok() {}
+    while consumer.pop().is_ok() {}
     (
         RecordTx {
             producer,

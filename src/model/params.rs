@@ -122,7 +122,7 @@ impl ModelParams {
 /// Inputs held constant over one plant step.
 ///
 /// The caller (the plant) guarantees finite values; the model does not check.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepInputs {
     /// Vehicle speed, m/s (zero-order hold over the step).
     pub speed: f64,

@@ -67,7 +67,12 @@ fn soak_memory_stays_flat_deadlines_stay_on_the_grid_and_the_recording_is_comple
     // RSS once a second; the first fifth (at least 10 s) is the warm-up.
     let warmup = Duration::from_secs((secs / 5).max(10));
     let start = Instant::now();
-    let (mut at_warmup, mut peak) = (None, 0u64);
+    // The loop's deadlines are on the wall-clock grid, so it ends `secs` after it starts
+    // (plus start-up); what comes after is the close (files, MDF 4), which takes a few
+    // MB once (measured +3.0 MB for 30 s, +3.9 MB for 120 s, +4.5 MB for 1 h: it does
+    // not grow with the run) and is bounded separately.
+    let running_until = Duration::from_secs(secs.saturating_sub(2));
+    let (mut at_warmup, mut peak, mut close_peak) = (None, 0u64, 0u64);
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
@@ -76,7 +81,11 @@ fn soak_memory_stays_flat_deadlines_stay_on_the_grid_and_the_recording_is_comple
             && start.elapsed() >= warmup
         {
             at_warmup.get_or_insert(kib);
-            peak = peak.max(kib);
+            if start.elapsed() < running_until {
+                peak = peak.max(kib);
+            } else {
+                close_peak = close_peak.max(kib);
+            }
         }
         // Bounded: a hung daemon fails the test instead of hanging it.
         if start.elapsed() > Duration::from_secs(3 * secs + 120) {
@@ -89,12 +98,17 @@ fn soak_memory_stays_flat_deadlines_stay_on_the_grid_and_the_recording_is_comple
     assert!(status.success(), "{status}\n{out}\n{err}");
     let at_warmup = at_warmup.expect("no RSS sample after the warm-up");
     println!(
-        "soak {secs} s: RSS {at_warmup} KiB after {warmup:?}, peak {peak} KiB; {}",
+        "soak {secs} s: RSS {at_warmup} KiB after {warmup:?}, peak {peak} KiB while running, \
+         {close_peak} KiB at the close; {}",
         out.lines().find(|l| l.starts_with("timing:")).unwrap_or("")
     );
     assert!(
         peak <= at_warmup + 4096,
-        "RSS grew from {at_warmup} KiB to {peak} KiB"
+        "RSS grew from {at_warmup} KiB to {peak} KiB while running"
+    );
+    assert!(
+        close_peak <= at_warmup + 16 * 1024,
+        "RSS at the close {close_peak} KiB, {at_warmup} KiB after the warm-up"
     );
 
     // Every deadline (wake − latency) is the first one plus a whole number of periods,
