@@ -30,6 +30,14 @@ pub enum BusError {
 }
 
 impl BusError {
+    /// What went wrong, without the interface's name (for messages that name it already).
+    pub fn reason(&self) -> String {
+        match self {
+            BusError::Io { source, .. } => source.to_string(),
+            other => other.to_string(),
+        }
+    }
+
     /// The OS error number behind it, if any (for counters and logs off the loop thread).
     pub fn errno(&self) -> i32 {
         match self {

@@ -35,3 +35,36 @@ pub fn bus_load(
         3.0 + 1.0 / status_every.max(1) as f64 + 1.0 + if speed_frames { 1.0 } else { 0.0 };
     per_tick * rate_hz * frame_time(bitrate, data_bitrate)
 }
+
+/// Largest bus load accepted on a CAN interface (the in-process bus has no limit).
+pub const MAX_BUS_LOAD: f64 = 0.70;
+
+/// `1000000 bit/s`, or `CAN FD 1000000/5000000 bit/s`.
+pub fn describe_bitrate(bitrate: f64, data_bitrate: Option<f64>) -> String {
+    match data_bitrate {
+        None => format!("{bitrate} bit/s"),
+        Some(d) => format!("CAN FD {bitrate}/{d} bit/s"),
+    }
+}
+
+/// A configuration whose frames would not fit on a CAN interface.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "hil.rate = {rate_hz} Hz: bus load {:.1} % on {} exceeds the {:.0} % limit by {:.1} points on CAN interface `{interface}`: lower hil.rate, raise hil.bitrate_bit_per_s, use CAN FD (hil.can_fd), send status less often, or run on `--interface inprocess` (no bus, no limit)",
+    load * 100.0,
+    describe_bitrate(*bitrate, *data_bitrate),
+    MAX_BUS_LOAD * 100.0,
+    (load - MAX_BUS_LOAD) * 100.0
+)]
+pub struct BusLoadTooHigh {
+    /// The interface it was to run on.
+    pub interface: String,
+    /// Plant rate, Hz.
+    pub rate_hz: f64,
+    /// Load (0..).
+    pub load: f64,
+    /// Nominal bit rate, bit/s.
+    pub bitrate: f64,
+    /// CAN FD data bit rate, bit/s.
+    pub data_bitrate: Option<f64>,
+}

@@ -123,23 +123,26 @@ pub fn ctl(args: CtlArgs) -> Result<()> {
                 all: true,
             },
             n => Request::FaultStop {
-                id: Some(
-                    n.parse()
-                        .with_context(|| format!("fault id `{n}`: expected a number or `all`"))?,
-                ),
+                id: Some(n.parse().with_context(|| {
+                    format!("fault id `{n}`: expected a fault's id (0..=255) or `all`")
+                })?),
                 all: false,
             },
         },
         CtlRequest::Faults => Request::Faults,
     };
     let reply = control::send(&path, &req, std::time::Duration::from_secs(5))?;
+    let refused = reply["ok"] != serde_json::json!(true);
+    // A refusal's reason goes to stderr with the exit status, where scripts look for it;
+    // `--json` still prints the whole reply on stdout for the machine reading it.
     if args.json {
         println!("{reply}");
-    } else {
+    } else if !refused {
         print!("{}", control::human(&reply));
     }
-    if reply["ok"] != serde_json::json!(true) {
-        anyhow::bail!("the plant refused the request");
+    if refused {
+        let reason = reply["error"].as_str().unwrap_or("no reason given");
+        anyhow::bail!("the plant refused the request: {reason}");
     }
     Ok(())
 }

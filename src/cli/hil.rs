@@ -50,6 +50,9 @@ pub fn check_config(args: CheckConfigArgs) -> Result<()> {
     let CheckConfigArgs { file, overrides } = args;
     let cfg = Config::load_with_overrides(&file, &overrides)?;
     let h = &cfg.hil;
+    // As an ExecStartPre this must refuse what `run` would refuse on the configured bus.
+    h.check_bus_load(&h.interface)
+        .with_context(|| format!("{}", file.display()))?;
     let p = &h.plant;
     let a = &p.actuator;
     println!("{}: valid", file.display());

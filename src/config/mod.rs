@@ -29,7 +29,7 @@ pub use validate::{
 use crate::hil::HilParams;
 use crate::model::{IntegrationParameters, ModelParams};
 use ctx::Ctx;
-use overrides::apply_override;
+use overrides::{alternative, apply_override};
 use raw::RawConfig;
 use validate::validate;
 
@@ -108,12 +108,38 @@ fn describe_rail_model<S: serde::Serializer>(
     }
 }
 
-/// `1000000 bit/s`, or `CAN FD 1000000/2000000 bit/s`.
-pub fn describe_bitrate(bitrate: f64, data_bitrate: Option<f64>) -> String {
-    match data_bitrate {
-        None => format!("{bitrate} bit/s"),
-        Some(d) => format!("CAN FD {bitrate}/{d} bit/s"),
+/// A config that does not fit the schema (unknown key, wrong type): blame the first
+/// `--set` that breaks it, else the file, with its line (parsing the text again for the
+/// position, which a `Table` has lost).
+fn blame_structure(
+    text: &str,
+    file_table: &toml::Table,
+    overrides: &[String],
+    ctx: &Ctx,
+    e: toml::de::Error,
+) -> ConfigError {
+    // toml ends a message with "\nin `collector`"; one line reads better.
+    let tidy = |m: &str| match m.trim().rsplit_once("\nin ") {
+        Some((msg, section)) => format!("{msg} (in {section})"),
+        None => m.trim().to_string(),
+    };
+    if let Err(with_line) = toml::from_str::<RawConfig>(text) {
+        return ctx.err("", "", with_line.to_string().trim().to_string());
     }
+    let mut table = file_table.clone();
+    for o in overrides {
+        let broke =
+            apply_override(&mut table, o).is_ok() && table.clone().try_into::<RawConfig>().is_err();
+        if broke && let Err(e) = table.clone().try_into::<RawConfig>() {
+            return ConfigError {
+                file: PathBuf::from("--set"),
+                key: o.clone(),
+                value: String::new(),
+                problem: tidy(e.message()),
+            };
+        }
+    }
+    ctx.err("", "", tidy(&e.to_string()))
 }
 
 /// An error in a value that came from `--set` names `--set`, not the file.
@@ -131,8 +157,7 @@ fn name_override(mut e: ConfigError, overrides: &[String]) -> ConfigError {
     e
 }
 
-/// Largest bus load accepted.
-pub const MAX_BUS_LOAD: f64 = 0.70;
+pub use crate::can::{MAX_BUS_LOAD, describe_bitrate};
 
 impl Config {
     /// The validator of live parameter changes (`ctl set`, and a replay of a recorded
@@ -214,20 +239,33 @@ impl Config {
         overrides: &[String],
     ) -> Result<Config, ConfigError> {
         let ctx = Ctx { file: path };
-        let mut table: toml::Table = text
+        let file_table: toml::Table = text
             .parse()
             .map_err(|e: toml::de::Error| ctx.err("", "", e.to_string().trim().to_string()))?;
+        let mut table = file_table.clone();
+        let mut set_keys: Vec<&str> = Vec::new();
         for o in overrides {
-            apply_override(&mut table, o).map_err(|p| ConfigError {
+            let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+            let set_err = |problem: String| ConfigError {
                 file: PathBuf::from("--set"),
                 key: o.clone(),
                 value: String::new(),
-                problem: p,
-            })?;
+                problem,
+            };
+            if let Some(other) = alternative(key)
+                && set_keys.contains(&other.as_str())
+            {
+                return Err(set_err(format!(
+                    "give either `{other}` or `{key}`, not both"
+                )));
+            }
+            apply_override(&mut table, o).map_err(set_err)?;
+            set_keys.push(key);
         }
-        let raw: RawConfig = table
-            .try_into()
-            .map_err(|e: toml::de::Error| ctx.err("", "", e.to_string().trim().to_string()))?;
+        let raw: RawConfig = match table.try_into() {
+            Ok(raw) => raw,
+            Err(e) => return Err(blame_structure(text, &file_table, overrides, &ctx, e)),
+        };
         validate(raw, &ctx).map_err(|e| name_override(e, overrides))
     }
 }

@@ -21,6 +21,81 @@ pub(super) fn apply_override(table: &mut toml::Table, text: &str) -> Result<(), 
             .as_table_mut()
             .ok_or_else(|| format!("`{part}` is not a table"))?;
     }
-    cur.insert(parts[parts.len() - 1].to_string(), value);
+    let leaf = parts[parts.len() - 1];
+    // A `--set` of one of two alternatives (the preset's `mass`, the user's `weight`)
+    // replaces the other instead of colliding with it.
+    if let Some(other) = alternative(key.trim()) {
+        cur.remove(other.rsplit('.').next().unwrap_or_default());
+    }
+    cur.insert(leaf.to_string(), value);
     Ok(())
+}
+
+/// Keys that say the same thing two ways, as `(section, one, other)`; `*` is any
+/// single subsection (`collector.upper`).
+const ALTERNATIVES: [(&str, &str, &str); 6] = [
+    ("collector", "mass", "weight"),
+    ("collector", "damping_ratio", "damping"),
+    ("collector.*", "damping_ratio", "damping"),
+    ("run", "speed", "profile"),
+    ("rail_model.irregularity", "measured", "psd"),
+    ("rail_model.irregularity", "psd", "measured"),
+];
+
+/// The full key of the alternative to `key` (`collector.weight` → `collector.mass`).
+pub(super) fn alternative(key: &str) -> Option<String> {
+    let (section, leaf) = key.rsplit_once('.')?;
+    ALTERNATIVES.iter().find_map(|&(s, a, b)| {
+        let in_section = match s.strip_suffix(".*") {
+            Some(parent) => section
+                .strip_prefix(parent)
+                .and_then(|r| r.strip_prefix('.'))
+                .is_some_and(|sub| !sub.is_empty() && !sub.contains('.')),
+            None => section == s,
+        };
+        let other = match leaf {
+            l if l == a => b,
+            l if l == b => a,
+            _ => return None,
+        };
+        in_section.then(|| format!("{section}.{other}"))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn alternatives_pair_within_their_section_only() {
+        assert_eq!(
+            alternative("collector.weight").as_deref(),
+            Some("collector.mass")
+        );
+        assert_eq!(
+            alternative("collector.mass").as_deref(),
+            Some("collector.weight")
+        );
+        assert_eq!(
+            alternative("collector.upper.damping").as_deref(),
+            Some("collector.upper.damping_ratio")
+        );
+        assert_eq!(alternative("run.profile").as_deref(), Some("run.speed"));
+        assert_eq!(
+            alternative("rail_model.irregularity.psd").as_deref(),
+            Some("rail_model.irregularity.measured")
+        );
+        assert_eq!(alternative("sweep.speed"), None);
+        assert_eq!(alternative("collector.upper.lower.damping"), None);
+        assert_eq!(alternative("mass"), None);
+    }
+
+    #[test]
+    fn a_set_of_one_alternative_replaces_the_other() {
+        let mut t: toml::Table = "[collector]\nmass = \"10 kg\"\n".parse().unwrap();
+        apply_override(&mut t, "collector.weight=\"120 lbf\"").unwrap();
+        let c = t["collector"].as_table().unwrap();
+        assert!(c.get("mass").is_none(), "{c:?}");
+        assert_eq!(c["weight"].as_str(), Some("120 lbf"));
+    }
 }

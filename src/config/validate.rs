@@ -6,7 +6,6 @@ use super::ctx::{Ctx, show};
 use super::error::ConfigError;
 use super::raw::{RawConfig, RawHil};
 use super::{Config, RunParams, RunSpeed, SweepParams};
-use super::{MAX_BUS_LOAD, describe_bitrate};
 use crate::hil::HilParams;
 use crate::hil::plant::{ActuatorParams, PlantParams, SpeedSource as PlantSpeed};
 use crate::hil::rt::OverrunPolicy;
@@ -489,19 +488,8 @@ fn validate_hil(
         status_every as u32,
         speed_frames,
     );
-    if bus_load > MAX_BUS_LOAD {
-        return Err(ctx.err(
-            "hil.rate",
-            format!("{rate_hz} Hz"),
-            format!(
-                "bus load {:.1} % on {} exceeds the {:.0} % limit by {:.1} points: lower hil.rate, raise hil.bitrate_bit_per_s, use CAN FD (hil.can_fd), or send status less often",
-                bus_load * 100.0,
-                describe_bitrate(bitrate as f64, data_bitrate),
-                MAX_BUS_LOAD * 100.0,
-                (bus_load - MAX_BUS_LOAD) * 100.0
-            ),
-        ));
-    }
+    // The load is refused where a CAN interface is opened (`HilParams::check_bus_load`), not
+    // here: the same config runs at 10 kHz on `--interface inprocess`.
     let watchdog = ctx
         .opt_quantity("hil.watchdog", &h.watchdog, Quantity::Time)?
         .unwrap_or(0.010);

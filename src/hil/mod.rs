@@ -20,6 +20,7 @@ pub mod replay;
 pub mod ring;
 pub mod rt;
 
+use crate::can;
 use crate::model::rail::{RailError, RailSetup};
 use crate::model::{IntegrationParameters, ModelParams};
 use plant::PlantParams;
@@ -57,6 +58,22 @@ pub struct HilParams {
     pub control_socket: live::control::SocketSetting,
     /// Serve the dashboard and metrics on non-loopback addresses.
     pub http_allow_remote: bool,
+}
+
+impl HilParams {
+    /// Refuse a load over [`can::MAX_BUS_LOAD`] on a CAN interface; `inprocess` has no wire.
+    pub fn check_bus_load(&self, interface: &str) -> Result<(), can::BusLoadTooHigh> {
+        if interface == "inprocess" || self.bus_load <= can::MAX_BUS_LOAD {
+            return Ok(());
+        }
+        Err(can::BusLoadTooHigh {
+            interface: interface.to_string(),
+            rate_hz: self.plant.rate_hz,
+            load: self.bus_load,
+            bitrate: self.bitrate,
+            data_bitrate: self.data_bitrate,
+        })
+    }
 }
 
 /// What the daemon's commands need: the model and the real-time settings.

@@ -198,14 +198,18 @@ pub struct RunOutcome {
 pub enum RunError {
     /// The bus would not open.
     #[error(
-        "cannot open CAN interface `{interface}`: {source}; for a virtual bus: sudo modprobe vcan && sudo ip link add dev {interface} type vcan && sudo ip link set {interface} up (or use --interface inprocess)"
+        "cannot open CAN interface `{interface}`: {}; for a virtual bus: sudo modprobe vcan && sudo ip link add dev {interface} type vcan && sudo ip link set {interface} up; to run without a bus: --interface inprocess",
+        cause.reason()
     )]
     Open {
         /// Interface.
         interface: String,
-        /// Cause.
-        source: BusError,
+        /// Cause (not a `source`: printed once, here).
+        cause: BusError,
     },
+    /// The configuration's frames would not fit on the interface.
+    #[error(transparent)]
+    BusLoad(#[from] crate::can::BusLoadTooHigh),
     /// The loop stopped on a bus error.
     #[error(transparent)]
     Loop(#[from] LoopError),
@@ -213,12 +217,12 @@ pub enum RunError {
     #[error(transparent)]
     Record(#[from] RecordError),
     /// A file the recording copies could not be read.
-    #[error("reading {}: {source}", path.display())]
+    #[error("reading {}: {cause}", path.display())]
     Read {
         /// The file.
         path: PathBuf,
-        /// Cause.
-        source: std::io::Error,
+        /// Cause (not a `source`: printed once, here).
+        cause: std::io::Error,
     },
     /// A live endpoint could not be served.
     #[error(transparent)]
@@ -330,7 +334,7 @@ fn scenario_recorder(
     let read = |p: &Path| {
         crate::config::presets::read(p).map_err(|source| RunError::Read {
             path: p.to_path_buf(),
-            source,
+            cause: source,
         })
     };
     let h = &sc.config.hil;
@@ -432,9 +436,9 @@ pub fn run_scenario(
 fn open(interface: &str, fd: bool) -> Result<Box<dyn Bus>, RunError> {
     SocketCanBus::open_with(interface, fd)
         .map(|b| Box::new(b) as Box<dyn Bus>)
-        .map_err(|source| RunError::Open {
+        .map_err(|cause| RunError::Open {
             interface: interface.to_string(),
-            source,
+            cause,
         })
 }
 
@@ -498,6 +502,7 @@ fn run_n<const N: usize>(
             let (a, b) = InProcessBus::pair(1 << 16);
             (Box::new(a), Some(Box::new(b)))
         } else {
+            h.check_bus_load(&interface)?;
             let p = open(&interface, fd)?;
             let c = match opts.controller {
                 Controller::Reference { .. } => Some(open(&interface, fd)?),
@@ -719,7 +724,7 @@ fn run_n<const N: usize>(
             // A write error of the recorder surfaces after the drain; files stay whole up to it.
             drained.map_err(|source| RecordError {
                 path: opts.record_dir.clone().unwrap_or_default(),
-                source,
+                cause: source,
             })?;
             Some(closed?)
         }

@@ -182,6 +182,118 @@ fn check_config_prints_bus_load_and_refuses_an_overloaded_bus() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("exceeds the 70 % limit"));
+    // A config that runs on the in-process bus has no bus load limit.
+    let out = bin()
+        .args(["check-config", "hil-config/tacrv-1972.toml", "--set"])
+        .args(["hil.rate=\"5 kHz\"", "--set", "hil.interface=\"inprocess\""])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The README: 10 kHz is for the in-process bus (the bus-load limit is the wire's).
+#[test]
+fn run_at_10_khz_on_the_in_process_bus_is_not_refused_for_bus_load() {
+    let out = bin()
+        .args(["run", "--interface", "inprocess", "--ticks", "500"])
+        .args(["--set", "hil.rate=\"10 kHz\""])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("500 ticks"));
+}
+
+/// A `--set` of `weight` replaces the preset's `mass` (its alternative); both from
+/// `--set` is still an error, and a bad weight gets its own message.
+#[test]
+fn a_set_of_one_alternative_replaces_the_other_from_the_file() {
+    let check = |sets: &[&str]| {
+        let mut c = bin();
+        c.args(["check-config", "tacrv-1972"]);
+        for s in sets {
+            c.args(["--set", s]);
+        }
+        c.output().unwrap()
+    };
+    let out = check(&["collector.weight=\"120 lbf\""]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = check(&["collector.weight=\"-120 lbf\""]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("greater than zero"),
+        "{err}"
+    );
+    let out = check(&["collector.weight=\"120 lbf\"", "collector.mass=\"3 kg\""]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--set") && err.contains("not both"),
+        "{err}"
+    );
+}
+
+/// `run --record` never overwrites a recording: the second run is refused before it
+/// starts, naming the folder, and the first manifest is untouched.
+#[test]
+fn run_record_refuses_a_folder_that_holds_a_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let run = || {
+        bin()
+            .args([
+                "run",
+                "--interface",
+                "inprocess",
+                "--ticks",
+                "50",
+                "--record",
+            ])
+            .arg(&rec)
+            .output()
+            .unwrap()
+    };
+    assert!(run().status.success());
+    let manifest = std::fs::read(rec.join("manifest.json")).unwrap();
+    let out = run();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("holds a recording already") && err.contains(rec.to_str().unwrap()),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(rec.join("manifest.json")).unwrap(), manifest);
+}
+
+/// An OS error is printed once, and a missing interface suggests the in-process bus.
+#[test]
+fn errors_print_their_cause_once() {
+    let out = bin()
+        .args(["run", "--interface", "inprocess", "--ticks", "10"])
+        .args(["--record", "/proc/nonexistent/rec"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    let out = bin()
+        .args(["run", "--ticks", "10", "--set", "hil.interface=\"nosuch0\""])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.matches("No such device").count(), 1, "{err}");
+    assert!(err.contains("--interface inprocess"), "{err}");
 }
 
 #[test]

@@ -276,17 +276,19 @@ fn same_inputs_give_byte_identical_frames() {
 }
 
 #[test]
-fn bus_load_over_70_percent_is_refused_with_the_margin() {
-    let e = Config::load_with_overrides(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/tacrv-1972.toml"),
-        &["hil.rate=\"10 kHz\"".to_string()],
-    )
-    .unwrap_err()
-    .to_string();
+fn bus_load_over_70_percent_is_refused_with_the_margin_on_a_can_interface_only() {
+    let cfg = preset("tacrv-1972.toml", &["hil.rate=\"10 kHz\""]);
+    let e = cfg.hil.check_bus_load("vcan0").unwrap_err().to_string();
     assert!(
         e.contains("hil.rate") && e.contains("bus load") && e.contains("exceeds the 70 % limit by"),
         "{e}"
     );
+    assert!(
+        e.contains("`vcan0`") && e.contains("--interface inprocess"),
+        "{e}"
+    );
+    // The in-process bus has no wire to overload.
+    cfg.hil.check_bus_load("inprocess").unwrap();
     let ok = preset("tacrv-1972.toml", &["hil.rate=\"1 kHz\""]);
     assert!(ok.hil.bus_load < 0.7, "1 kHz load {}", ok.hil.bus_load);
 }

@@ -190,6 +190,23 @@ fn set_errors_name_set_not_the_file() {
             .starts_with("--set: `collector.damping_ratio`"),
         "{e}"
     );
+    // A misspelt key from --set names --set and the key, not the file.
+    let o2 = vec!["collector.dampng_ratio=0.1".to_string()];
+    let e = Config::load_with_overrides(&path, &o2).unwrap_err();
+    assert_eq!(e.file, Path::new("--set"), "{e}");
+    assert!(
+        e.key == "collector.dampng_ratio=0.1" && e.problem.contains("unknown field `dampng_ratio`"),
+        "{e}"
+    );
+    // A misspelt key in the file names the file and its line.
+    let typo = GOOD.replacen("span = ", "spam = ", 1);
+    assert_ne!(typo, GOOD);
+    let e = Config::parse_with_overrides(&typo, Path::new("bench.toml"), &o2).unwrap_err();
+    assert_eq!(e.file, Path::new("bench.toml"), "{e}");
+    assert!(
+        e.problem.contains("line ") && e.problem.contains("spam"),
+        "{e}"
+    );
     // A problem in the file itself still names the file.
     let text = GOOD.replacen("span = \"150 in\"", "span = \"-1 ft\"", 1);
     assert_ne!(text, GOOD);

@@ -88,7 +88,13 @@ impl Running {
         run
     }
 
+    /// `ctl ARGS`: success, and stdout then stderr (a refusal's reason is on stderr).
     fn ctl(&self, args: &[&str]) -> (bool, String) {
+        let (ok, out, err) = self.ctl_streams(args);
+        (ok, out + &err)
+    }
+
+    fn ctl_streams(&self, args: &[&str]) -> (bool, String, String) {
         let out = bin()
             .arg("ctl")
             .arg("--socket")
@@ -99,6 +105,7 @@ impl Running {
         (
             out.status.success(),
             String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
         )
     }
 
@@ -273,6 +280,14 @@ fn control_socket_and_metrics_on_a_running_plant() {
     assert_eq!(bad["ok"], false, "a speed without a unit is refused");
     let (ok, text) = run.ctl(&["set-speed", "900 km/h"]);
     assert!(!ok && text.contains("655.35"), "{text}");
+    // The reason goes to stderr with the exit status (scripts log stderr), not stdout.
+    let (ok, out, err) = run.ctl_streams(&["fault", "start", "warp"]);
+    assert!(
+        !ok && out.is_empty()
+            && err.contains("refused the request: ")
+            && err.contains("unknown fault kind"),
+        "stdout {out:?}, stderr {err:?}"
+    );
     // Mark: answered with the tick it was taken at.
     let m = run.json(&Request::Mark {
         label: "bump".into(),
@@ -487,6 +502,11 @@ fn ctl_without_a_plant_says_where_it_looked() {
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("/nonexistent/collector-hil.sock"), "{err}");
+    assert_eq!(
+        err.matches("No such file or directory").count(),
+        1,
+        "the cause once: {err}"
+    );
 }
 
 fn live_params(cfg: &collector_hil::config::Config) -> LiveParams {

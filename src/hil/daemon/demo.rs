@@ -108,11 +108,7 @@ pub(super) fn demo_n<const N: usize>(
     );
     let buses = || -> Result<(Box<dyn Bus>, Box<dyn Bus>)> {
         if vcan {
-            let fd = cfg.hil.data_bitrate.is_some();
-            Ok((
-                open_bus(&cfg.hil.interface, fd)?,
-                open_bus(&cfg.hil.interface, fd)?,
-            ))
+            Ok((open_bus(&cfg.hil)?, open_bus(&cfg.hil)?))
         } else {
             let (a, b) = InProcessBus::pair(1 << 16);
             Ok((Box::new(a), Box::new(b)))

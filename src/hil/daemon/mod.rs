@@ -20,15 +20,21 @@ use crate::hil::rt::{self, TickHook, Timing};
 #[derive(Debug, thiserror::Error)]
 pub enum DaemonError {
     /// The CAN interface could not be opened.
-    #[error("cannot open CAN interface `{interface}`: {source}; for a virtual bus: {hint}")]
+    #[error(
+        "cannot open CAN interface `{interface}`: {}; for a virtual bus: {hint}; to run without a bus: --interface inprocess",
+        cause.reason()
+    )]
     Open {
         /// Interface name.
         interface: String,
         /// Commands that create it.
         hint: String,
-        /// The OS error.
-        source: BusError,
+        /// The OS error (not a `source`: printed once, here).
+        cause: BusError,
     },
+    /// The configuration's frames would not fit on the interface.
+    #[error(transparent)]
+    BusLoad(#[from] crate::can::BusLoadTooHigh),
     /// The bus failed while running.
     #[error(transparent)]
     Bus(#[from] BusError),
@@ -36,12 +42,12 @@ pub enum DaemonError {
     #[error(transparent)]
     Loop(#[from] rt::LoopError),
     /// A file or thread could not be created or written.
-    #[error("{what}: {source}")]
+    #[error("{what}: {cause}")]
     Io {
         /// What was being done.
         what: String,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (not a `source`: printed once, here).
+        cause: std::io::Error,
     },
     /// The window model could not be built (`[rail_model]`).
     #[error("[rail_model]")]
@@ -71,13 +77,18 @@ pub type Result<T, E = DaemonError> = std::result::Result<T, E>;
 
 fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> DaemonError {
     let what = what.into();
-    move |source| DaemonError::Io { what, source }
+    move |source| DaemonError::Io {
+        what,
+        cause: source,
+    }
 }
 use crate::hil::live;
 
 /// Open the configured bus: a SocketCAN interface, or `inprocess`: a bus with no peer
 /// (nothing is received; once its queue is full, sent frames are dropped and counted).
-pub fn open_bus(interface: &str, fd: bool) -> Result<Box<dyn Bus>> {
+pub fn open_bus(h: &crate::hil::HilParams) -> Result<Box<dyn Bus>> {
+    let (interface, fd) = (h.interface.as_str(), h.data_bitrate.is_some());
+    h.check_bus_load(interface)?;
     if interface == "inprocess" {
         let (a, b) = InProcessBus::pair(1 << 16);
         std::mem::forget(b);
@@ -90,12 +101,12 @@ pub fn open_bus(interface: &str, fd: bool) -> Result<Box<dyn Bus>> {
     };
     match SocketCanBus::open_with(interface, fd) {
         Ok(b) => Ok(Box::new(b)),
-        Err(source) => Err(DaemonError::Open {
+        Err(cause) => Err(DaemonError::Open {
             interface: interface.to_string(),
             hint: format!(
                 "sudo modprobe vcan && sudo ip link add dev {interface} type vcan{mtu} && sudo ip link set {interface} up"
             ),
-            source,
+            cause,
         }),
     }
 }

@@ -192,7 +192,7 @@ impl live::RecorderControl for Recordings {
             None => PathBuf::from(format!("recording-tick-{tick}")),
         };
         let (info, events) = new();
-        let mut r = Recorder::create(&dir, info).map_err(|e| e.to_string())?;
+        let mut r = Recorder::create_new(&dir, info).map_err(|e| e.to_string())?;
         r.set_faults(self.faults.clone())
             .map_err(|e| e.to_string())?;
         r.add_event_source(events).map_err(|e| e.to_string())?;
@@ -327,7 +327,7 @@ pub(super) fn run_n<const N: usize>(
 ) -> Result<()> {
     let h = &cfg.hil;
     let stop = rt::stop_on_signal()?;
-    let mut bus = open_bus(&h.interface, h.data_bitrate.is_some())?;
+    let mut bus = open_bus(h)?;
     bus.set_receive_filter(&plant_filter(cfg))?;
     let (mut link_end, client, stats) = live::link(&h.plant.ids);
     let mut hub = live::Live::new(
@@ -389,7 +389,8 @@ pub(super) fn run_n<const N: usize>(
     let faults: Vec<String> = book.entries().into_iter().map(|e| e.text).collect();
     let recorder = match record {
         Some(req) => {
-            let mut r = Recorder::create(&req.dir, info(req.command, req.config, req.scenario))?;
+            let mut r =
+                Recorder::create_new(&req.dir, info(req.command, req.config, req.scenario))?;
             r.set_faults(faults.clone())?;
             r.add_event_source(events(&hub))?;
             Some(r)

@@ -144,7 +144,7 @@ pub fn controller(
     stop: Arc<AtomicBool>,
 ) -> Result<(SkyhookController, SenderReport)> {
     let ids = cfg.hil.plant.ids;
-    let mut bus = open_bus(&cfg.hil.interface, cfg.hil.data_bitrate.is_some())?;
+    let mut bus = open_bus(&cfg.hil)?;
     bus.set_receive_filter(&controller_filter(&ids))?;
     let mut ctl = SkyhookController::new(c, cfg.hil.plant.actuator.max_force);
     let report = controller_on(
@@ -166,7 +166,7 @@ pub fn replay_profile(
     stop: Arc<AtomicBool>,
 ) -> Result<SenderReport> {
     let id = cfg.hil.plant.ids.speed_command;
-    let mut bus = open_bus(&cfg.hil.interface, cfg.hil.data_bitrate.is_some())?;
+    let mut bus = open_bus(&cfg.hil)?;
     // Nothing to read: a filter with no ids leaves only error frames.
     bus.set_receive_filter(&[])?;
     let mut clock = MonotonicClock;

@@ -21,12 +21,12 @@ pub const MAX_LINE: usize = 64 * 1024;
 #[derive(Debug, thiserror::Error)]
 pub enum ControlError {
     /// Creating the folder, binding or setting the mode failed.
-    #[error("control socket {path}: {source}")]
+    #[error("control socket {path}: {cause}")]
     Io {
         /// The socket path.
         path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (not a `source`: printed once, here).
+        cause: std::io::Error,
     },
     /// Another plant answers on this path.
     #[error("control socket {0}: another collector-hil is serving it")]
@@ -78,7 +78,7 @@ impl ControlServer {
     pub fn start(path: &Path, live: Arc<Live>) -> Result<ControlServer, ControlError> {
         let io = |source| ControlError::Io {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         };
         if let Some(dir) = path.parent()
             && !dir.as_os_str().is_empty()
@@ -186,21 +186,21 @@ fn serve(stream: UnixStream, live: &Live) {
 pub enum ClientError {
     /// Could not connect.
     #[error(
-        "cannot connect to the control socket {path}: {source} (is `collector-hil run` running? see hil.control_socket)"
+        "cannot connect to the control socket {path}: {cause} (is `collector-hil run` running? see hil.control_socket)"
     )]
     Connect {
         /// The path.
         path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (not a `source`: printed once, here).
+        cause: std::io::Error,
     },
     /// Reading or writing failed.
-    #[error("control socket {path}: {source}")]
+    #[error("control socket {path}: {cause}")]
     Io {
         /// The path.
         path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (not a `source`: printed once, here).
+        cause: std::io::Error,
     },
     /// The plant sent something that is not a JSON reply.
     #[error("control socket {path}: bad reply `{reply}`")]
@@ -214,13 +214,13 @@ pub enum ClientError {
 
 /// Send one request and return the reply (the `ctl` client).
 pub fn send(path: &Path, req: &Request, timeout: Duration) -> Result<Value, ClientError> {
-    let io = |source| ClientError::Io {
+    let io = |cause| ClientError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     };
-    let mut s = UnixStream::connect(path).map_err(|source| ClientError::Connect {
+    let mut s = UnixStream::connect(path).map_err(|cause| ClientError::Connect {
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
     s.set_read_timeout(Some(timeout)).map_err(io)?;
     let line = serde_json::to_string(req).expect("requests serialise");

@@ -78,12 +78,12 @@ pub type EventSource = Box<dyn FnMut() -> Option<EventRow> + Send>;
 
 /// A recording problem, naming the file.
 #[derive(Debug, thiserror::Error)]
-#[error("recording {}: {source}", path.display())]
+#[error("recording {}: {cause}", path.display())]
 pub struct RecordError {
     /// The file or folder.
     pub path: PathBuf,
-    /// Cause.
-    pub source: std::io::Error,
+    /// Cause (not a `source`: printed once, in the message).
+    pub cause: std::io::Error,
 }
 
 /// The configuration to put in the manifest (built by the caller, which owns the config layer).
@@ -158,7 +158,7 @@ impl Lines {
     fn create(path: PathBuf) -> Result<Lines, RecordError> {
         let file = File::create(&path).map_err(|source| RecordError {
             path: path.clone(),
-            source,
+            cause: source,
         })?;
         Ok(Lines {
             path,
@@ -249,12 +249,31 @@ impl Recorder {
         Ok(())
     }
 
+    /// As [`Recorder::create`], but refuse a folder that holds a recording already:
+    /// a `run --record` or `ctl record-start` never overwrites evidence.
+    pub fn create_new(dir: &Path, info: RunInfo) -> Result<Recorder, RecordError> {
+        let manifest = dir.join(files::MANIFEST);
+        if manifest.exists() {
+            return Err(RecordError {
+                path: dir.to_path_buf(),
+                cause: std::io::Error::new(
+                    std::io::ErrorKind::AlreadyExists,
+                    "holds a recording already (manifest.json); choose another folder or remove it",
+                ),
+            });
+        }
+        Recorder::create(dir, info)
+    }
+
     /// Create (or reuse) `dir` and open every file; writes `manifest.json` (running)
     /// and the copies of the config and scenario.
     pub fn create(dir: &Path, info: RunInfo) -> Result<Recorder, RecordError> {
         let err = |path: &Path| {
             let path = path.to_path_buf();
-            move |source| RecordError { path, source }
+            move |source| RecordError {
+                path,
+                cause: source,
+            }
         };
         std::fs::create_dir_all(dir).map_err(err(dir))?;
         let write = |name: &str, text: &str| {
@@ -361,7 +380,7 @@ impl Recorder {
         self.manifest.faults = faults;
         self.write_manifest().map_err(|source| RecordError {
             path: self.dir.join(files::MANIFEST),
-            source,
+            cause: source,
         })
     }
 
@@ -412,7 +431,12 @@ impl Recorder {
         ticks: u64,
     ) -> Result<Manifest, RecordError> {
         let dir = self.dir.clone();
-        let err = |path: PathBuf| move |source| RecordError { path, source };
+        let err = |path: PathBuf| {
+            move |source| RecordError {
+                path,
+                cause: source,
+            }
+        };
         self.flush_files().map_err(err(dir.clone()))?;
         for l in [&self.bus_log, &self.frames.lines, &self.ticks.lines] {
             l.file.sync_all().map_err(err(l.path.clone()))?;
@@ -439,7 +463,7 @@ impl Recorder {
             .map_err(err(dir.join(files::MANIFEST)))?;
         mf4_result.map_err(|e| RecordError {
             path: mf4,
-            source: std::io::Error::other(e),
+            cause: std::io::Error::other(e),
         })?;
         Ok(self.manifest)
     }
