@@ -133,6 +133,9 @@ pub fn ctl(args: CtlArgs) -> Result<()> {
         CtlRequest::Faults => Request::Faults,
     };
     let reply = control::send(&path, &req, std::time::Duration::from_secs(5))?;
+    // Only now: a plant that hangs up during the request is reported as an error (EPIPE)
+    // rather than ending `ctl` without a word; the socket is done with before printing.
+    super::die_on_closed_stdout();
     if args.json {
         println!("{reply}");
     } else {

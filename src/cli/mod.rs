@@ -122,7 +122,51 @@ fn init_logging(format: LogFormat) -> Result<()> {
     Ok(())
 }
 
+/// Let a closed stdout (`| head`) end the process quietly, as it does other Unix tools.
+///
+/// Rust ignores SIGPIPE so that a write to a hung-up socket returns EPIPE; the
+/// commands that serve the control socket, the dashboard or the metrics must keep
+/// that, or one client going away would kill the plant. Output files are written
+/// through a temporary and a rename, so being stopped mid-way leaves no torn file.
+fn die_on_closed_stdout() {
+    // SAFETY: plain syscall with constants; a process-wide disposition, no handler.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+impl Command {
+    /// The command only computes and prints or writes files: it serves no socket.
+    fn prints_only(&self) -> bool {
+        // Exhaustive on purpose: a new command has to decide.
+        match self {
+            Command::Analyze(_)
+            | Command::Simulate(_)
+            | Command::Sweep(_)
+            | Command::Study(_)
+            | Command::Reproduce(_)
+            | Command::Replay(_)
+            | Command::CheckConfig(_)
+            | Command::Dbc(_)
+            | Command::CompareRails(_)
+            | Command::MonteCarlo(_) => true,
+            // `ctl` talks to the plant first and restores the default itself before it
+            // prints (see `ctl::ctl`).
+            Command::Ctl(_) => false,
+            Command::Run(_)
+            | Command::Controller(_)
+            | Command::ReplayProfile(_)
+            | Command::Demo(_)
+            | Command::BenchLoop(_)
+            | Command::Test(_) => false,
+        }
+    }
+}
+
 fn run(cli: Cli) -> Result<()> {
+    if cli.command.prints_only() {
+        die_on_closed_stdout();
+    }
     match cli.command {
         Command::Analyze(a) => offline::analyze(a),
         Command::Simulate(a) => offline::simulate(a),

@@ -265,3 +265,73 @@ fn log_format_journald_needs_the_journal_socket() {
         );
     }
 }
+
+/// `analyze | head -1` and the like: a printing command whose stdout is closed ends
+/// quietly (killed by SIGPIPE, as other Unix tools are), not with a panic and exit 101.
+#[test]
+fn printing_commands_end_quietly_when_stdout_is_closed() {
+    use std::os::unix::process::ExitStatusExt;
+    for args in [
+        &["analyze", "-c", "aerotrain-preload"][..],
+        &["analyze", "--json"],
+        &["check-config", "tacrv-1972"],
+        &["dbc"],
+    ] {
+        // The read end is gone before the child starts, so its first write fails whatever
+        // the timing; reading a line first and then closing would race the rest of the
+        // output into the pipe buffer, and the test would pass by luck without the fix.
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let out = bin().args(args).stdout(writer).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_ne!(out.status.code(), Some(101), "{args:?}: {stderr}");
+        assert!(
+            !stderr.contains("panicked") && !stderr.contains("Broken pipe"),
+            "{args:?}: {stderr}"
+        );
+        assert!(
+            out.status.success() || out.status.signal() == Some(libc::SIGPIPE),
+            "{args:?}: {:?} {stderr}",
+            out.status
+        );
+    }
+}
+
+/// The daemons keep SIGPIPE ignored: a control or dashboard client that hangs up must
+/// cost the plant an EPIPE on that connection, not its life.
+#[test]
+fn run_keeps_sigpipe_ignored() {
+    use std::io::BufRead;
+    let dir = tempfile::tempdir().unwrap();
+    let sock = format!(
+        "hil.control_socket=\"{}\"",
+        dir.path().join("c.sock").display()
+    );
+    let mut child = bin()
+        .args(["run", "--interface", "inprocess", "--set", &sock])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once the plant is ready, any change the command makes to the disposition is made.
+    let mut stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    while !seen.contains("plant ready") {
+        let mut line = String::new();
+        if stderr.read_line(&mut line).unwrap() == 0 {
+            break;
+        }
+        seen += &line;
+    }
+    let status = std::fs::read_to_string(format!("/proc/{}/status", child.id())).unwrap();
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+    child.wait().unwrap();
+    assert!(seen.contains("plant ready"), "{seen}");
+    let ignored = status
+        .lines()
+        .find_map(|l| l.strip_prefix("SigIgn:"))
+        .map(|m| u64::from_str_radix(m.trim(), 16).unwrap())
+        .unwrap();
+    assert_ne!(ignored & (1 << (libc::SIGPIPE - 1)), 0, "{status}");
+}
