@@ -3,9 +3,11 @@
 //!
 //! The temporary is created by the `tempfile` crate with `O_CREAT | O_EXCL` and a
 //! random name, so a symlink planted at a predictable name is never followed
-//! (issue 8 defect 11), and two writers never share a temporary.
+//! (issue 8 defect 11), and two writers never share a temporary. It is opened with
+//! mode `0666 & !umask`, so the result is readable as any new file of the user's is.
 
 use std::io::Write;
+use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 
 /// The folder a file at `path` lands in (`.` for a bare name).
@@ -26,6 +28,9 @@ pub fn write_atomically(
     let tmp = tempfile::Builder::new()
         .prefix(&format!(".{name}."))
         .suffix(".tmp")
+        // tempfile's default 0600 would survive the rename and lock the CI user or the
+        // web server out of the reports; the kernel applies the umask to this mode.
+        .permissions(std::fs::Permissions::from_mode(0o666))
         .tempfile_in(dir)?;
     let mut w = std::io::BufWriter::new(tmp);
     body(&mut w)?;

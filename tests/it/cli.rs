@@ -335,3 +335,39 @@ fn run_keeps_sigpipe_ignored() {
         .unwrap();
     assert_ne!(ignored & (1 << (libc::SIGPIPE - 1)), 0, "{status}");
 }
+
+/// Reports and plots get the usual `0666 & !umask` like any file the user creates, not
+/// the temporary's 0600: CI or a web server running as another user must read them.
+#[test]
+fn output_files_follow_the_umask() {
+    use std::os::unix::fs::PermissionsExt;
+    for (umask, mode) in [("022", 0o644), ("027", 0o640)] {
+        let dir = tempfile::tempdir().unwrap();
+        // umask is process-wide: set it in a shell for the child, not in this
+        // multi-threaded test process.
+        let out = Command::new("sh")
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["-c", "umask \"$1\"; shift; exec \"$@\"", "sh", umask])
+            .arg(env!("CARGO_BIN_EXE_collector-hil"))
+            .args([
+                "sweep", "--from", "50 mph", "--to", "52 mph", "--step", "1 mph",
+            ])
+            .args(["--duration", "0.5 s", "--window", "0.2 s", "-o"])
+            .arg(dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        for name in ["sweep.csv", "sweep.svg"] {
+            let m = std::fs::metadata(dir.path().join(name)).unwrap();
+            assert_eq!(
+                m.permissions().mode() & 0o777,
+                mode,
+                "{name} under umask {umask}"
+            );
+        }
+    }
+}
