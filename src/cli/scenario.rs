@@ -1,7 +1,7 @@
 //! `collector-hil test`: run scenarios one after the other, live progress, verdict table,
 //! report folders; exit 0 all pass, 1 a criterion failed, 2 usage/config error.
 
-use std::io::Write as _;
+use std::io::{IsTerminal as _, Write as _};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -60,6 +60,13 @@ pub struct TestArgs {
     metrics: Option<std::net::SocketAddr>,
 }
 
+/// Wall time between progress lines when stderr is not a terminal (a log), s.
+///
+/// A log cannot take a line redrawn with `\r` four times a second (it became one 4 KB
+/// line per scenario); an occasional plain line still shows that a slow real-time run is
+/// alive, as CI systems stop jobs that stay silent. Lock-step runs mostly end before one.
+const PLAIN_PROGRESS_EVERY_S: f64 = 10.0;
+
 fn time_arg(text: &str, name: &str) -> Result<f64> {
     let t =
         parse_quantity(text, Kind::Time).map_err(|e| anyhow::anyhow!("--{name} {text}: {e}"))?;
@@ -96,17 +103,17 @@ pub fn test(a: TestArgs) -> Result<()> {
         record_dir: None,
         live: None,
     };
+    let on_terminal = std::io::stderr().is_terminal();
     let mut summary = Vec::new();
     let mut failed = Vec::new();
     for (k, sc) in scenarios.iter().enumerate() {
         if k > 0 && !a.lockstep {
             std::thread::sleep(Duration::from_secs_f64(settle.unwrap_or(sc.settle)));
         }
-        let progress = Box::new(|p: &Progress| {
-            let mut e = std::io::stderr().lock();
-            let _ = write!(
-                e,
-                "\r{}: {:6.2}/{:.2} s  {:6.1} mph  |Yc| max {:6.2} mm  {}  {:5.1} s wall ",
+        let mut next_plain_line_s = PLAIN_PROGRESS_EVERY_S;
+        let progress = Box::new(move |p: &Progress| {
+            let line = format!(
+                "{}: {:6.2}/{:.2} s  {:6.1} mph  |Yc| max {:6.2} mm  {}  {:5.1} s wall",
                 p.scenario,
                 p.time_s,
                 p.duration_s,
@@ -119,7 +126,14 @@ pub fn test(a: TestArgs) -> Result<()> {
                 },
                 p.wall_s
             );
-            let _ = e.flush();
+            let mut e = std::io::stderr().lock();
+            if on_terminal {
+                let _ = write!(e, "\r{line} ");
+                let _ = e.flush();
+            } else if p.wall_s >= next_plain_line_s {
+                next_plain_line_s = p.wall_s + PLAIN_PROGRESS_EVERY_S;
+                let _ = writeln!(e, "{line}");
+            }
         });
         let dir = a.output.join(&sc.name);
         let live =
@@ -138,7 +152,9 @@ pub fn test(a: TestArgs) -> Result<()> {
         };
         let outcome = run_scenario(sc, &opts, Some(progress))
             .with_context(|| format!("running {}", sc.source.display()))?;
-        eprintln!();
+        if on_terminal {
+            eprintln!();
+        }
         write_outputs(&dir, sc, &outcome.verdict, &outcome.info, &outcome.samples)
             .with_context(|| format!("writing {}", dir.display()))?;
         let v = &outcome.verdict;

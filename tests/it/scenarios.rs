@@ -794,3 +794,25 @@ fn test_takes_live_set_and_faults_into_its_recording_and_replays_identical() {
     assert_eq!(code, Some(1), "{text}");
     assert!(text.contains("differs: first at tick"), "{text}");
 }
+
+/// `test` into a log: the progress line redrawn in place (`\r`) only on a terminal, so a
+/// log file gets lines, not one 4 KB line per scenario.
+#[test]
+fn progress_is_not_redrawn_with_carriage_returns_into_a_pipe() {
+    let _cpu = super::cpu_heavy();
+    let out_dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args(["test", "hil-config/scenarios/aerotrain-single-sided.toml"])
+        .args(["--interface", "inprocess", "--controller", "reference"])
+        .args(["--lockstep", "--lockstep-timeout", "500 ms", "-o"])
+        .arg(out_dir.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
+    assert!(stdout.contains("aerotrain-single-sided — PASS"), "{stdout}");
+    // The progress goes to stderr; neither stream may carry it redrawn in place.
+    assert!(!stdout.contains('\r'), "{stdout:?}");
+    assert!(!stderr.contains('\r'), "{stderr:?}");
+}
