@@ -336,8 +336,13 @@ fn can_fd_carries_a_rate_classical_can_refuses_and_bad_fd_settings_are_named() {
         )
         .map_err(|e| e.to_string())
     };
-    let classical = load(&["hil.rate=\"2 kHz\""]).unwrap_err();
-    assert!(classical.contains("use CAN FD"), "{classical}");
+    let classical = load(&["hil.rate=\"2 kHz\""]).unwrap();
+    let refused = classical
+        .hil
+        .check_bus_load("can0")
+        .unwrap_err()
+        .to_string();
+    assert!(refused.contains("use CAN FD"), "{refused}");
     let fd = load(&[
         "hil.rate=\"2 kHz\"",
         "hil.can_fd=true",
