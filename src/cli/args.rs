@@ -290,8 +290,8 @@ pub struct RunArgs {
 pub struct ReplayArgs {
     /// The recording folder (`run --record DIR`).
     pub dir: PathBuf,
-    /// Replay against this config instead of the recorded one.
-    #[arg(long, short)]
+    /// Replay against this config (a file or a preset name) instead of the recorded one.
+    #[arg(long, short, value_parser = config_path)]
     pub config: Option<PathBuf>,
     /// Override a key of the (recorded or given) config, e.g. `rails.natural_frequency="120 rad/s"`.
     #[arg(long = "set", value_name = "KEY=VALUE")]

@@ -96,6 +96,21 @@ fn psd(s: &str) -> Result<Psd, String> {
     Ok(p)
 }
 
+/// `--correlation`: a coefficient within 0..=1, refused by name otherwise.
+fn correlation(s: &str) -> Result<f64, String> {
+    let r: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: expected a number within 0..=1"))?;
+    if (0.0..=1.0).contains(&r) {
+        Ok(r)
+    } else {
+        Err(format!(
+            "{r}: must be within 0..=1 (0: independent rails, 1: identical)"
+        ))
+    }
+}
+
 /// The window shared by both commands.
 #[derive(Args)]
 pub struct WindowArgs {
@@ -213,7 +228,7 @@ pub struct MonteCarloArgs {
     #[arg(long, default_value = "0 mm", value_parser = length)]
     pub support_sigma: Length,
     /// Correlation coefficient between the two rails' profiles, 0..=1 (0: independent).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = correlation)]
     pub correlation: f64,
     /// Output folder: monte-carlo.csv, monte-carlo.svg, summary.txt.
     #[arg(long, short, default_value = "out/monte-carlo")]
@@ -263,9 +278,12 @@ fn cases(cfg: &Config, w: &WindowArgs, wanted: &[CaseArg]) -> Result<Vec<RailCas
         }
     }
     for c in &out {
-        c.window
-            .validate(&cfg.model)
-            .map_err(|e| anyhow::anyhow!("case {}: {e}", c.name))?;
+        c.window.validate(&cfg.model).map_err(|e| {
+            anyhow::anyhow!(
+                "case {} (--behind, --ahead, --elements-per-span): {e}",
+                c.name
+            )
+        })?;
     }
     Ok(out)
 }

@@ -100,10 +100,22 @@ pub fn replay(args: ReplayArgs) -> Result<()> {
     let validate = cfg.live_validator(move |extra: &[String]| recipe.load(extra));
     let result = replay::replay_with(&rec, &cfg.setup(), Some(&*validate))?;
     let out = args.output.unwrap_or_else(|| args.dir.join("replay"));
+    // The plots and replay.md say what was changed, not only that something was.
+    let changes: Vec<String> = args
+        .config
+        .iter()
+        .map(|c| format!("config {}", c.display()))
+        .chain(args.overrides.iter().cloned())
+        .collect();
+    let what_if = format!("what-if: {}", changes.join(", "));
     let (names, title) = if changed {
         (
-            ["recorded", "what-if (changed parameters)"],
-            format!("What-if replay of {}", args.dir.display()),
+            ["recorded", what_if.as_str()],
+            format!(
+                "What-if replay of {} ({})",
+                args.dir.display(),
+                changes.join(", ")
+            ),
         )
     } else {
         (

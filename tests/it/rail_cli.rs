@@ -156,6 +156,10 @@ fn bad_rail_command_inputs_exit_2_and_say_why() {
     );
     let e = run(&["monte-carlo", "--psd", "power-law:1e-7,1"]);
     assert!(e.contains("three numbers"), "{e}");
+    let e = run(&["monte-carlo", "--correlation", "2"]);
+    assert!(e.contains("--correlation") && !e.contains("--psd"), "{e}");
+    let e = run(&["compare-rails", "--behind", "1000"]);
+    assert!(e.contains("--behind") && e.contains("32"), "{e}");
     let e = run(&["monte-carlo", "--seeds", "0"]);
     assert!(e.contains("--seeds"), "{e}");
     let e = run(&["monte-carlo", "--dx", "2 m"]);

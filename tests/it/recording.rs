@@ -421,4 +421,22 @@ fn a_recording_of_a_built_in_preset_made_in_any_folder_replays_identical() {
         "{r}{}",
         String::from_utf8_lossy(&replay.stderr)
     );
+    // A what-if against another preset, named as `-c` names it (outside the repository),
+    // and the comparison says what was changed.
+    let what_if = Command::new(bin)
+        .current_dir(dir.path())
+        .args(["replay", "--config", "aerotrain-preload", "-o", "w"])
+        .arg(&rec)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&what_if.stderr);
+    // A what-if is expected to differ: that is its answer, not a failure.
+    assert!(what_if.status.success(), "{err}");
+    assert!(String::from_utf8_lossy(&what_if.stdout).contains("differs: first at tick 1"));
+    let md = std::fs::read_to_string(dir.path().join("w/replay.md")).unwrap();
+    assert!(
+        md.contains("aerotrain-preload")
+            && md.contains("| statistic | recorded | what-if: config "),
+        "{md}"
+    );
 }
