@@ -403,7 +403,6 @@ fn compare_charts(points: &[RailPoint], names: &[String], shade: &[ShadedBand]) 
                 points: series(points, n, f),
                 markers: n == "report",
             })
-            .filter(|s| !s.points.is_empty())
             .collect(),
         bands: shade
             .iter()

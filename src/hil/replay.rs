@@ -568,7 +568,8 @@ fn replay_n<const N: usize>(
     }
     if skipped > 0 {
         warnings.push(format!(
-            "the loop skipped {skipped} deadlines after overruns (re-phasing): the replayed watchdog counts them as the run's did"
+            "the loop skipped {skipped} deadline{} after overruns (re-phasing): the replayed watchdog counts them as the run's did",
+            if skipped == 1 { "" } else { "s" }
         ));
     }
     if missing_rows > 0 {

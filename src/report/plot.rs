@@ -149,7 +149,8 @@ impl Chart {
         }
         let px = |x: f64| L + (x - x0) / (x1 - x0) * (W - L - R);
         // The legend sits above the plot area, one row per entry, so it never covers data.
-        let legend_rows = self.series.len() + usize::from(!self.bands.is_empty());
+        let legend_rows = self.series.iter().filter(|s| !s.points.is_empty()).count()
+            + usize::from(!self.bands.is_empty());
         let top = T + 16.0 * legend_rows as f64;
         let py = |y: f64| H - B - (y - y0) / (y1 - y0) * (H - top - B);
         let mut s = String::new();
@@ -230,8 +231,14 @@ impl Chart {
             (top + H - B) / 2.0,
             esc(&self.y_label)
         );
+        // A series' colour is its place in the list, so a case keeps its colour in every
+        // panel even where an earlier series has no points (and no legend row).
+        let mut rows = 0;
         for (k, ser) in self.series.iter().enumerate() {
             let c = COLORS[k % COLORS.len()];
+            if ser.points.is_empty() {
+                continue;
+            }
             let visible: Vec<(f64, f64)> = ser
                 .points
                 .iter()
@@ -260,19 +267,32 @@ impl Chart {
                     d.join(" ")
                 );
             }
-            let ly = T - 4.0 + 16.0 * k as f64;
+            let ly = T - 4.0 + 16.0 * rows as f64;
+            rows += 1;
+            // The swatch is drawn as the series is: a dot for markers, a bar for a line.
+            let swatch = if ser.markers {
+                format!(
+                    r#"<circle cx="{}" cy="{}" r="3.5" fill="{c}"/>"#,
+                    L + 7.0,
+                    ly - 4.0
+                )
+            } else {
+                format!(
+                    r#"<rect x="{}" y="{}" width="14" height="4" fill="{c}"/>"#,
+                    L,
+                    ly - 6.0
+                )
+            };
             let _ = writeln!(
                 s,
-                r#"<rect x="{}" y="{}" width="14" height="4" fill="{c}"/><text x="{}" y="{}">{}</text>"#,
-                L,
-                ly - 6.0,
+                r#"{swatch}<text x="{}" y="{}">{}</text>"#,
                 L + 20.0,
                 ly,
                 esc(&ser.name)
             );
         }
         if let Some(b) = self.bands.first() {
-            let ly = T - 4.0 + 16.0 * self.series.len() as f64;
+            let ly = T - 4.0 + 16.0 * rows as f64;
             let _ = writeln!(
                 s,
                 r##"<rect x="{}" y="{}" width="14" height="10" fill="#ffd54f"/><text x="{}" y="{}">{}</text>"##,
@@ -323,6 +343,42 @@ pub fn panels(title: &str, charts: &[Chart], columns: usize) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_series_keeps_its_colour_when_an_earlier_one_is_empty_and_dots_get_a_dot_swatch() {
+        let s = |name: &str, points: Vec<(f64, f64)>, markers| Series {
+            name: name.into(),
+            points,
+            markers,
+        };
+        let svg = Chart {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            log_y: false,
+            series: vec![
+                s("dots", vec![(0.0, 1.0), (1.0, 2.0)], true),
+                s("empty", vec![], false),
+                s("third", vec![(0.0, 2.0), (1.0, 3.0)], false),
+            ],
+            bands: vec![],
+        }
+        .to_svg();
+        assert!(
+            !svg.contains(">empty<"),
+            "no legend row for an empty series"
+        );
+        assert!(svg.contains(&format!(r#"<polyline fill="none" stroke="{}""#, COLORS[2])));
+        assert!(svg.contains(&format!(
+            r#"<rect x="{L}" y="{}" width="14" height="4" fill="{}"/><text"#,
+            T - 4.0 + 16.0 - 6.0,
+            COLORS[2]
+        )));
+        assert!(
+            svg.contains(&format!(r#"r="3.5" fill="{}"/><text"#, COLORS[0])),
+            "{svg}"
+        );
+    }
 
     #[test]
     fn a_flat_series_plots_with_a_few_ticks() {
