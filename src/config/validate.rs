@@ -523,17 +523,21 @@ fn validate_hil(
         set("vehicle_motion", r.vehicle_motion, &mut ids.vehicle_motion)?;
     }
     let all = [
-        ids.plant_forces,
-        ids.plant_motion,
-        ids.plant_rails,
-        ids.plant_status,
-        ids.damper_command,
-        ids.speed_command,
-        ids.vehicle_motion,
+        ("plant_forces", ids.plant_forces),
+        ("plant_motion", ids.plant_motion),
+        ("plant_rails", ids.plant_rails),
+        ("plant_status", ids.plant_status),
+        ("damper_command", ids.damper_command),
+        ("speed_command", ids.speed_command),
+        ("vehicle_motion", ids.vehicle_motion),
     ];
-    for (k, a) in all.iter().enumerate() {
-        if all[k + 1..].contains(a) {
-            return Err(ctx.err("hil.ids", format!("0x{a:X}"), "used by two messages"));
+    for (k, (first, a)) in all.iter().enumerate() {
+        if let Some((second, _)) = all[k + 1..].iter().find(|(_, b)| b == a) {
+            return Err(ctx.err(
+                "hil.ids",
+                format!("0x{a:X}"),
+                format!("used by two messages: hil.ids.{first} and hil.ids.{second}"),
+            ));
         }
     }
     let a = &h.actuator;

@@ -179,14 +179,29 @@ impl Scenario {
             .config
             .as_deref()
             .ok_or_else(|| ctx.err("config", "", "missing: give the plant config's path (relative to this file), e.g. config = \"../tacrv-1972.toml\""))?;
-        let config_path = base.join(config_rel);
-        if !config_path.is_file() {
+        let relative = base.join(config_rel);
+        let bare_name = !config_rel.contains('/') && !config_rel.ends_with(".toml");
+        let config_path = if relative.is_file() {
+            relative
+        } else if bare_name {
+            // `config = "aerotrain-preload"`: a preset, found as `--config` finds it.
+            crate::config::presets::locate(config_rel)
+                .map_err(|e| ctx.err("config", format!("\"{config_rel}\""), e))?
+        } else {
+            let names: Vec<&str> = crate::config::presets::PRESETS
+                .iter()
+                .map(|(n, _)| *n)
+                .collect();
             return Err(ctx.err(
                 "config",
                 format!("\"{config_rel}\""),
-                format!("no such file: {}", config_path.display()),
+                format!(
+                    "no such file: {} (relative to this scenario's folder); or name a preset: {}",
+                    std::path::absolute(&relative).unwrap_or(relative).display(),
+                    names.join(", ")
+                ),
             ));
-        }
+        };
 
         let mut overrides = raw.set.clone();
         for (i, o) in raw.set.iter().enumerate() {

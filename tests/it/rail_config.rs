@@ -225,6 +225,10 @@ fn rail_correlation_and_heave_from_the_bus_are_read_and_checked() {
     );
     error_for(
         "[hil.ids]\nvehicle_motion = 0x200\n",
-        &["hil.ids", "0x200", "two messages"],
+        &[
+            "hil.ids",
+            "0x200",
+            "two messages: hil.ids.damper_command and hil.ids.vehicle_motion",
+        ],
     );
 }

@@ -457,7 +457,12 @@ fn bad_scenario_files_give_errors_naming_file_key_and_value() {
         (
             &format!("config = \"../nope.toml\"\nduration = \"1 s\"\n{CRIT}"),
             "config",
-            "no such file",
+            "or name a preset: tacrv-1972",
+        ),
+        (
+            &format!("config = \"no-such-preset\"\nduration = \"1 s\"\n{CRIT}"),
+            "config",
+            "embedded presets",
         ),
         (&format!("duration = \"1 s\"\n{CRIT}"), "config", "missing"),
         (
@@ -517,6 +522,21 @@ fn bad_scenario_files_give_errors_naming_file_key_and_value() {
             "expected `{problem}` in: {e}"
         );
     }
+}
+
+/// `config = "PRESET"` names a built-in preset, so a scenario file works from any folder.
+#[test]
+fn a_scenario_may_name_a_preset_as_its_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let body =
+        format!("config = \"closed-loop-demo\"\nspeed = \"52.5 mph\"\nduration = \"1 s\"\n{CRIT}");
+    let sc = Scenario::parse(&body, &dir.path().join("s.toml")).unwrap();
+    assert!(
+        sc.config_path.ends_with("closed-loop-demo.toml"),
+        "{:?}",
+        sc.config_path
+    );
+    assert_eq!(sc.duration, 1.0);
 }
 
 #[test]
