@@ -128,9 +128,10 @@ fn blame_structure(
     }
     let mut table = file_table.clone();
     for o in overrides {
-        let broke =
-            apply_override(&mut table, o).is_ok() && table.clone().try_into::<RawConfig>().is_err();
-        if broke && let Err(e) = table.clone().try_into::<RawConfig>() {
+        if apply_override(&mut table, o).is_err() {
+            break;
+        }
+        if let Err(e) = table.clone().try_into::<RawConfig>() {
             return ConfigError {
                 file: PathBuf::from("--set"),
                 key: o.clone(),

@@ -31,15 +31,14 @@ pub(super) fn apply_override(table: &mut toml::Table, text: &str) -> Result<(), 
     Ok(())
 }
 
-/// Keys that say the same thing two ways, as `(section, one, other)`; `*` is any
-/// single subsection (`collector.upper`).
-const ALTERNATIVES: [(&str, &str, &str); 6] = [
+/// Keys that say the same thing two ways, as `(section, one, other)` (either way
+/// round); `*` is any single subsection (`collector.upper`).
+const ALTERNATIVES: [(&str, &str, &str); 5] = [
     ("collector", "mass", "weight"),
     ("collector", "damping_ratio", "damping"),
     ("collector.*", "damping_ratio", "damping"),
     ("run", "speed", "profile"),
     ("rail_model.irregularity", "measured", "psd"),
-    ("rail_model.irregularity", "psd", "measured"),
 ];
 
 /// The full key of the alternative to `key` (`collector.weight` → `collector.mass`).
