@@ -11,8 +11,9 @@ use serde::Serialize;
 use super::Scenario;
 use super::judge::{TickSample, Verdict, judge};
 use super::lockstep::LockStepBus;
-use crate::can::{Bus, BusError, Frame, Ids, InProcessBus, SocketCanBus};
+use crate::can::{Bus, BusError, Frame, Ids, InProcessBus};
 use crate::controller::SkyhookController;
+use crate::hil::daemon::open_bus_on;
 use crate::hil::faultlog::{FaultBook, FaultLogSink};
 use crate::hil::plant::{Counters, Plant};
 use crate::hil::recording::{self, ConfigSource, Manifest, RecordError, Recorder, ScenarioSource};
@@ -196,20 +197,6 @@ pub struct RunOutcome {
 /// Why a run could not happen (a failed criterion is not an error).
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    /// The bus would not open.
-    #[error(
-        "cannot open CAN interface `{interface}`: {}; for a virtual bus: sudo modprobe vcan && sudo ip link add dev {interface} type vcan && sudo ip link set {interface} up; to run without a bus: --interface inprocess",
-        cause.reason()
-    )]
-    Open {
-        /// Interface.
-        interface: String,
-        /// Cause (not a `source`: printed once, here).
-        cause: BusError,
-    },
-    /// The configuration's frames would not fit on the interface.
-    #[error(transparent)]
-    BusLoad(#[from] crate::can::BusLoadTooHigh),
     /// The loop stopped on a bus error.
     #[error(transparent)]
     Loop(#[from] LoopError),
@@ -224,7 +211,7 @@ pub enum RunError {
         /// Cause (not a `source`: printed once, here).
         cause: std::io::Error,
     },
-    /// A live endpoint could not be served.
+    /// The bus would not open, or a live endpoint could not be served.
     #[error(transparent)]
     Live(#[from] crate::hil::daemon::DaemonError),
     /// A thread panicked.
@@ -433,15 +420,6 @@ pub fn run_scenario(
     crate::dispatch_modes!(sc.config.model.modes, run_n(sc, opts, progress))
 }
 
-fn open(interface: &str, fd: bool) -> Result<Box<dyn Bus>, RunError> {
-    SocketCanBus::open_with(interface, fd)
-        .map(|b| Box::new(b) as Box<dyn Bus>)
-        .map_err(|cause| RunError::Open {
-            interface: interface.to_string(),
-            cause,
-        })
-}
-
 /// The reference controller (or a silent listener) on its end of the bus: one command
 /// per `PlantMotion` frame, so it answers every tick in real time and in lock-step alike.
 fn controller_loop(
@@ -496,16 +474,14 @@ fn run_n<const N: usize>(
         .interface
         .clone()
         .unwrap_or_else(|| h.interface.clone());
-    let fd = h.data_bitrate.is_some();
     let (mut plant_bus, controller_bus): (Box<dyn Bus>, Option<Box<dyn Bus>>) =
         if interface == "inprocess" {
             let (a, b) = InProcessBus::pair(1 << 16);
             (Box::new(a), Some(Box::new(b)))
         } else {
-            h.check_bus_load(&interface)?;
-            let p = open(&interface, fd)?;
+            let p = open_bus_on(h, &interface)?;
             let c = match opts.controller {
-                Controller::Reference { .. } => Some(open(&interface, fd)?),
+                Controller::Reference { .. } => Some(open_bus_on(h, &interface)?),
                 Controller::External => None,
             };
             (p, c)

@@ -87,7 +87,13 @@ use crate::hil::live;
 /// Open the configured bus: a SocketCAN interface, or `inprocess`: a bus with no peer
 /// (nothing is received; once its queue is full, sent frames are dropped and counted).
 pub fn open_bus(h: &crate::hil::HilParams) -> Result<Box<dyn Bus>> {
-    let (interface, fd) = (h.interface.as_str(), h.data_bitrate.is_some());
+    open_bus_on(h, &h.interface)
+}
+
+/// As [`open_bus`], on `interface` instead of `hil.interface` (`test --interface`); the
+/// bus-load limit is checked for it.
+pub fn open_bus_on(h: &crate::hil::HilParams, interface: &str) -> Result<Box<dyn Bus>> {
+    let fd = h.data_bitrate.is_some();
     h.check_bus_load(interface)?;
     if interface == "inprocess" {
         let (a, b) = InProcessBus::pair(1 << 16);
