@@ -13,12 +13,13 @@ use super::track::{RailDefect, SpanChange, Track};
 pub struct Model<const N: usize> {
     params: ModelParams,
     integration: IntegrationParameters,
-    coef: Coefficients<N>,
-    initial: [SVector<f64, N>; 2],
-    /// The coefficients and span-entry state from the parameters (`coef`, `initial` may
-    /// differ in a span a track change covers).
-    base_coef: Coefficients<N>,
-    base_initial: [SVector<f64, N>; 2],
+    /// What the parameters give: one value, replaced whole when the parameters change, so
+    /// nothing can restore values of older parameters.
+    base: Derived<N>,
+    /// What is in force on the current span: `base` on the span change factors
+    /// `(sag, stiffness)` taken when the span was entered.
+    span_values: Derived<N>,
+    span_factors: (f64, f64),
     /// Rail defects and span changes (faults); empty for the report's rail.
     track: Track,
     /// Rail height under the brushes during the current substep (`None`: no defect here).
@@ -41,6 +42,40 @@ pub struct Model<const N: usize> {
     outputs: Outputs,
 }
 
+/// What the model derives from its parameters: the equations' coefficients and the rail
+/// modes' state at a span entry.
+#[derive(Clone, Copy, Debug)]
+struct Derived<const N: usize> {
+    coef: Coefficients<N>,
+    initial: [SVector<f64, N>; 2],
+}
+
+impl<const N: usize> Derived<N> {
+    fn of(params: &ModelParams) -> Derived<N> {
+        Derived {
+            coef: Coefficients::new(params),
+            initial: span_entry_state::<N>(params),
+        }
+    }
+
+    /// On a changed span: stiffness scales ω², and the static state it is entered with
+    /// follows 1/stiffness (eq 11) times the sag factor.
+    fn on_span(&self, (sag, stiffness): (f64, f64)) -> Derived<N> {
+        let coef = if stiffness == 1.0 {
+            self.coef
+        } else {
+            self.coef.with_rail_stiffness(stiffness)
+        };
+        let k = sag / stiffness;
+        let initial = if k == 1.0 {
+            self.initial
+        } else {
+            [self.initial[0] * k, self.initial[1] * k]
+        };
+        Derived { coef, initial }
+    }
+}
+
 /// Support crossings one RK4 substep may take. Validated speeds (at most
 /// [`crate::units::MAX_SPEED`]) cross a support a few times per substep at most;
 /// the bound makes the step loop finite for any input, even NaN or 1e30 m/s.
@@ -56,23 +91,21 @@ impl<const N: usize> Model<N> {
             "model built for {N} modes, params ask for {}",
             params.modes
         );
-        let coef = Coefficients::new(&params);
-        let initial = span_entry_state::<N>(&params);
+        let base = Derived::<N>::of(&params);
         let state = State {
             collector: Vector2::new(initial_collector_disp(&params), 0.0),
-            rail_amp: initial,
+            rail_amp: base.initial,
             rail_vel: [SVector::zeros(); 2],
         };
         let rest = StepInputs::passive(0.0);
         let phase = (0.0, 1.0);
-        let here = evaluate(&coef, &state, phase, &drive(&params, &rest, None));
+        let here = evaluate(&base.coef, &state, phase, &drive(&params, &rest, None));
         let mut model = Model {
             params,
             integration,
-            coef,
-            initial,
-            base_coef: coef,
-            base_initial: initial,
+            base,
+            span_values: base,
+            span_factors: (1.0, 1.0),
             track: Track::default(),
             rail_height: None,
             state,
@@ -97,12 +130,13 @@ impl<const N: usize> Model<N> {
     }
 
     /// Swap in new parameters (same mode count; the span should not change) from the next
-    /// step on; `p` gets the old ones. The state carries on; the derived coefficients, the
-    /// span-entry state and the cached evaluation are recomputed (no allocation).
+    /// step on; `p` gets the old ones. The state carries on; what the parameters give is
+    /// replaced whole (it holds on every span from now on), the cached evaluation is
+    /// recomputed (no allocation).
     pub fn swap_params(&mut self, p: &mut ModelParams) {
         std::mem::swap(&mut self.params, p);
-        self.coef = Coefficients::new(&self.params);
-        self.initial = span_entry_state::<N>(&self.params);
+        self.base = Derived::of(&self.params);
+        self.span_values = self.base.on_span(self.span_factors);
         self.here = self.eval(&self.state, self.phase, &self.here_inputs);
         // The phase advance depends on the span (wavenumber): recompute on the next step.
         self.advance_key = (f64::NAN, f64::NAN);
@@ -126,7 +160,7 @@ impl<const N: usize> Model<N> {
     #[inline]
     fn eval(&self, s: &State<N>, phase: Phase, inputs: &StepInputs) -> Evaluation<N> {
         evaluate(
-            &self.coef,
+            &self.span_values.coef,
             s,
             phase,
             &drive(&self.params, inputs, self.rail_height),
@@ -219,7 +253,7 @@ impl<const N: usize> Model<N> {
         };
         if self.advance_key != (inputs.speed, h) {
             self.advance_key = (inputs.speed, h);
-            self.advance = half_step_advance(self.coef.wavenumber1(), inputs.speed, h);
+            self.advance = half_step_advance(self.span_values.coef.wavenumber1(), inputs.speed, h);
         }
         let advance = self.advance;
         let half = rotate(self.phase, advance);
@@ -240,26 +274,13 @@ impl<const N: usize> Model<N> {
         self.span_index += dir;
         self.span_pos = if dir > 0 { 0.0 } else { self.params.span };
         self.phase = if dir > 0 { (0.0, 1.0) } else { (0.0, -1.0) };
-        if self.track.is_empty() {
-            self.coef = self.base_coef;
-            self.initial = self.base_initial;
+        self.span_factors = if self.track.is_empty() {
+            (1.0, 1.0)
         } else {
-            // A changed span: stiffness scales ω², and the static state it is entered
-            // with follows 1/stiffness (eq 11) times the sag factor.
-            let (sag, stiffness) = self.track.factors(self.span_index);
-            self.coef = if stiffness == 1.0 {
-                self.base_coef
-            } else {
-                self.base_coef.with_rail_stiffness(stiffness)
-            };
-            let k = sag / stiffness;
-            self.initial = if k == 1.0 {
-                self.base_initial
-            } else {
-                [self.base_initial[0] * k, self.base_initial[1] * k]
-            };
-        }
-        self.state.rail_amp = self.initial;
+            self.track.factors(self.span_index)
+        };
+        self.span_values = self.base.on_span(self.span_factors);
+        self.state.rail_amp = self.span_values.initial;
         self.state.rail_vel = [SVector::zeros(); 2];
         self.here = self.eval(&self.state, self.phase, inputs);
         self.here_inputs = *inputs;
