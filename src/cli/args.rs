@@ -444,13 +444,9 @@ pub struct LiveArgs {
 
 impl LiveArgs {
     /// The daemon's live options for `cfg`, loaded from `args`: parameter changes are
-    /// validated by loading the same file with the same overrides plus the live ones.
+    /// validated against the text `cfg` was loaded from, with its overrides plus the live ones.
     pub fn options(&self, args: &ConfigArgs, cfg: &Config) -> LiveOptions {
-        let (path, base) = (args.config.clone(), args.overrides.clone());
-        let validator = cfg.live_validator(move |extra: &[String]| {
-            let all: Vec<String> = base.iter().chain(extra).cloned().collect();
-            Config::load_with_overrides(&path, &all)
-        });
+        let validator = Box::new(cfg.live_validator());
         LiveOptions {
             control_socket: cfg.hil.control_socket.path(),
             control_socket_required: matches!(cfg.hil.control_socket, SocketSetting::Path(_)),

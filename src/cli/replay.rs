@@ -18,9 +18,8 @@ pub fn record_request(
     dir: PathBuf,
     command: &str,
 ) -> Result<RecordRequest> {
-    // A preset built into the binary has no file: read it the way the config was loaded.
-    let text = collector_hil::config::presets::read(&args.config)
-        .with_context(|| format!("reading {}", args.config.display()))?;
+    // The text the config was loaded from, not the file now: what runs is what is recorded.
+    let text = cfg.origin.text.to_string();
     Ok(RecordRequest {
         dir,
         command: command.to_string(),
@@ -97,8 +96,8 @@ pub fn replay(args: ReplayArgs) -> Result<()> {
         );
     }
     // Recorded live `set`s are re-validated on the replayed config, as the run's socket did.
-    let validate = cfg.live_validator(move |extra: &[String]| recipe.load(extra));
-    let result = replay::replay_with(&rec, &cfg.setup(), Some(&*validate))?;
+    let validate = cfg.live_validator();
+    let result = replay::replay_with(&rec, &cfg.setup(), Some(&validate))?;
     let out = args.output.unwrap_or_else(|| args.dir.join("replay"));
     // The plots and replay.md say what was changed, not only that something was.
     let changes: Vec<String> = args

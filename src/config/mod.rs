@@ -4,11 +4,11 @@
 //! [`crate::units`]. Brush and rail properties given at `[collector]` / `[rails]`
 //! apply to both sides; `[collector.upper]`, `[rails.lower]`, … override one side.
 //!
-//! May import the types it builds: `model`, `can`, `hil` (params only), `units`.
-//! Nothing below the CLI imports this layer.
+//! Its layer (what it may import, who imports it): ARCHITECTURE.md, "Layers".
 
 mod ctx;
 mod error;
+pub mod live;
 mod overrides;
 pub mod presets;
 pub mod profile;
@@ -19,6 +19,7 @@ mod validate;
 use std::path::{Path, PathBuf};
 
 pub use error::ConfigError;
+pub use live::{LiveChangeError, LiveValidator, Origin};
 pub use profile::{ProfileError, load_profile};
 pub use rail::{DEFAULT_MAX_WAVELENGTH, DEFAULT_MIN_WAVELENGTH, DEFAULT_SPACING};
 pub use validate::{
@@ -95,6 +96,9 @@ pub struct Config {
     /// of issue 11 with its irregularity and heave (docs/continuous-rail.md).
     #[serde(serialize_with = "describe_rail_model")]
     pub rail_model: Option<crate::model::rail::RailSetup>,
+    /// The text and overrides it was validated from (the recording keeps its own copy).
+    #[serde(skip)]
+    pub origin: Origin,
 }
 
 /// The rail model in the resolved config (recordings hash it): its one-line description.
@@ -162,45 +166,11 @@ pub use crate::can::{MAX_BUS_LOAD, describe_bitrate};
 
 impl Config {
     /// The validator of live parameter changes (`ctl set`, and a replay of a recorded
-    /// `set`) for a plant running this config: `reload` loads the same config with the
-    /// live `key=value` overrides on top; what sizes the loop (rail modes, span, actuator
-    /// delay) must not change, nor the model at all under the window model.
-    pub fn live_validator<F>(&self, reload: F) -> crate::hil::live::Validator
-    where
-        F: Fn(&[String]) -> Result<Config, ConfigError> + Send + Sync + 'static,
-    {
-        let (model, rail_model, delay) = (
-            self.model.clone(),
-            self.rail_model.clone(),
-            self.hil.plant.actuator.delay_ticks,
-        );
-        Box::new(move |extra: &[String]| {
-            let c = reload(extra).map_err(|e| e.to_string())?;
-            // What sizes the loop cannot change while it runs (the key check refuses them first).
-            if c.model.modes != model.modes
-                || c.model.span != model.span
-                || c.hil.plant.actuator.delay_ticks != delay
-            {
-                return Err(
-                    "rails.span, rails.modes and hil.actuator.delay cannot change while running"
-                        .into(),
-                );
-            }
-            // The window model precomputes its modes (and beam bases): only the rest may change.
-            if rail_model.is_some() && (c.model != model || c.rail_model != rail_model) {
-                return Err(
-                    "the window model (rail_model.kind = \"window\") precomputes its modes: \
-                     only hil.* keys (actuator, watchdog) may change while it runs"
-                        .into(),
-                );
-            }
-            Ok(crate::hil::plant::LiveParams {
-                model: c.model,
-                actuator: c.hil.plant.actuator,
-                watchdog_ticks: c.hil.plant.watchdog_ticks,
-                resync_commands: c.hil.plant.resync_commands,
-            })
-        })
+    /// `set`) for a plant running this config: it re-validates the text this config was
+    /// loaded from; what sizes the loop (rail modes, span, actuator delay) must not change,
+    /// nor the model at all under the window model.
+    pub fn live_validator(&self) -> LiveValidator {
+        LiveValidator::new(self)
     }
 
     /// The model and real-time settings the daemon runs with.
@@ -267,6 +237,11 @@ impl Config {
             Ok(raw) => raw,
             Err(e) => return Err(blame_structure(text, &file_table, overrides, &ctx, e)),
         };
-        validate(raw, &ctx).map_err(|e| name_override(e, overrides))
+        let mut config = validate(raw, &ctx).map_err(|e| name_override(e, overrides))?;
+        config.origin = Origin {
+            text: text.into(),
+            overrides: overrides.into(),
+        };
+        Ok(config)
     }
 }

@@ -343,6 +343,7 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
         sweep,
         hil,
         rail_model,
+        origin: super::Origin::default(),
     })
 }
 

@@ -217,9 +217,9 @@ enum LiveInput {
     Params(Box<LiveParams>),
 }
 
-/// Checks a recorded live `set` the way the run did: the config with these `key=value`
-/// overrides, or why not (the CLI builds it from the recording's config).
-pub type SetValidator<'a> = &'a (dyn Fn(&[String]) -> Result<LiveParams, String> + Send + Sync);
+/// Checks a recorded live `set` the way the run did (the CLI builds it from the
+/// recording's config).
+pub type SetValidator<'a> = &'a dyn live::ParamValidator;
 
 /// A `speed` row's value as `event_row` writes it: `config`, `bus` or `constant V m/s`.
 fn parse_speed(value: &str) -> Result<SpeedOverride, String> {
@@ -302,12 +302,11 @@ fn recorded_inputs(
                     .map(|(k, v)| (k.trim(), v))
                     .filter(|(k, _)| !k.is_empty())
                     .ok_or_else(|| bad("expected KEY=VALUE".into()))?;
-                live::check_live_key(key).map_err(bad)?;
                 let v = validate.ok_or_else(|| {
                     bad("a live parameter change is re-validated against the recording's config: replay it with `collector-hil replay` (or give `replay_with` a validator)".into())
                 })?;
                 let all = live::overrides_with(&overrides, key, value);
-                let params = v(&live::override_texts(&all)).map_err(bad)?;
+                let params = v.validate(&all).map_err(|e| bad(e.to_string()))?;
                 overrides = all;
                 events.push((e.tick, LiveInput::Params(Box::new(params))));
             }

@@ -512,23 +512,14 @@ fn run_n<const N: usize>(
     let (mut link_end, mut live_sink, _servers) = match &opts.live {
         Some(l) => {
             let (end, client, stats) = crate::hil::live::link(&ids);
-            let validator = {
-                let (path, base) = (sc.config_path.clone(), sc.overrides.clone());
-                cfg.live_validator(move |extra: &[String]| {
-                    let all: Vec<String> = base.iter().chain(extra).cloned().collect();
-                    crate::config::Config::load_with_overrides(&path, &all)
-                })
-            };
+            let validator = Box::new(cfg.live_validator());
             let check = {
                 let (model, step, window) = (
                     cfg.model.clone(),
                     h.integration.h(),
                     cfg.rail_model.is_some(),
                 );
-                move |s: &crate::hil::fault::FaultSpec| {
-                    s.check_against(&model, step, window)
-                        .map_err(|e| e.to_string())
-                }
+                move |s: &crate::hil::fault::FaultSpec| s.check_against(&model, step, window)
             };
             let hub = std::sync::Arc::new(
                 crate::hil::live::Live::new(

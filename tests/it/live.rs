@@ -829,16 +829,13 @@ fn live_set_and_speed_changes_are_recorded_and_replay_identical() {
     let mut r = load_recording(&rec).unwrap();
     // The recorded config, as `replay` loads it (relative paths from where it was recorded).
     let text = std::fs::read_to_string(rec.join(&r.manifest.config.file)).unwrap();
-    let (source, base) = (
-        PathBuf::from(&r.manifest.config.source),
-        r.manifest.config.overrides.clone(),
-    );
-    let load = move |extra: &[String]| {
-        let all: Vec<String> = base.iter().chain(extra).cloned().collect();
-        collector_hil::config::Config::parse_with_overrides(&text, &source, &all)
-    };
-    let cfg = load(&[]).unwrap();
-    let validate = cfg.live_validator(load);
+    let cfg = collector_hil::config::Config::parse_with_overrides(
+        &text,
+        &PathBuf::from(&r.manifest.config.source),
+        &r.manifest.config.overrides,
+    )
+    .unwrap();
+    let validate = cfg.live_validator();
     // A stretch after the speed change with no overrun in it: a tick without its row keeps
     // the overrun count of the row before, and the status frame carries it.
     let timing_at = |t: u64| {
@@ -851,7 +848,7 @@ fn live_set_and_speed_changes_are_recorded_and_replay_identical() {
     r.ticks.retain(|x| !(from..from + 50).contains(&x.tick));
     let setup = cfg.setup();
     let go = |r: &collector_hil::hil::recording::Recording| {
-        replay::replay_with(r, &setup, Some(&*validate)).unwrap()
+        replay::replay_with(r, &setup, Some(&validate)).unwrap()
     };
     let replayed = go(&r);
     assert!(replayed.identical(), "{:?}", replayed.first_difference);

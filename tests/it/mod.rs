@@ -10,6 +10,7 @@ mod fuzz_inputs;
 mod hil_loop;
 mod input_bounds;
 mod live;
+mod live_change;
 mod model_equations;
 mod notify;
 mod position;

@@ -347,10 +347,7 @@ pub(super) fn run_n<const N: usize>(
     let book = Arc::new(FaultBook::from_timeline(&opts.faults));
     let check = {
         let (model, step, window) = (cfg.model.clone(), h.integration.h(), cfg.rail.is_some());
-        move |s: &crate::hil::fault::FaultSpec| {
-            s.check_against(&model, step, window)
-                .map_err(|e| e.to_string())
-        }
+        move |s: &crate::hil::fault::FaultSpec| s.check_against(&model, step, window)
     };
     hub = hub.with_faults(book.clone(), Box::new(check));
     let hub = Arc::new(hub);

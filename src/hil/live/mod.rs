@@ -25,7 +25,7 @@ use serde_json::{Value, json};
 
 pub use link::{Action, LinkClient, LiveParams, LiveStats, LoopLink, Outcome, apply, link};
 
-use crate::hil::fault::{Duration as FaultDuration, FaultSpec, TimedFault};
+use crate::hil::fault::{Duration as FaultDuration, FaultError, FaultSpec, TimedFault};
 use crate::hil::faultlog::{BookEntry, FaultBook, text_of};
 use crate::hil::plant::SpeedOverride;
 use crate::units::{Quantity, parse_quantity};
@@ -43,48 +43,6 @@ pub const HISTORY_RATE_HZ: f64 = 500.0;
 /// is one a bus could also command.
 pub const MAX_SPEED_KMH: f64 = 655.35;
 
-/// Config keys that may change while running (prefixes end in `.`). Everything else (rate,
-/// ids, span, mode count, actuator delay, …) sizes the loop and needs a restart.
-pub const LIVE_KEYS: [&str; 6] = [
-    "collector.",
-    "rails.",
-    "model.",
-    "hil.actuator.",
-    "hil.watchdog",
-    "hil.resync_commands",
-];
-
-/// Keys under a [`LIVE_KEYS`] prefix that still cannot change while running.
-pub const FIXED_KEYS: [&str; 4] = [
-    "rails.span",
-    "rails.modes",
-    "hil.actuator.delay",
-    "rails.initial",
-];
-
-/// Whether `key` may change while running ([`LIVE_KEYS`] but not [`FIXED_KEYS`]); the error
-/// names the key and the keys that may change. The control socket and a replay of a
-/// recorded `set` both check it.
-pub fn check_live_key(key: &str) -> Result<(), String> {
-    let live = LIVE_KEYS.iter().any(|p| {
-        if p.ends_with('.') {
-            key.starts_with(p)
-        } else {
-            key == *p
-        }
-    });
-    if !live
-        || FIXED_KEYS
-            .iter()
-            .any(|k| key == *k || key.starts_with(&format!("{k}.")))
-    {
-        return Err(format!(
-            "`{key}` cannot change while running (live keys: collector.*, rails.* but span/modes/initial, model.*, hil.actuator.* but delay, hil.watchdog, hil.resync_commands)"
-        ));
-    }
-    Ok(())
-}
-
 /// The live overrides after `key = value`: `current` without `key`, then `key = value` (a
 /// later change of a key replaces the earlier one).
 pub fn overrides_with(
@@ -96,11 +54,6 @@ pub fn overrides_with(
         current.iter().filter(|(k, _)| k != key).cloned().collect();
     all.push((key.to_string(), value.to_string()));
     all
-}
-
-/// The `--set` texts a [`Validator`] gets for live overrides ([`Live::override_text`] each).
-pub fn override_texts(all: &[(String, String)]) -> Vec<String> {
-    all.iter().map(|(k, v)| Live::override_text(k, v)).collect()
 }
 
 /// One telemetry sample, as the dashboard plots it.
@@ -253,9 +206,20 @@ pub trait RecorderControl: Send + Sync {
     fn stop(&self, tick: u64) -> Result<PathBuf, String>;
 }
 
-/// Re-validate the config with these `key=value` overrides (after the ones given at start)
-/// and return what may change live; the error names the key and value.
-pub type Validator = Box<dyn Fn(&[String]) -> Result<LiveParams, String> + Send + Sync>;
+/// Why a live parameter change was refused: the validator's own error (the layer that
+/// knows the config keys defines it), which names the key and value.
+pub type SetRefused = Box<dyn std::error::Error + Send + Sync>;
+
+/// Checks live parameter changes against the configuration the run started with; the
+/// layer that owns the config keys implements it, so this one sees typed values only.
+pub trait ParamValidator: Send + Sync {
+    /// The live parameters with `changes` (every live `(key, value)` so far, in order, a
+    /// later one of a key replacing the earlier) on top of the run's configuration.
+    fn validate(&self, changes: &[(String, String)]) -> Result<LiveParams, SetRefused>;
+}
+
+/// The validator a hub gets.
+pub type Validator = Box<dyn ParamValidator>;
 
 /// A request on the control socket or the dashboard (one JSON object per line).
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
@@ -317,7 +281,7 @@ pub enum Request {
 
 /// Checks a live fault against the running model (span, stable stiffness); the error
 /// names the key and value.
-pub type FaultCheck = Box<dyn Fn(&FaultSpec) -> Result<(), String> + Send + Sync>;
+pub type FaultCheck = Box<dyn Fn(&FaultSpec) -> Result<(), FaultError> + Send + Sync>;
 
 /// Fixed facts of the run the status reports.
 #[derive(Clone, Debug, Default, Serialize)]
@@ -553,7 +517,7 @@ impl Live {
                 "a live fault starts at the next tick: leave out `at`/`at_tick`".into(),
             ));
         }
-        check(&t.spec).map_err(bad)?;
+        check(&t.spec).map_err(|e| bad(e.to_string()))?;
         let duration_ticks = t.duration.map(|d| match d {
             FaultDuration::Ticks(n) => n,
             FaultDuration::Time(s) => ((s * self.info.rate_hz).round() as u64).max(1),
@@ -693,25 +657,15 @@ impl Live {
         Ok(json!({"tick": tick, "source": source, "speed_m_per_s": speed}))
     }
 
-    /// The override text for `key = value`: TOML as given, or quoted when it is not TOML
-    /// (so `120 lbf` works without shell-quoting the quotes).
-    pub fn override_text(key: &str, value: &str) -> String {
-        let is_toml = toml::from_str::<toml::Table>(&format!("v = {value}")).is_ok();
-        if is_toml {
-            format!("{key}={value}")
-        } else {
-            format!("{key}={}", toml::Value::String(value.to_string()))
-        }
-    }
-
     fn set(&self, key: &str, value: &str) -> Result<Value, LiveError> {
-        check_live_key(key).map_err(LiveError::Invalid)?;
         let v = self
             .validator
             .as_ref()
             .ok_or_else(|| LiveError::Unavailable("parameter changes need the config".into()))?;
         let all = overrides_with(&lock(&self.overrides), key, value);
-        let params = v(&override_texts(&all)).map_err(LiveError::Invalid)?;
+        let params = v
+            .validate(&all)
+            .map_err(|e| LiveError::Invalid(e.to_string()))?;
         let tick = self.request(Action::Params(Box::new(params)))?.tick();
         *lock(&self.overrides) = all;
         self.emit(
