@@ -2,7 +2,7 @@
 //! bus trait with an in-process and a SocketCAN implementation, the bus-load
 //! formula and the DBC writer.
 //!
-//! May import: `units` only. Imported by `hil`, `controller`, `config` and the CLI.
+//! Its layer (what it may import, who imports it): ARCHITECTURE.md, "Layers".
 
 mod bus;
 mod codec;
