@@ -223,8 +223,8 @@ fn a_live_set_holds_in_a_run_and_an_edited_file_does_not_enter() {
     run.wait_past(speed_at + 1000);
     let stiff_at = run.set("rails.natural_frequency", "160 rad/s");
     run.wait_past(stiff_at + 1500);
-    // An edit of the file while it runs (a softer rail), then a change of another key.
-    let edited = text.replace("\"100 rad/s\"", "\"60 rad/s\"");
+    // An edit of the file while it runs (a stiffer brush spring), then a change of another key.
+    let edited = text.replace("\"200 lbf/in\"", "\"600 lbf/in\"");
     assert_ne!(edited, text);
     std::fs::write(dir.path().join("demo.toml"), edited).unwrap();
     let damped_at = run.set("collector.damping_ratio", "0.05");
@@ -259,13 +259,15 @@ fn a_live_set_holds_in_a_run_and_an_edited_file_does_not_enter() {
     let stiff = peak(stiff_at + 500, damped_at);
     let after_edit = peak(damped_at + 500, 6000);
     // At 160 rad/s the rail sags about (100/160)² as much, and stays so over the ~70 spans
-    // after the change; the edited file's 60 rad/s never enters.
+    // after the change and after the next `set`.
     assert!(stiff < 0.6 * soft, "stiff {stiff} vs soft {soft}");
     assert!(
         after_edit < 0.6 * soft,
         "after the edit {after_edit} vs {soft}"
     );
-    // The replay re-validates the recorded sets on the recorded text: identical.
+    // The replay re-validates the recorded sets on the recorded text: identical, so the
+    // edited file's spring rate never entered the plant (it did before: the replay then
+    // differed from the second `set` on).
     let out = Command::new(env!("CARGO_BIN_EXE_collector-hil"))
         .arg("replay")
         .arg(&rec)
