@@ -566,7 +566,7 @@ mod tests {
         ));
     }
 
-    /// Issue 8 defect 12: i8 powers wrapped, so this read as 6283 rad/s = 1000 Hz.
+    /// i8 powers once wrapped, so this read as 6283 rad/s = 1000 Hz.
     #[test]
     fn unit_exponent_overflow_is_refused() {
         for text in [
@@ -596,7 +596,7 @@ mod tests {
         assert!(parse_quantity("1 lbf*s^2/in^2", Quantity::MassPerLength).is_ok());
     }
 
-    /// Issue 8 defects 5 and 9: absurd finite values and SI overflow are refused.
+    /// Absurd finite values and SI overflow are refused.
     #[test]
     fn magnitudes_are_bounded() {
         assert!(matches!(

@@ -14,11 +14,18 @@ mod load;
 mod socketcan;
 
 pub use bus::{Bus, BusError, BusStats, Received};
-pub use codec::*;
-pub use contract::*;
+pub use codec::{damper_command, decode, encode, encode_message, speed_command};
+pub use contract::{
+    DAMPER_COMMAND, Ids, MESSAGES, MODE_DAMPING, MODE_FORCE, MODE_PASSIVE, Message, PLANT_FORCES,
+    PLANT_MOTION, PLANT_RAILS, PLANT_STATUS, SPEED_COMMAND, STATE_BUS_DOWN, STATE_FAULT,
+    STATE_RUNNING, Sender, Signal, SignalType, VEHICLE_MOTION, signal,
+};
 pub use frame::Frame;
 pub use inprocess::InProcessBus;
-pub use load::*;
+pub use load::{
+    BITS_PER_FRAME, BusLoadTooHigh, FD_DATA_BITS, FD_NOMINAL_BITS, MAX_BUS_LOAD, bus_load,
+    describe_bitrate, frame_time,
+};
 pub use socketcan::{SocketCanBus, sort_received};
 
 #[cfg(test)]

@@ -19,7 +19,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     } = args;
     let cfg = config.load_on(interface)?;
     let mut opts = live.options(&config, &cfg);
-    // A config the recording cannot copy (unreadable) only disables live recording.
+    // A config the recording cannot serialise only disables live recording.
     opts.record_config =
         super::replay::record_request(&config, &cfg, std::path::PathBuf::new(), "run")
             .ok()

@@ -1,4 +1,4 @@
-//! `compare-rails` and `monte-carlo`: the window model (issue 11) over a speed range,
+//! `compare-rails` and `monte-carlo`: the window model over a speed range,
 //! CSV + SVG + a printed summary (docs/continuous-rail.md).
 
 use std::path::{Path, PathBuf};

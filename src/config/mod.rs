@@ -93,7 +93,7 @@ pub struct Config {
     /// Real-time HIL settings.
     pub hil: HilParams,
     /// `[rail_model]`: `None` is the report model (the default); `Some` the window model
-    /// of issue 11 with its irregularity and heave (docs/continuous-rail.md).
+    /// with its irregularity and heave (docs/continuous-rail.md).
     #[serde(serialize_with = "describe_rail_model")]
     pub rail_model: Option<crate::model::rail::RailSetup>,
     /// The text and overrides it was validated from (the recording keeps its own copy).

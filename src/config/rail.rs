@@ -1,4 +1,4 @@
-//! `[rail_model]`: the report model (default) or the window model of issue 11 with its
+//! `[rail_model]`: the report model (default) or the window model with its
 //! switches, each value checked and any failure naming its key (docs/config.md).
 
 use std::path::Path;

@@ -364,7 +364,7 @@ impl FaultSpec {
     /// Checks that need the model: the defect position within the span, and a stiffness
     /// factor the RK4 step `h` (s) stays stable with. Not for the tick (it allocates):
     /// call it where the fault is accepted (parsing a timeline, the control socket).
-    /// With `window_model` (issue 11's window of spans) sag and stiffness changes are
+    /// With `window_model` (the window of spans) sag and stiffness changes are
     /// refused: that model precomputes its modes.
     pub fn check_against(
         &self,

@@ -198,7 +198,7 @@ pub const PLANT_TRACK_LENGTH: f64 = 20_000.0;
 enum RailModel<const N: usize> {
     /// The report's: one span, the rail modes reset on entering the next.
     Report(Model<N>),
-    /// Issue 11's window of spans (persistent rail modes, continuous rail, second
+    /// The window of spans (persistent rail modes, continuous rail, second
     /// collector, irregularity, heave).
     Window {
         /// The model (boxed: its state is on the heap anyway).

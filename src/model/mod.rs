@@ -20,13 +20,19 @@ pub mod stats;
 mod stepper;
 mod track;
 
-pub use equations::*;
+pub use equations::{
+    Coefficients, Drive, Evaluation, Phase, RailHeight, evaluate, initial_collector_disp, midspan,
+    rotate, span_entry_state,
+};
 pub use integrator::{IntegrationParameters, OdeState, Rates, Stage, rk4_amplification, rk4_step};
 pub use lanes::{Lanes, Real};
-pub use linear::*;
-pub use params::*;
+pub use linear::{frozen_frequencies, rk4_stability_margin, system_matrix};
+pub use params::{
+    BrushArrangement, BrushParams, CollectorInitial, LOWER, ModelParams, RailInitial, RailParams,
+    StepInputs, UPPER,
+};
 pub use profile::SpeedProfile;
-pub use state::*;
+pub use state::{Outputs, State};
 pub use stats::{ContactSummary, Running};
-pub use stepper::*;
-pub use track::*;
+pub use stepper::{MAX_CROSSINGS_PER_SUBSTEP, MAX_MODES, Model, half_step_advance};
+pub use track::{DefectShape, MAX_SPAN_CHANGES, RailDefect, SpanChange, Track};

@@ -252,7 +252,7 @@ mod tests {
         );
     }
 
-    /// Issue 8 defects 5 and 9: huge speeds and times are refused with the line.
+    /// Huge speeds and times are refused with the line.
     #[test]
     fn absurd_rows_are_refused() {
         for (text, what) in [

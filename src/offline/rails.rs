@@ -1,4 +1,4 @@
-//! Offline studies of the window model (issue 11): `compare-rails` (single span versus
+//! Offline studies of the window model: `compare-rails` (single span versus
 //! spans ahead and continuous rail, one and two collectors, over a speed range) and a
 //! Monte Carlo over random rail irregularity (N seeds per speed, bands of the
 //! contact-force statistics). Parallel over cores with rayon; no I/O here except the

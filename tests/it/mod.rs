@@ -17,6 +17,7 @@ mod position;
 mod rail_cli;
 mod rail_config;
 mod rail_plant;
+mod rail_shift;
 mod rail_window;
 mod recording;
 mod report_numbers;
