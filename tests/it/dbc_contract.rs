@@ -124,3 +124,41 @@ fn dbc_for_a_config_carries_its_ids_rate_and_status_interval() {
             .is_some()
     );
 }
+
+#[test]
+fn the_plants_frames_decode_to_its_outputs() {
+    // The codec seen from the bus: what a controller decodes is what the plant computed,
+    // to half a step of each signal (a scale or offset bug in encode or decode shows).
+    use collector_hil::can::{decode, signal};
+    let cfg = super::preset("tacrv-1972.toml", &[]);
+    let h = &cfg.hil;
+    let ids = h.plant.ids;
+    let mut plant = collector_hil::hil::plant::Plant::<1>::new(
+        cfg.model.clone(),
+        h.integration,
+        h.plant.clone(),
+    );
+    let mut seen = 0.0f64;
+    for _ in 0..2000 {
+        let out = plant.tick();
+        let o = *plant.outputs();
+        for f in out.iter() {
+            let near = |s: &collector_hil::can::Signal, want: f64| {
+                let got = decode(s, &f.data);
+                assert!(
+                    (got - want).abs() <= s.factor / 2.0 + 1e-9 * want.abs(),
+                    "{}: decoded {got}, plant {want}",
+                    s.name
+                );
+            };
+            if f.id == ids.plant_motion {
+                near(signal::COLLECTOR_DISP, o.collector_disp * 1000.0);
+                near(signal::COLLECTOR_VEL, o.collector_vel * 1000.0);
+                seen = seen.max((o.collector_disp * 1000.0).abs());
+            } else if f.id == ids.plant_rails {
+                near(signal::RAIL_DISP_UPPER, o.rail_under[0] * 1000.0);
+            }
+        }
+    }
+    assert!(seen > 1.0, "the collector moved {seen} mm");
+}
