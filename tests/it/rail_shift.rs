@@ -48,9 +48,9 @@ fn a_window_shift_in_a_step_keeps_the_surviving_spans_in_place() {
         shifts += 1;
         let size = before.iter().flatten().map(|d| d.abs()).fold(0.0, f64::max);
         for (x, b) in xs.iter().zip(&before) {
-            for i in 0..2 {
+            for (i, before) in b.iter().enumerate() {
                 let after = m.rail_deflection(i, x - l);
-                worst = worst.max((after - b[i]).abs() / size);
+                worst = worst.max((after - before).abs() / size);
             }
         }
     }
