@@ -459,8 +459,7 @@ impl LiveArgs {
             allow_remote: cfg.hil.http_allow_remote,
             validator: Some(validator),
             config_name: args.config.display().to_string(),
-            faults: Default::default(),
-            record_config: None,
+            record: Default::default(),
         }
     }
 }

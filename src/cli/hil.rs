@@ -3,6 +3,7 @@
 use anyhow::{Context, Result};
 
 use collector_hil::config::Config;
+use collector_hil::hil::session::LiveRecording;
 
 use super::args::*;
 
@@ -20,17 +21,18 @@ pub fn run(args: RunArgs) -> Result<()> {
     let cfg = config.load_on(interface)?;
     let mut opts = live.options(&config, &cfg);
     // A config the recording cannot copy (unreadable) only disables live recording.
-    opts.record_config =
-        super::replay::record_request(&config, &cfg, std::path::PathBuf::new(), "run")
-            .ok()
-            .map(|r| r.config);
+    opts.record =
+        match super::replay::record_request(&config, &cfg, std::path::PathBuf::new(), "run") {
+            Ok(r) => LiveRecording::Allowed(r.config),
+            Err(e) => LiveRecording::Refused(format!("this run cannot start recordings: {e:#}")),
+        };
     let h = cfg.hil.integration.h();
     for (i, f) in faults.iter().enumerate() {
         f.spec
             .check_against(&cfg.model, h, cfg.rail_model.is_some())
             .with_context(|| format!("--fault '{f}' (fault {i})"))?;
     }
-    opts.faults = collector_hil::hil::fault::FaultTimeline::new(faults, cfg.hil.plant.rate_hz)
+    let faults = collector_hil::hil::fault::FaultTimeline::new(faults, cfg.hil.plant.rate_hz)
         .context("--fault")?;
     if let Some(t) = &telemetry {
         check_out_file(t)?;
@@ -38,7 +40,14 @@ pub fn run(args: RunArgs) -> Result<()> {
     let record = record
         .map(|dir| super::replay::record_request(&config, &cfg, dir, "run"))
         .transpose()?;
-    collector_hil::hil::daemon::run(&cfg.setup(), telemetry.as_deref(), ticks, record, opts)?;
+    collector_hil::hil::daemon::run(
+        &cfg.setup(),
+        telemetry.as_deref(),
+        ticks,
+        record,
+        opts,
+        faults,
+    )?;
     Ok(())
 }
 
@@ -184,7 +193,7 @@ pub fn controller(args: ControllerArgs) -> Result<()> {
     let cfg = config.load_on(interface)?;
     refuse_inprocess(&cfg.hil.interface, "controller")?;
     let c = damping.si();
-    let stop = collector_hil::hil::rt::stop_on_signal()?;
+    let stop = collector_hil::hil::signals::stop_flag()?;
     let (ctl, report) = collector_hil::hil::daemon::controller(&cfg.setup(), c, ticks, stop)?;
     println!(
         "controller stopped after plant tick {}",
@@ -212,7 +221,7 @@ pub fn replay_profile(args: ReplayProfileArgs) -> Result<()> {
     }
     let p = collector_hil::config::load_profile(&profile)?;
     let hz = rate.si();
-    let stop = collector_hil::hil::rt::stop_on_signal()?;
+    let stop = collector_hil::hil::signals::stop_flag()?;
     let r = collector_hil::hil::daemon::replay_profile(&cfg.setup(), &p, hz, stop)?;
     println!("sent {} SpeedCommand frames", r.sent);
     println!("replay-profile: {}", r.summary());

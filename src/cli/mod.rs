@@ -163,6 +163,17 @@ impl Command {
     }
 }
 
+impl Command {
+    /// The command ends cleanly on SIGINT, SIGTERM and SIGHUP (its loop stops, its files
+    /// are closed complete, its summary printed); the others keep the default action.
+    fn stops_on_signal(&self) -> bool {
+        matches!(
+            self,
+            Command::Run(_) | Command::Controller(_) | Command::ReplayProfile(_) | Command::Test(_)
+        )
+    }
+}
+
 fn run(cli: Cli) -> Result<()> {
     if cli.command.prints_only() {
         die_on_closed_stdout();
@@ -191,6 +202,13 @@ fn run(cli: Cli) -> Result<()> {
 /// Parse arguments, install logging, run the command; errors exit 2, failed criteria 1.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Before anything else: a signal during start-up must still end the run cleanly.
+    if cli.command.stops_on_signal()
+        && let Err(e) = collector_hil::hil::signals::stop_flag()
+    {
+        eprintln!("error: installing the SIGINT/SIGTERM/SIGHUP handler: {e}");
+        return ExitCode::from(2);
+    }
     if let Err(e) = init_logging(cli.log_format) {
         eprintln!("error: {e:#}");
         return ExitCode::from(2);
@@ -201,6 +219,10 @@ pub fn main() -> ExitCode {
         Err(e) if e.downcast_ref::<replay::ReplayDiffers>().is_some() => {
             eprintln!("{e:#}");
             ExitCode::from(1)
+        }
+        Err(e) if e.downcast_ref::<scenario::TestAborted>().is_some() => {
+            eprintln!("{e}");
+            ExitCode::from(4)
         }
         Err(e) if e.downcast_ref::<scenario::CriteriaFailed>().is_some() => {
             eprintln!("{e}");

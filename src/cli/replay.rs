@@ -31,6 +31,8 @@ pub fn record_request(
             resolved: serde_json::to_value(cfg).context("serialising the resolved config")?,
         },
         scenario: None,
+        replace: false,
+        simulated_clock: false,
     })
 }
 

@@ -102,13 +102,24 @@ pub fn test(a: TestArgs) -> Result<()> {
         lockstep_timeout: Duration::from_secs_f64(timeout.max(1e-3)),
         record_dir: None,
         live: None,
+        stop: Some(collector_hil::hil::signals::stop_flag()?),
     };
     let on_terminal = std::io::stderr().is_terminal();
     let mut summary = Vec::new();
     let mut failed = Vec::new();
+    let mut aborted = false;
     for (k, sc) in scenarios.iter().enumerate() {
         if k > 0 && !a.lockstep {
-            std::thread::sleep(Duration::from_secs_f64(settle.unwrap_or(sc.settle)));
+            settle_unless_stopped(Duration::from_secs_f64(settle.unwrap_or(sc.settle)));
+        }
+        if collector_hil::hil::signals::stop_requested() {
+            println!(
+                "\n== {} — ABORTED (not started: a signal stopped the test)",
+                sc.name
+            );
+            summary.push((sc.name.clone(), false, 0, 0));
+            aborted = true;
+            continue;
         }
         let mut next_plain_line_s = PLAIN_PROGRESS_EVERY_S;
         let progress = Box::new(move |p: &Progress| {
@@ -158,10 +169,18 @@ pub fn test(a: TestArgs) -> Result<()> {
         write_outputs(&dir, sc, &outcome.verdict, &outcome.info, &outcome.samples)
             .with_context(|| format!("writing {}", dir.display()))?;
         let v = &outcome.verdict;
+        let stopped = outcome.ended == collector_hil::hil::session::Ended::Stopped;
+        aborted |= stopped;
         println!(
             "\n== {} — {} ({} ticks, {:.1} s plant time in {:.1} s wall, real-time factor {:.2}{})",
             sc.name,
-            if v.passed() { "PASS" } else { "FAIL" },
+            if stopped {
+                "ABORTED"
+            } else if v.passed() {
+                "PASS"
+            } else {
+                "FAIL"
+            },
             outcome.info.ticks,
             outcome.info.sim_seconds,
             outcome.info.wall_seconds,
@@ -191,10 +210,31 @@ pub fn test(a: TestArgs) -> Result<()> {
             f
         );
     }
-    if failed.is_empty() {
+    if aborted {
+        Err(TestAborted.into())
+    } else if failed.is_empty() {
         Ok(())
     } else {
         Err(CriteriaFailed(failed).into())
+    }
+}
+
+/// A signal stopped `test`: the scenario in progress was judged ABORTED, later ones not run.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "test ABORTED by a signal: the scenario in progress was cut short, later scenarios not run"
+)]
+pub struct TestAborted;
+
+/// Sleep `d` (the settle time between scenarios), returning early on a signal.
+fn settle_unless_stopped(d: Duration) {
+    let end = std::time::Instant::now() + d;
+    while !collector_hil::hil::signals::stop_requested() {
+        let now = std::time::Instant::now();
+        if now >= end {
+            return;
+        }
+        std::thread::sleep((end - now).min(Duration::from_millis(20)));
     }
 }
 

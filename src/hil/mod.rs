@@ -19,6 +19,8 @@ pub mod recording;
 pub mod replay;
 pub mod ring;
 pub mod rt;
+pub mod session;
+pub mod signals;
 
 use crate::can;
 use crate::model::rail::{RailError, RailSetup};

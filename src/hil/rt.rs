@@ -14,7 +14,6 @@
 //! (100 ms doubling to 2 s) until it works; then I/O resumes. Only in that state does
 //! the loop make calls other than the bus's send/receive and the clock (the reopen).
 
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -435,14 +434,6 @@ pub fn run_loop<const N: usize>(
         l.finish();
     }
     Ok(timing)
-}
-
-/// A stop flag set by SIGINT/SIGTERM.
-pub fn stop_on_signal() -> Result<Arc<AtomicBool>, ctrlc::Error> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = stop.clone();
-    ctrlc::set_handler(move || s.store(true, Ordering::Relaxed))?;
-    Ok(stop)
 }
 
 /// Ask for SCHED_FIFO, mlockall and CPU affinity for the calling thread; returns one

@@ -3,6 +3,7 @@
 //! the loop through the telemetry channel, then the verdict.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
@@ -13,13 +14,13 @@ use super::judge::{TickSample, Verdict, judge};
 use super::lockstep::LockStepBus;
 use crate::can::{Bus, BusError, Frame, Ids, InProcessBus};
 use crate::controller::SkyhookController;
-use crate::hil::daemon::open_bus_on;
-use crate::hil::faultlog::{FaultBook, FaultLogSink};
-use crate::hil::plant::{Counters, Plant};
-use crate::hil::recording::{self, ConfigSource, Manifest, RecordError, Recorder, ScenarioSource};
-use crate::hil::ring::{self, Record, RecordSink, TickRecord};
-use crate::hil::rt::{
-    self, Clock, LoopError, LoopParams, MonotonicClock, SimClock, TickHook, Timing,
+use crate::hil::plant::Counters;
+use crate::hil::recording::{ConfigSource, Manifest, RecordError, ScenarioSource};
+use crate::hil::ring::{Record, RecordSink, TickRecord};
+use crate::hil::rt::{self, LoopError, MonotonicClock, SimClock, TickHook, Timing};
+use crate::hil::session::{
+    BusOpenError, ClosedRecording, Ended, LiveOptions, LiveRecording, RealTime, RecordRequest,
+    Session, SessionError, open_bus_on,
 };
 use crate::units::{Quantity as Kind, parse_quantity};
 
@@ -92,6 +93,8 @@ pub struct TestOptions {
     pub record_dir: Option<PathBuf>,
     /// Serve live operation (control socket, dashboard, metrics) while the scenario runs.
     pub live: Option<LiveServe>,
+    /// Stops the scenario when set (the process's signal flag); `None`: never.
+    pub stop: Option<Arc<AtomicBool>>,
 }
 
 /// Where `test` serves live operation (each off when `None`), as `run` does.
@@ -116,6 +119,7 @@ impl Default for TestOptions {
             lockstep_timeout: Duration::from_millis(200),
             record_dir: None,
             live: None,
+            stop: None,
         }
     }
 }
@@ -190,8 +194,14 @@ pub struct RunOutcome {
     pub verdict: Verdict,
     /// Lock-step only: every frame the plant read, with the 0-based tick it was read before.
     pub rx_log: Vec<(u64, Frame)>,
-    /// The recording's final manifest, when the run was recorded.
+    /// The recording's final manifest, when the run was recorded and closed complete.
     pub manifest: Option<Manifest>,
+    /// How the loop ended (`Stopped`: a signal cut the scenario short).
+    pub ended: Ended,
+    /// Why the recording is incomplete, when a write or its close failed.
+    pub recording_problem: Option<String>,
+    /// The loop's timing.
+    pub timing: Timing,
 }
 
 /// Why a run could not happen (a failed criterion is not an error).
@@ -211,18 +221,15 @@ pub enum RunError {
         /// Cause (not a `source`: printed once, here).
         cause: std::io::Error,
     },
-    /// The bus would not open, or a live endpoint could not be served.
+    /// The bus would not open.
     #[error(transparent)]
-    Live(#[from] crate::hil::daemon::DaemonError),
+    BusOpen(#[from] BusOpenError),
+    /// The session could not be set up (plant, faults, recording, live endpoints).
+    #[error(transparent)]
+    Session(#[from] SessionError),
     /// A thread panicked.
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
-    /// The scenario's fault timeline does not fit the plant.
-    #[error("fault timeline")]
-    Fault(#[from] crate::hil::fault::FaultError),
-    /// The window model could not be built (`[rail_model]`).
-    #[error("[rail_model]")]
-    Rail(#[from] crate::model::rail::RailError),
 }
 
 /// The judge's sample of one tick record from the loop.
@@ -309,78 +316,36 @@ impl RecordSink for SampleSink<'_> {
     }
 }
 
-/// The recorder of `sc` in `dir`: copies of its plant config (with the scenario's
+/// What `sc` records in `dir`: copies of its plant config (with the scenario's
 /// overrides, so `replay DIR` rebuilds the same plant) and of the scenario itself.
-fn scenario_recorder(
+fn scenario_record_request(
     sc: &Scenario,
     dir: &Path,
-    interface: &str,
     lockstep: bool,
-    ring_capacity: usize,
-) -> Result<Recorder, RunError> {
+) -> Result<RecordRequest, RunError> {
     let read = |p: &Path| {
         crate::config::presets::read(p).map_err(|source| RunError::Read {
             path: p.to_path_buf(),
             cause: source,
         })
     };
-    let h = &sc.config.hil;
-    // A lock-step run is on simulated time from 0; a real-time run on the monotonic clock.
-    let (start_unix_ns, clock_origin_ns) = if lockstep {
-        (recording::RunInfo::now_pair().0, 0)
-    } else {
-        recording::RunInfo::now_pair()
-    };
-    Ok(Recorder::create(
-        dir,
-        recording::RunInfo {
-            command: if lockstep { "test --lockstep" } else { "test" }.into(),
-            interface: interface.to_string(),
-            can_fd: h.data_bitrate.is_some(),
-            rate_hz: h.plant.rate_hz,
-            period_ns: rt::period_ns(h.plant.rate_hz),
-            clock_origin_ns,
-            start_unix_ns,
-            config: ConfigSource {
-                source: std::path::absolute(&sc.config_path)
-                    .unwrap_or_else(|_| sc.config_path.clone()),
-                text: read(&sc.config_path)?,
-                overrides: sc.overrides.clone(),
-                resolved: serde_json::to_value(&sc.config).unwrap_or_default(),
-            },
-            scenario: Some(ScenarioSource {
-                source: std::path::absolute(&sc.source).unwrap_or_else(|_| sc.source.clone()),
-                text: read(&sc.source)?,
-            }),
-            ring_capacity,
+    Ok(RecordRequest {
+        dir: dir.to_path_buf(),
+        command: if lockstep { "test --lockstep" } else { "test" }.into(),
+        config: ConfigSource {
+            source: std::path::absolute(&sc.config_path).unwrap_or_else(|_| sc.config_path.clone()),
+            text: read(&sc.config_path)?,
+            overrides: sc.overrides.clone(),
+            resolved: serde_json::to_value(&sc.config).unwrap_or_default(),
         },
-    )?)
-}
-
-/// `record-start`/`record-stop` in `test`: refused, the scenario's folder is the recording.
-struct TestFolder(Option<PathBuf>);
-
-impl TestFolder {
-    fn refuse(&self) -> String {
-        match &self.0 {
-            Some(d) => format!(
-                "`test` records every scenario run into its folder ({}): record-start/record-stop are for `run`",
-                d.display()
-            ),
-            None => {
-                "this scenario run is not recorded: record-start/record-stop are for `run`".into()
-            }
-        }
-    }
-}
-
-impl crate::hil::live::RecorderControl for TestFolder {
-    fn start(&self, _: Option<&Path>, _: u64) -> Result<PathBuf, String> {
-        Err(self.refuse())
-    }
-    fn stop(&self, _: u64) -> Result<PathBuf, String> {
-        Err(self.refuse())
-    }
+        scenario: Some(ScenarioSource {
+            source: std::path::absolute(&sc.source).unwrap_or_else(|_| sc.source.clone()),
+            text: read(&sc.source)?,
+        }),
+        // `test` re-runs a scenario into the same folder.
+        replace: true,
+        simulated_clock: lockstep,
+    })
 }
 
 /// The verdict's note on live inputs that changed the run (`None`: none did): the verdict
@@ -474,6 +439,8 @@ fn run_n<const N: usize>(
         .interface
         .clone()
         .unwrap_or_else(|| h.interface.clone());
+    let mut setup = cfg.setup();
+    setup.hil.interface = interface.clone();
     let (mut plant_bus, controller_bus): (Box<dyn Bus>, Option<Box<dyn Bus>>) =
         if interface == "inprocess" {
             let (a, b) = InProcessBus::pair(1 << 16);
@@ -492,223 +459,124 @@ fn run_n<const N: usize>(
         }
         Controller::External => None,
     };
-    let mut plant: Plant<N> = cfg.setup().plant()?;
-    plant.set_faults(sc.faults.clone())?;
-    let book = std::sync::Arc::new(FaultBook::from_timeline(&sc.faults));
-    let (tx, rx) = ring::ring(RING_CAPACITY.max(h.telemetry_capacity));
-    let mut recorder = match &opts.record_dir {
-        Some(dir) => {
-            let mut r = scenario_recorder(sc, dir, &interface, opts.lockstep, tx.capacity())?;
-            // The timeline goes into the manifest, so `replay FOLDER` applies it too.
-            r.set_faults(book.entries().into_iter().map(|e| e.text).collect())?;
-            Some(r)
-        }
-        None => None,
-    };
-    // Live operation, as `run` serves it: requests reach the loop through the link's rings;
-    // parameter changes, speed changes and faults go into the recording's events.csv, so
-    // `replay FOLDER` re-applies them.
-    let mut live_inputs = None;
-    let (mut link_end, mut live_sink, _servers) = match &opts.live {
-        Some(l) => {
-            let (end, client, stats) = crate::hil::live::link(&ids);
-            let validator = {
-                let (path, base) = (sc.config_path.clone(), sc.overrides.clone());
-                cfg.live_validator(move |extra: &[String]| {
-                    let all: Vec<String> = base.iter().chain(extra).cloned().collect();
-                    crate::config::Config::load_with_overrides(&path, &all)
-                })
-            };
-            let check = {
-                let (model, step, window) = (
-                    cfg.model.clone(),
-                    h.integration.h(),
-                    cfg.rail_model.is_some(),
-                );
-                move |s: &crate::hil::fault::FaultSpec| {
-                    s.check_against(&model, step, window)
-                        .map_err(|e| e.to_string())
-                }
-            };
-            let hub = std::sync::Arc::new(
-                crate::hil::live::Live::new(
-                    client,
-                    stats,
-                    crate::hil::live::RunInfo {
-                        rate_hz: rate,
-                        bus: plant_bus.describe(),
-                        config: sc.source.display().to_string(),
-                    },
-                )
-                .with_validator(validator)
-                .with_faults(book.clone(), Box::new(check)),
-            );
-            hub.set_recorder(std::sync::Arc::new(TestFolder(opts.record_dir.clone())));
-            if let Some(r) = recorder.as_mut() {
-                let events = hub.subscribe();
-                r.add_event_source(Box::new(move || {
-                    events
-                        .try_recv()
-                        .ok()
-                        .map(|e| crate::hil::daemon::event_row(&e))
-                }))?;
-            }
-            live_inputs = Some(hub.subscribe());
-            let served = crate::hil::daemon::serve_live(
-                &crate::hil::daemon::LiveOptions {
-                    control_socket: l.control_socket.clone(),
-                    control_socket_required: true,
-                    http: l.http,
-                    metrics: l.metrics,
-                    allow_remote: l.allow_remote,
-                    validator: None,
-                    config_name: sc.source.display().to_string(),
-                    faults: Default::default(),
-                    record_config: None,
-                },
-                &hub,
-            )?;
-            (
-                Some(end),
-                Some(crate::hil::live::LiveSink(hub)),
-                Some(served),
-            )
-        }
-        None => (None, None, None),
-    };
-    let consumed = AtomicU64::new(0);
-    let stop = AtomicBool::new(false);
-    let loop_stop = AtomicBool::new(false);
-    let params = LoopParams {
-        period_ns: rt::period_ns(rate),
-        overrun: h.overrun,
-        max_ticks: Some(ticks),
-    };
-    let started = Instant::now();
-    let name = sc.name.clone();
-    let duration = sc.duration;
     let lockstep = opts.lockstep;
+    let stop = opts
+        .stop
+        .clone()
+        .unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
+    let consumed = AtomicU64::new(0);
+    let mut samples = SampleSink {
+        rate,
+        ticks,
+        name: sc.name.clone(),
+        duration: sc.duration,
+        started: Instant::now(),
+        out: Vec::with_capacity(ticks as usize),
+        max_disp: 0.0,
+        last_report: Instant::now(),
+        progress,
+        consumed: &consumed,
+    };
+    let mut session =
+        Session::<N>::new(&setup, sc.faults.clone(), stop)?.ring_capacity(RING_CAPACITY);
+    if !lockstep {
+        session = session.realtime(RealTime::of(&setup));
+    }
+    // Live operation, as `run` serves it: parameter changes, speed changes and faults go
+    // into the recording's events.csv, so `replay FOLDER` re-applies them.
+    let mut live_inputs = None;
+    if let Some(l) = &opts.live {
+        let validator = {
+            let (path, base) = (sc.config_path.clone(), sc.overrides.clone());
+            cfg.live_validator(move |extra: &[String]| {
+                let all: Vec<String> = base.iter().chain(extra).cloned().collect();
+                crate::config::Config::load_with_overrides(&path, &all)
+            })
+        };
+        let refusal = match &opts.record_dir {
+            Some(d) => format!(
+                "`test` records every scenario run into its folder ({}): record-start/record-stop are for `run`",
+                d.display()
+            ),
+            None => {
+                "this scenario run is not recorded: record-start/record-stop are for `run`".into()
+            }
+        };
+        let (s, hub) = session.serve_live(
+            LiveOptions {
+                control_socket: l.control_socket.clone(),
+                control_socket_required: true,
+                http: l.http,
+                metrics: l.metrics,
+                allow_remote: l.allow_remote,
+                validator: Some(validator),
+                config_name: sc.source.display().to_string(),
+                record: LiveRecording::Refused(refusal),
+            },
+            plant_bus.describe(),
+        )?;
+        live_inputs = Some(hub.subscribe());
+        session = s;
+    }
+    if let Some(dir) = &opts.record_dir {
+        session = session.record(scenario_record_request(sc, dir, lockstep)?)?;
+    }
+    let session = session.sink(&mut samples);
     let timeout = opts.lockstep_timeout;
-    let (rt_opts_fifo, rt_opts_lock, rt_opts_cpu) = (h.fifo_priority, h.mlockall, h.cpu);
-
-    let (loop_result, samples) = std::thread::scope(|s| {
-        let consumed = &consumed;
-        let collector = s.spawn(move || {
-            let mut samples = SampleSink {
-                rate,
-                ticks,
-                name,
-                duration,
-                started,
-                out: Vec::with_capacity(ticks as usize),
-                max_disp: 0.0,
-                last_report: Instant::now(),
-                progress,
-                consumed,
-            };
-            let mut recorder = recorder;
-            // Fault starts and ends are logged here, on the consumer thread.
-            let mut fault_log = FaultLogSink::new(book);
-            let mut sinks: Vec<&mut dyn RecordSink> = vec![&mut samples, &mut fault_log];
-            if let Some(r) = recorder.as_mut() {
-                sinks.push(r);
-            }
-            if let Some(l) = live_sink.as_mut() {
-                sinks.push(l);
-            }
-            let drained = ring::drain(rx, &mut sinks);
-            drop(sinks);
-            (samples.out, recorder, drained)
-        });
+    let controller_stop = AtomicBool::new(false);
+    let (out, misses, matched, rx_log, ctl) = std::thread::scope(|s| {
         let controller = controller_bus.map(|mut bus| {
-            let stop = &stop;
+            let stop = &controller_stop;
             let spin = if lockstep { 5000 } else { 20 };
             s.spawn(move || controller_loop(bus.as_mut(), ids, reference, stop, spin))
         });
-        let looped = s.spawn(move || {
-            let mut tx = tx;
-            if !lockstep {
-                for w in rt::apply_rt_options(rt_opts_fifo, rt_opts_lock, rt_opts_cpu) {
-                    tracing::warn!("{w}; running without it");
-                }
-            }
-            let r = if lockstep {
-                let mut bus = LockStepBus::new(plant_bus.as_mut(), ids.damper_command, timeout);
-                let mut clock = SimClock::new(|_| 0);
-                let t = rt::run_loop(
-                    &mut plant,
-                    &mut bus,
-                    &mut clock as &mut dyn Clock,
-                    params,
-                    &loop_stop,
-                    Some(&mut tx),
-                    &mut Backpressure { consumed },
-                    link_end.as_mut(),
-                );
-                t.map(|t| (t, bus.misses, bus.matched, std::mem::take(&mut bus.log)))
-            } else {
-                let mut clock = MonotonicClock;
-                rt::run_loop(
-                    &mut plant,
+        let run = if lockstep {
+            let mut bus = LockStepBus::new(plant_bus.as_mut(), ids.damper_command, timeout);
+            let mut clock = SimClock::new(|_| 0);
+            let mut hook = Backpressure {
+                consumed: &consumed,
+            };
+            session
+                .run(&mut bus, &mut clock, Some(ticks), &mut hook)
+                .map(|o| (o, bus.misses, bus.matched, std::mem::take(&mut bus.log)))
+        } else {
+            session
+                .run(
                     plant_bus.as_mut(),
-                    &mut clock,
-                    params,
-                    &loop_stop,
-                    Some(&mut tx),
+                    &mut MonotonicClock,
+                    Some(ticks),
                     &mut (),
-                    link_end.as_mut(),
                 )
-                .map(|t| (t, 0, 0, Vec::new()))
-            };
-            let dropped = tx.dropped();
-            drop(tx);
-            (r, plant, plant_bus, dropped)
-        });
-        let looped = looped.join().map_err(|_| RunError::Panicked("rt-loop"));
-        stop.store(true, Ordering::Relaxed);
+                .map(|o| (o, 0, 0, Vec::new()))
+        };
+        controller_stop.store(true, Ordering::Relaxed);
         let ctl = controller.map(|c| c.join().map_err(|_| RunError::Panicked("controller")));
-        let samples = collector
-            .join()
-            .map_err(|_| RunError::Panicked("telemetry"));
-        (
-            looped.and_then(|l| {
-                if let Some(c) = ctl {
-                    c?.map_err(|e| RunError::Loop(LoopError::Bus(e)))?;
-                }
-                Ok(l)
-            }),
-            samples,
-        )
-    });
-    let (result, plant, _bus, dropped) = loop_result?;
-    let (samples, recorder, drained) = samples?;
-    // Close the recording before any loop error propagates: its manifest says why it ended.
-    let manifest = match recorder {
-        Some(r) => {
-            let reason = match &result {
-                Err(e) => format!("bus error: {e}"),
-                Ok(_) if plant.ticks() >= ticks => "ticks".to_string(),
-                Ok(_) => "stopped".to_string(),
-            };
-            let closed = r.close(
-                &reason,
-                result.as_ref().ok().map(|r| &r.0),
-                plant.counters(),
-                dropped,
-                plant.ticks(),
-            );
-            // A write error of the recorder surfaces after the drain; files stay whole up to it.
-            drained.map_err(|source| RecordError {
-                path: opts.record_dir.clone().unwrap_or_default(),
-                cause: source,
-            })?;
-            Some(closed?)
-        }
+        run.map(|(o, m, k, l)| (o, m, k, l, ctl))
+    })?;
+    if let Some(c) = ctl {
+        c?.map_err(|e| RunError::Loop(LoopError::Bus(e)))?;
+    }
+    let plant = out.plant;
+    let mut recording_problem = out
+        .sink_error
+        .as_ref()
+        .map(|e| format!("a write to the recording failed ({e}): the evidence is incomplete"));
+    let manifest = match out.recording {
+        Some(ClosedRecording { manifest, .. }) => match manifest {
+            Ok(m) => Some(m),
+            Err(e) => {
+                recording_problem.get_or_insert(format!(
+                    "the recording could not be closed complete ({e}): the evidence is incomplete"
+                ));
+                None
+            }
+        },
         None => None,
     };
-    let (timing, misses, matched, rx_log) = result?;
-    let wall = started.elapsed().as_secs_f64();
+    let timing = out.timing?;
+    let wall = out.wall_s;
     let sim = plant.ticks() as f64 / rate;
+    let samples = samples.out;
     let mut verdict = judge(sc, &samples, rate);
     if let Some(note) = live_inputs.and_then(|rx| live_note(rx.try_iter())) {
         verdict.notes.push(note);
@@ -728,6 +596,15 @@ fn run_n<const N: usize>(
             timeout.as_secs_f64() * 1e3
         ));
     }
+    if out.ended == Ended::Stopped {
+        verdict.notes.push(format!(
+            "ABORTED by a signal at tick {} of {ticks}: the run was cut short, its evidence closed",
+            plant.ticks()
+        ));
+    }
+    if let Some(p) = &recording_problem {
+        verdict.notes.push(p.clone());
+    }
     let info = RunInfo {
         scenario: sc.name.clone(),
         interface: interface.clone(),
@@ -744,7 +621,7 @@ fn run_n<const N: usize>(
         },
         lockstep_misses: misses,
         lockstep_matched: matched,
-        samples_dropped: dropped.ticks,
+        samples_dropped: out.dropped.ticks,
         timing: timing.summary(),
         counters: *plant.counters(),
         tx_dropped: timing.tx_dropped,
@@ -756,6 +633,9 @@ fn run_n<const N: usize>(
         verdict,
         rx_log,
         manifest,
+        ended: out.ended,
+        recording_problem,
+        timing,
     })
 }
 

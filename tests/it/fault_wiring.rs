@@ -57,6 +57,7 @@ fn the_shipped_actuator_cut_scenario_cuts_the_actuator_and_the_reference_recover
         lockstep_timeout: Duration::from_millis(500),
         record_dir: Some(folder.path().to_path_buf()),
         live: None,
+        stop: None,
     };
     let out = run_scenario(&sc, &opts, None).unwrap();
     println!("{}", out.verdict.table());

@@ -41,6 +41,7 @@ fn lockstep(controller: Controller) -> TestOptions {
         controller,
         record_dir: None,
         live: None,
+        stop: None,
     }
 }
 

@@ -424,6 +424,7 @@ fn lockstep_on_vcan(
         lockstep_timeout: Duration::from_secs(5),
         record_dir: None,
         live: None,
+        stop: None,
     };
     let run = run_scenario(&sc, &opts, None).unwrap();
     println!(

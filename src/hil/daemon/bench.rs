@@ -5,11 +5,10 @@ use crate::can::InProcessBus;
 use crate::hil::Setup;
 use crate::hil::live;
 use crate::hil::qos::CpuDmaLatency;
-use crate::hil::ring::{self};
-use crate::hil::rt::{self, LoopParams, MonotonicClock};
+use crate::hil::rt::MonotonicClock;
+use crate::hil::session::{LiveOptions, RealTime, Session};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use tracing::warn;
 
 /// `bench-loop`: the real loop on the in-process bus for `ticks` ticks, reported like cyclictest.
 ///
@@ -37,76 +36,50 @@ pub(super) fn bench_loop_n<const N: usize>(
 ) -> Result<String> {
     let h = &cfg.hil;
     let (mut bus, _peer) = InProcessBus::pair(1 << 16);
-    let mut plant = cfg.plant::<N>()?;
     let fault_texts: Vec<String> = crate::hil::faultlog::FaultBook::from_timeline(&faults)
         .entries()
         .into_iter()
         .map(|e| e.text)
         .collect();
-    plant.set_faults(faults)?;
-    let refused = rt::apply_rt_options(h.fifo_priority, h.mlockall, h.cpu);
-    for w in &refused {
-        warn!("{w}; running without it");
-    }
-    let qos = CpuDmaLatency::request(h.cpu_dma_latency_us);
-    let params = LoopParams {
-        period_ns: rt::period_ns(h.plant.rate_hz),
-        overrun: h.overrun,
-        max_ticks: Some(ticks),
-    };
-    let (mut end, client, stats) = live::link(&h.plant.ids);
-    let hub = Arc::new(live::Live::new(
-        client,
-        stats,
-        live::RunInfo {
-            rate_hz: h.plant.rate_hz,
-            ..Default::default()
-        },
-    ));
-    let (mut tx, rx) = ring::ring(h.telemetry_capacity);
+    let rt_opts = RealTime::of(cfg);
+    let never = Arc::new(AtomicBool::new(false));
+    let mut session = Session::<N>::new(cfg, faults, never)?.realtime(rt_opts);
     let done = Arc::new(AtomicBool::new(false));
-    let workers = with_live.then(|| {
-        let (driver, done) = (hub.clone(), done.clone());
-        let mut sink = live::LiveSink(hub.clone());
-        let tap = std::thread::spawn(move || ring::drain(rx, &mut [&mut sink]));
-        let driver = std::thread::spawn(move || {
-            let reg = live::metrics::registry(driver.clone());
+    let mut driver = None;
+    if with_live {
+        let (s, hub) = session.serve_live(LiveOptions::default(), "in-process".into())?;
+        session = s;
+        let done = done.clone();
+        driver = Some(std::thread::spawn(move || {
+            let reg = live::metrics::registry(hub.clone());
             let mut requests = 0u64;
             while !done.load(Ordering::Relaxed) {
-                let _ = driver.status();
-                let _ = driver.statistics();
+                let _ = hub.status();
+                let _ = hub.statistics();
                 let _ = live::metrics::scrape(&reg);
-                let r = driver.handle(&live::Request::SpeedSource {
+                let r = hub.handle(&live::Request::SpeedSource {
                     source: "config".into(),
                 });
                 requests += (r["ok"] == true) as u64;
                 std::thread::sleep(std::time::Duration::from_millis(50));
             }
             requests
-        });
-        (tap, driver)
-    });
-    let t = rt::run_loop(
-        &mut plant,
-        &mut bus,
-        &mut MonotonicClock,
-        params,
-        &AtomicBool::new(false),
-        with_live.then_some(&mut tx),
-        &mut (),
-        with_live.then_some(&mut end),
-    )?;
-    drop(tx);
+        }));
+    }
+    let out = session.run(&mut bus, &mut MonotonicClock, Some(ticks), &mut ())?;
     done.store(true, Ordering::Relaxed);
-    let requests = match workers {
-        Some((tap, driver)) => {
-            tap.join()
-                .map_err(|_| DaemonError::Panicked("telemetry"))?
-                .map_err(io("draining telemetry"))?;
-            Some(driver.join().map_err(|_| DaemonError::Panicked("driver"))?)
-        }
+    let requests = match driver {
+        Some(d) => Some(d.join().map_err(|_| DaemonError::Panicked("driver"))?),
         None => None,
     };
+    if let Some(e) = out.sink_error {
+        return Err(io("draining telemetry")(e));
+    }
+    let t = out.timing?;
+    let plant = out.plant;
+    let qos = out
+        .qos
+        .unwrap_or_else(|| CpuDmaLatency::request(None).outcome().clone());
     let us = |x: u64| x as f64 / 1e3;
     let row = |name: &str, hist: &hdrhistogram::Histogram<u64>| {
         format!(
@@ -120,6 +93,7 @@ pub(super) fn bench_loop_n<const N: usize>(
             us(hist.max())
         )
     };
+    let refused = out.rt_refused;
     let granted = |asked: bool, what: &str| {
         if !asked {
             format!("{what} not asked")
@@ -136,9 +110,8 @@ pub(super) fn bench_loop_n<const N: usize>(
             None => "SCHED_FIFO not asked".into(),
         },
         granted(h.mlockall, "mlockall"),
-        qos.outcome()
+        qos
     );
-    drop(qos);
     let health = t
         .health_warning(plant.ticks())
         .map(|w| format!("{w}\n"))

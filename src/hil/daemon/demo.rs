@@ -5,8 +5,10 @@ use super::{DaemonError, Result, io, open_bus};
 use crate::can::{Bus, InProcessBus, SocketCanBus};
 use crate::controller::SkyhookController;
 use crate::hil::Setup;
-use crate::hil::ring::{self, Record, RecordSink};
-use crate::hil::rt::{self, LoopParams, MonotonicClock, Timing};
+use crate::hil::fault::FaultTimeline;
+use crate::hil::ring::{Record, RecordSink};
+use crate::hil::rt::{self, MonotonicClock, Timing};
+use crate::hil::session::Session;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -24,7 +26,6 @@ pub(super) fn demo_run<const N: usize>(
     ticks: u64,
 ) -> Result<DemoRun> {
     let h = cfg.hil.clone();
-    let (mut tx, rx) = ring::ring(h.telemetry_capacity);
     let stop = Arc::new(AtomicBool::new(false));
     /// (speed, collector displacement) per tick record.
     struct Trace(Vec<(f64, f64)>);
@@ -36,10 +37,6 @@ pub(super) fn demo_run<const N: usize>(
             Ok(())
         }
     }
-    let collector = std::thread::spawn(move || {
-        let mut t = Trace(Vec::new());
-        ring::drain(rx, &mut [&mut t]).map(|_| t.0)
-    });
     let ctl = controller_bus.map(|mut bus| {
         let stop = stop.clone();
         let ids = h.plant.ids;
@@ -49,36 +46,24 @@ pub(super) fn demo_run<const N: usize>(
             controller_on(bus.as_mut(), ids, &mut ctl, rate, None, &stop)
         })
     });
-    let mut plant = cfg.plant::<N>()?;
-    let params = LoopParams {
-        period_ns: rt::period_ns(h.plant.rate_hz),
-        overrun: h.overrun,
-        max_ticks: Some(ticks),
-    };
+    let mut trace = Trace(Vec::new());
+    // The demo runs to its end: a signal takes the default action.
+    let never = Arc::new(AtomicBool::new(false));
     let mut bus = plant_bus;
-    let timing = rt::run_loop(
-        &mut plant,
-        bus.as_mut(),
-        &mut MonotonicClock,
-        params,
-        &stop,
-        Some(&mut tx),
-        &mut (),
-        None,
-    )?;
+    let out = Session::<N>::new(cfg, FaultTimeline::default(), never)?
+        .sink(&mut trace)
+        .run(bus.as_mut(), &mut MonotonicClock, Some(ticks), &mut ())?;
     stop.store(true, Ordering::Relaxed);
-    drop(tx);
     if let Some(t) = ctl {
         t.join().map_err(|_| DaemonError::Panicked("controller"))?;
     }
-    let trace = collector
-        .join()
-        .map_err(|_| DaemonError::Panicked("telemetry"))?
-        .map_err(io("collecting the demo trace"))?;
+    if let Some(e) = out.sink_error {
+        return Err(io("collecting the demo trace")(e));
+    }
     Ok(DemoRun {
-        trace,
-        contact: plant.contact_summary(),
-        timing,
+        trace: trace.0,
+        contact: out.plant.contact_summary(),
+        timing: out.timing?,
     })
 }
 

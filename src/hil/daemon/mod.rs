@@ -9,32 +9,21 @@
 use std::sync::Arc;
 
 use super::notify::Progress;
+use crate::can::Bus;
 use crate::can::BusError;
-use crate::can::{Bus, InProcessBus, SocketCanBus};
-use crate::hil::Setup;
 use crate::hil::plant::Counters;
-use crate::hil::recording::{ConfigSource, RecordError, ScenarioSource};
+use crate::hil::recording::RecordError;
 use crate::hil::rt::{self, TickHook, Timing};
 
 /// Why a daemon command failed.
 #[derive(Debug, thiserror::Error)]
 pub enum DaemonError {
-    /// The CAN interface could not be opened.
-    #[error(
-        "cannot open CAN interface `{interface}`: {}; for a virtual bus: {hint}; to run without a bus: --interface inprocess",
-        cause.reason()
-    )]
-    Open {
-        /// Interface name.
-        interface: String,
-        /// Commands that create it.
-        hint: String,
-        /// The OS error (not a `source`: printed once, here).
-        cause: BusError,
-    },
-    /// The configuration's frames would not fit on the interface.
+    /// The bus would not open.
     #[error(transparent)]
-    BusLoad(#[from] crate::can::BusLoadTooHigh),
+    BusOpen(#[from] crate::hil::session::BusOpenError),
+    /// The session could not be set up.
+    #[error(transparent)]
+    Session(#[from] crate::hil::session::SessionError),
     /// The bus failed while running.
     #[error(transparent)]
     Bus(#[from] BusError),
@@ -84,37 +73,9 @@ fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> DaemonError {
 }
 use crate::hil::live;
 
-/// Open the configured bus: a SocketCAN interface, or `inprocess`: a bus with no peer
-/// (nothing is received; once its queue is full, sent frames are dropped and counted).
+/// Open the configured bus (`hil.interface`; see [`open_bus_on`]).
 pub fn open_bus(h: &crate::hil::HilParams) -> Result<Box<dyn Bus>> {
-    open_bus_on(h, &h.interface)
-}
-
-/// As [`open_bus`], on `interface` instead of `hil.interface` (`test --interface`); the
-/// bus-load limit is checked for it.
-pub fn open_bus_on(h: &crate::hil::HilParams, interface: &str) -> Result<Box<dyn Bus>> {
-    let fd = h.data_bitrate.is_some();
-    h.check_bus_load(interface)?;
-    if interface == "inprocess" {
-        let (a, b) = InProcessBus::pair(1 << 16);
-        std::mem::forget(b);
-        return Ok(Box::new(a));
-    }
-    let mtu = if fd {
-        format!(" && sudo ip link set {interface} mtu 72")
-    } else {
-        String::new()
-    };
-    match SocketCanBus::open_with(interface, fd) {
-        Ok(b) => Ok(Box::new(b)),
-        Err(cause) => Err(DaemonError::Open {
-            interface: interface.to_string(),
-            hint: format!(
-                "sudo modprobe vcan && sudo ip link add dev {interface} type vcan{mtu} && sudo ip link set {interface} up"
-            ),
-            cause,
-        }),
-    }
+    Ok(open_bus_on(h, &h.interface)?)
 }
 
 /// Loop progress for the watchdog thread (a relaxed store per tick; no syscall).
@@ -124,16 +85,6 @@ impl TickHook for ProgressHook {
     fn after_tick(&mut self, tick: u64, _: &Timing) {
         self.0.tick(tick);
     }
-}
-
-/// The standard ids the plant reads: the kernel filter lets only these through.
-pub fn plant_filter(setup: &Setup) -> Vec<u16> {
-    let ids = &setup.hil.plant.ids;
-    let mut read = vec![ids.damper_command, ids.speed_command];
-    if setup.reads_vehicle_motion() {
-        read.push(ids.vehicle_motion);
-    }
-    read
 }
 
 /// The ids the reference controller reads.
@@ -180,28 +131,15 @@ pub fn plant_time(ticks: u64, period_ns: u64, wall_s: f64) -> String {
     )
 }
 
-/// What `run --record DIR` (or `test`) asks to record; the caller builds the config
-/// part (it owns the config layer).
-#[derive(Clone, Debug)]
-pub struct RecordRequest {
-    /// The recording folder.
-    pub dir: std::path::PathBuf,
-    /// The command that records (`run`, `test`).
-    pub command: String,
-    /// The configuration (file, text, overrides, resolved values).
-    pub config: ConfigSource,
-    /// The scenario, if any.
-    pub scenario: Option<ScenarioSource>,
-}
-
 mod bench;
 mod demo;
 mod run;
 mod sender;
 
+pub use crate::hil::session::{LiveOptions, RecordRequest, event_row, open_bus_on, plant_filter};
 pub use bench::bench_loop;
 pub use demo::demo;
-pub use run::{LiveOptions, event_row, run, serve_live};
+pub use run::run;
 pub use sender::{SenderReport, controller, replay_profile};
 
 #[cfg(test)]

@@ -1,0 +1,171 @@
+//! The session's recording slot: filled at the start (`run --record`, `test`) or by a
+//! live `record-start`, emptied by `record-stop` or at the end. The consumer thread
+//! feeds whatever recorder is in it (a lock on the consumer side only, never in the tick).
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, MutexGuard, Weak};
+
+use crate::hil::live::{Live, RecorderControl};
+use crate::hil::recording::{ConfigSource, Recorder, RunInfo, ScenarioSource};
+use crate::hil::ring::{Record, RecordSink};
+
+/// What a session is asked to record; the caller builds the config part (it owns the
+/// config layer).
+#[derive(Clone, Debug)]
+pub struct RecordRequest {
+    /// The recording folder.
+    pub dir: PathBuf,
+    /// The command that records (`run`, `test`).
+    pub command: String,
+    /// The configuration (file, text, overrides, resolved values).
+    pub config: ConfigSource,
+    /// The scenario, if any.
+    pub scenario: Option<ScenarioSource>,
+    /// A folder holding a recording is replaced (`test` re-runs into its folder) rather
+    /// than refused.
+    pub replace: bool,
+    /// The loop runs on a simulated clock from 0 (lock-step).
+    pub simulated_clock: bool,
+}
+
+/// Whether `ctl record-start` may start recordings in a run.
+#[derive(Clone, Debug)]
+pub enum LiveRecording {
+    /// It may, keeping this config in each recording.
+    Allowed(ConfigSource),
+    /// It may not, for this reason (shown to the client).
+    Refused(String),
+}
+
+impl Default for LiveRecording {
+    fn default() -> LiveRecording {
+        LiveRecording::Refused("this run cannot start recordings (no config source)".into())
+    }
+}
+
+type Factory = Box<dyn Fn() -> (RunInfo, crate::hil::recording::EventSource) + Send + Sync>;
+
+/// The slot (see the module docs).
+pub(super) struct Recordings {
+    slot: Mutex<Option<Recorder>>,
+    /// Makes the `RunInfo` and event feed of a recording started now (`None`: refused).
+    new: Option<Factory>,
+    /// Why a live start is refused, when it is.
+    refusal: String,
+    /// The fault timeline's texts, for every recording's manifest.
+    pub(super) faults: Vec<String>,
+}
+
+impl Recordings {
+    /// An empty slot that refuses live starts.
+    pub(super) fn new(faults: Vec<String>) -> Recordings {
+        Recordings {
+            slot: Mutex::new(None),
+            new: None,
+            refusal: "this run cannot start recordings (no config source)".into(),
+            faults,
+        }
+    }
+
+    fn slot(&self) -> MutexGuard<'_, Option<Recorder>> {
+        self.slot.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Put `r` in the slot.
+    pub(super) fn put(&self, r: Recorder) {
+        *self.slot() = Some(r);
+    }
+
+    /// Take the recorder out of the slot.
+    pub(super) fn take(&self) -> Option<Recorder> {
+        self.slot().take()
+    }
+
+    /// A slot like this one (its recorder moved over) whose live starts record with
+    /// `base` (the start times renewed) and `hub`'s events (`base` `None`: refused with
+    /// `refusal`).
+    pub(super) fn with_live_start(
+        &self,
+        base: Option<RunInfo>,
+        hub: Weak<Live>,
+        refusal: String,
+    ) -> Recordings {
+        let new: Option<Factory> = match base {
+            None => None,
+            Some(base) => Some(Box::new(move || {
+                let (start_unix_ns, clock_origin_ns) = RunInfo::now_pair();
+                let feed = match hub.upgrade() {
+                    Some(h) => super::live::event_feed(&h),
+                    None => Box::new(|| None),
+                };
+                (
+                    RunInfo {
+                        start_unix_ns,
+                        clock_origin_ns,
+                        ..base.clone()
+                    },
+                    feed,
+                )
+            })),
+        };
+        Recordings {
+            slot: Mutex::new(self.take()),
+            new,
+            refusal,
+            faults: self.faults.clone(),
+        }
+    }
+}
+
+impl RecorderControl for Recordings {
+    fn start(&self, dir: Option<&Path>, tick: u64) -> Result<PathBuf, String> {
+        let mut slot = self.slot();
+        if let Some(r) = slot.as_ref() {
+            return Err(format!("already recording into {}", r.dir().display()));
+        }
+        let new = self.new.as_ref().ok_or_else(|| self.refusal.clone())?;
+        let dir = match dir {
+            Some(d) => d.to_path_buf(),
+            None => PathBuf::from(format!("recording-tick-{tick}")),
+        };
+        let (info, events) = new();
+        let mut r = Recorder::create_new(&dir, info).map_err(|e| e.to_string())?;
+        r.set_faults(self.faults.clone())
+            .map_err(|e| e.to_string())?;
+        r.add_event_source(events).map_err(|e| e.to_string())?;
+        *slot = Some(r);
+        Ok(dir)
+    }
+
+    fn stop(&self, tick: u64) -> Result<PathBuf, String> {
+        let r = self.slot().take().ok_or("not recording")?;
+        let dir = r.dir().to_path_buf();
+        r.close_now(&format!("record-stop at tick {tick}"))
+            .map_err(|e| e.to_string())?;
+        Ok(dir)
+    }
+}
+
+/// The consumer side of [`Recordings`].
+pub(super) struct RecordingsSink(pub(super) Arc<Recordings>);
+
+impl RecordSink for RecordingsSink {
+    fn record(&mut self, r: &Record) -> std::io::Result<()> {
+        match self.0.slot().as_mut() {
+            Some(rec) => rec.record(r),
+            None => Ok(()),
+        }
+    }
+    fn idle(&mut self) -> std::io::Result<()> {
+        match self.0.slot().as_mut() {
+            Some(rec) => rec.idle(),
+            None => Ok(()),
+        }
+    }
+    fn finish(&mut self) -> std::io::Result<()> {
+        match self.0.slot().as_mut() {
+            Some(rec) => rec.finish(),
+            None => Ok(()),
+        }
+    }
+}
