@@ -1,14 +1,16 @@
-//! The tick allocates nothing, with the recording ring attached: a counting global
-//! allocator (its own test binary, so no other test shares it) counts allocator calls
-//! made on the loop thread between the end of tick 10 and the end of the run.
+//! The tick allocates nothing, in a run session with its record ring and consumer: a
+//! counting global allocator (its own test binary, so no other test shares it) counts
+//! allocator calls made on the session's loop thread between the end of tick 10 and the
+//! end of the run.
 
 use collector_hil::can::{Bus, InProcessBus, VEHICLE_MOTION, encode_message};
 use collector_hil::config::Config;
 use collector_hil::controller::SkyhookController;
-use collector_hil::hil::plant::Plant;
-use collector_hil::hil::ring::{self, Record, RecordSink};
-use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
+use collector_hil::hil::ring::{Record, RecordSink};
+use collector_hil::hil::rt::{SimClock, TickHook, Timing};
+use collector_hil::hil::session::Session;
 use std::path::Path;
+use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 #[path = "support/counting_alloc.rs"]
@@ -23,6 +25,10 @@ struct Bench {
     ids: collector_hil::can::Ids,
     /// Also send a `VehicleMotion` frame each tick (window model, heave from the bus).
     heave: bool,
+    /// The last tick: the count is taken there, on the loop's thread.
+    last: u64,
+    /// Allocator calls counted on the loop thread.
+    allocations: Option<u64>,
 }
 
 impl TickHook for Bench {
@@ -37,7 +43,11 @@ impl TickHook for Bench {
             let f = encode_message(&VEHICLE_MOTION, self.ids.vehicle_motion, &[z, 0.0, 0.0]).0;
             self.bus.send(&f).unwrap();
         }
-        counting_alloc::watch(tick >= 10);
+        if tick == self.last {
+            self.allocations = Some(counting_alloc::take_count());
+        } else {
+            counting_alloc::watch(tick >= 10);
+        }
     }
 }
 
@@ -76,8 +86,14 @@ fn ticks_allocate_nothing(overrides: &[&str]) {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let cfg = Config::load_with_overrides(&path, &o).unwrap_or_else(|e| panic!("{e}"));
     let h = &cfg.hil;
-    let mut plant: Plant<1> = cfg.setup().plant().unwrap();
-    let heave = plant.reads_vehicle_motion();
+    let setup = cfg.setup();
+    let ticks = 5000u64;
+    let mut count = Count(0);
+    let session = Session::<1>::new(&setup, Default::default(), Arc::new(AtomicBool::new(false)))
+        .unwrap()
+        .ring_capacity(1 << 16)
+        .sink(&mut count);
+    let heave = session.plant().reads_vehicle_motion();
     assert_eq!(heave, !overrides.is_empty());
     let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
     let mut bench = Bench {
@@ -85,35 +101,23 @@ fn ticks_allocate_nothing(overrides: &[&str]) {
         controller: SkyhookController::new(2000.0, h.plant.actuator.max_force),
         ids: h.plant.ids,
         heave,
+        last: ticks,
+        allocations: None,
     };
-    let ticks = 5000u64;
-    let (mut tx, rx) = ring::ring(1 << 16);
-    let consumer = std::thread::spawn(move || {
-        let mut c = Count(0);
-        ring::drain(rx, &mut [&mut c]).unwrap();
-        c.0
-    });
-    let params = LoopParams {
-        period_ns: period_ns(h.plant.rate_hz),
-        overrun: h.overrun,
-        max_ticks: Some(ticks),
-    };
-    let timing = run_loop(
-        &mut plant,
-        &mut plant_bus,
-        &mut SimClock::new(|_| 20_000),
-        params,
-        &AtomicBool::new(false),
-        Some(&mut tx),
-        &mut bench,
-        None,
-    )
-    .unwrap();
-    counting_alloc::watch(false);
-    let allocations = counting_alloc::take_count();
-    let dropped = tx.dropped();
-    drop(tx);
-    let records = consumer.join().unwrap();
+    let out = session
+        .run(
+            &mut plant_bus,
+            &mut SimClock::new(|_| 20_000),
+            Some(ticks),
+            &mut bench,
+        )
+        .unwrap();
+    let timing = out.timing.unwrap();
+    let allocations = bench.allocations.expect("the last tick was reached");
+    let plant = out.plant;
+    let dropped = out.dropped;
+    assert!(out.sink_error.is_none());
+    let records = count.0;
     // The ring did carry everything (so the pushes happened), and commands flowed.
     assert_eq!(dropped.total(), 0);
     assert_eq!(timing.telemetry_dropped, 0);

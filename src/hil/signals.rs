@@ -16,6 +16,17 @@ pub fn stop_flag() -> Result<Arc<AtomicBool>, ctrlc::Error> {
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
     ctrlc::set_handler(move || s.store(true, Ordering::Relaxed))?;
+    // A parent may have started us with these blocked (a signal sent before the handler
+    // existed then waits, pending): with the handler in place, take them.
+    // SAFETY: a sigset_t built by sigemptyset/sigaddset, the calling thread's mask.
+    unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+            libc::sigaddset(&mut set, sig);
+        }
+        libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut());
+    }
     *slot = Some(stop.clone());
     Ok(stop)
 }

@@ -17,7 +17,7 @@ use crate::controller::SkyhookController;
 use crate::hil::plant::Counters;
 use crate::hil::recording::{ConfigSource, Manifest, RecordError, ScenarioSource};
 use crate::hil::ring::{Record, RecordSink, TickRecord};
-use crate::hil::rt::{self, LoopError, MonotonicClock, SimClock, TickHook, Timing};
+use crate::hil::rt::{self, Clock, LoopError, MonotonicClock, SimClock, TickHook, Timing};
 use crate::hil::session::{
     BusOpenError, ClosedRecording, Ended, LiveOptions, LiveRecording, RealTime, RecordRequest,
     Session, SessionError, open_bus_on,
@@ -387,15 +387,23 @@ pub fn run_scenario(
 
 /// The reference controller (or a silent listener) on its end of the bus: one command
 /// per `PlantMotion` frame, so it answers every tick in real time and in lock-step alike.
+/// A failed bus (a link down) is reopened with the loop's backoff, as the plant's is;
+/// returns the outages it saw.
 fn controller_loop(
     bus: &mut dyn Bus,
     ids: Ids,
     mut ctl: Option<SkyhookController>,
     stop: &AtomicBool,
     spin: u32,
-) -> Result<(), BusError> {
+) -> u64 {
+    let mut link = rt::Link::default();
+    let mut clock = MonotonicClock;
     let mut idle = 0u32;
     while !stop.load(Ordering::Relaxed) {
+        if !link.revive(bus, clock.now()) {
+            std::thread::sleep(Duration::from_millis(1));
+            continue;
+        }
         match bus.try_recv() {
             Ok(Some(f)) => {
                 idle = 0;
@@ -404,8 +412,8 @@ fn controller_loop(
                     if f.id == ids.plant_motion {
                         match bus.send(&c.command(&ids)) {
                             Ok(_) => {}
-                            Err(BusError::Disconnected) => return Ok(()),
-                            Err(e) => return Err(e),
+                            Err(BusError::Disconnected) => break,
+                            Err(e) => link.fail(&e, clock.now()),
                         }
                     }
                 }
@@ -418,11 +426,11 @@ fn controller_loop(
                     std::thread::sleep(Duration::from_micros(20));
                 }
             }
-            Err(BusError::Disconnected) => return Ok(()),
-            Err(e) => return Err(e),
+            Err(BusError::Disconnected) => break,
+            Err(e) => link.fail(&e, clock.now()),
         }
     }
-    Ok(())
+    link.outages
 }
 
 fn run_n<const N: usize>(
@@ -553,9 +561,10 @@ fn run_n<const N: usize>(
         let ctl = controller.map(|c| c.join().map_err(|_| RunError::Panicked("controller")));
         run.map(|(o, m, k, l)| (o, m, k, l, ctl))
     })?;
-    if let Some(c) = ctl {
-        c?.map_err(|e| RunError::Loop(LoopError::Bus(e)))?;
-    }
+    let controller_outages = match ctl {
+        Some(c) => c?,
+        None => 0,
+    };
     let plant = out.plant;
     let mut recording_problem = out
         .sink_error
@@ -594,6 +603,20 @@ fn run_n<const N: usize>(
             "lock-step: {misses} of {} ticks got no command within {:.0} ms (counted as misses)",
             plant.ticks(),
             timeout.as_secs_f64() * 1e3
+        ));
+    }
+    if timing.bus_outages > 0 || controller_outages > 0 {
+        verdict.notes.push(format!(
+            "the bus went down {} time{} during the run ({} ticks passive with the bus down, {} reopens){}; the outage is in the recording and `replay` reproduces it",
+            timing.bus_outages,
+            if timing.bus_outages == 1 { "" } else { "s" },
+            timing.bus_down_ticks,
+            timing.bus_reconnects,
+            if controller_outages > 0 {
+                format!("; the reference controller's end saw {controller_outages}")
+            } else {
+                String::new()
+            }
         ));
     }
     if out.ended == Ended::Stopped {

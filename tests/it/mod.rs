@@ -21,6 +21,7 @@ mod recording;
 mod report_numbers;
 mod scenarios;
 mod signals;
+mod signals_test;
 mod soak;
 mod span_and_order;
 mod sweep_resonances;

@@ -1,0 +1,181 @@
+//! SIGINT, SIGTERM and SIGHUP during `test`: the scenario in progress ends its tick, its
+//! evidence is closed complete, it is judged ABORTED (junit.xml, summary.json, report.html
+//! written), later scenarios are not started, and `test` exits 4. And a signal that
+//! arrives before the handlers are in place (blocked at exec here, so it is
+//! deterministically early) still ends `run` cleanly.
+
+use std::io::Read;
+use std::os::unix::process::CommandExt;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_collector-hil"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn signal(child: &Child, sig: libc::c_int) {
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, sig) }, 0);
+}
+
+/// Wait for the child at most `limit` (a liveness bound, not a timing claim).
+fn wait_bounded(mut child: Child, limit: Duration) -> (std::process::ExitStatus, String, String) {
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let (mut out, mut err) = (String::new(), String::new());
+            child
+                .stdout
+                .take()
+                .unwrap()
+                .read_to_string(&mut out)
+                .unwrap();
+            child
+                .stderr
+                .take()
+                .unwrap()
+                .read_to_string(&mut err)
+                .unwrap();
+            return (status, out, err);
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("the process did not exit within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Wait until `path` has at least `lines` newline-terminated lines (bounded).
+fn wait_for_lines(path: &Path, lines: usize, child: &mut Child) {
+    let start = Instant::now();
+    loop {
+        let n = std::fs::read(path)
+            .map(|b| b.iter().filter(|&&c| c == b'\n').count())
+            .unwrap_or(0);
+        if n >= lines {
+            return;
+        }
+        if let Some(s) = child.try_wait().unwrap() {
+            panic!("exited early with {s}");
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "{} has no {lines} lines after 120 s",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn a_signal_during_test_judges_the_scenario_aborted_closes_its_evidence_and_runs_no_more() {
+    for (sig, name) in [
+        (libc::SIGTERM, "SIGTERM"),
+        (libc::SIGINT, "SIGINT"),
+        (libc::SIGHUP, "SIGHUP"),
+    ] {
+        let out = tempfile::tempdir().unwrap();
+        // Real time (no --lockstep): the 20 s scenario is still running when the signal comes.
+        let mut child = bin()
+            .args([
+                "test",
+                "hil-config/scenarios/resonance-crossing.toml",
+                "hil-config/scenarios/resonance-dwell.toml",
+                "--interface",
+                "inprocess",
+                "--controller",
+                "reference",
+                "-o",
+            ])
+            .arg(out.path())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let first = out.path().join("resonance-crossing");
+        wait_for_lines(&first.join("ticks.csv"), 200, &mut child);
+        signal(&child, sig);
+        let (status, stdout, stderr) = wait_bounded(child, Duration::from_secs(60));
+        let ctx = format!("{name}: {status}\n{stdout}\n{stderr}");
+        assert_eq!(status.code(), Some(4), "{ctx}");
+        assert!(stdout.contains("resonance-crossing — ABORTED"), "{ctx}");
+        assert!(
+            stdout.contains("resonance-dwell — ABORTED (not started"),
+            "{ctx}"
+        );
+        assert!(
+            !out.path().join("resonance-dwell").exists(),
+            "{name}: the second scenario was started"
+        );
+        // The evidence of the cut-short scenario is whole: manifest closed with its reason.
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(first.join("manifest.json")).unwrap())
+                .unwrap();
+        assert_eq!(m["exit_reason"], "signal", "{name}: {m}");
+        let ticks = m["ticks"].as_u64().unwrap();
+        assert!(ticks > 0 && ticks < 20_000, "{name}: {ticks} ticks");
+        let csv = std::fs::read_to_string(first.join("ticks.csv")).unwrap();
+        assert!(csv.ends_with('\n'), "{name}: torn last row");
+        for f in ["junit.xml", "summary.json", "report.html"] {
+            let text = std::fs::read_to_string(first.join(f))
+                .unwrap_or_else(|e| panic!("{name}: {f}: {e}"));
+            assert!(
+                text.to_lowercase().contains("abort"),
+                "{name}: {f} says nothing of the abort"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_signal_before_the_handlers_would_be_installed_still_ends_run_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("t.csv");
+    let mut cmd = bin();
+    cmd.args([
+        "run",
+        "--interface",
+        "inprocess",
+        "--ticks",
+        "20000",
+        "--telemetry",
+    ])
+    .arg(&csv)
+    .args(["--set", "hil.rate=\"1 kHz\""])
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped());
+    // SAFETY: only async-signal-safe calls between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            let mut set: libc::sigset_t = std::mem::zeroed();
+            libc::sigemptyset(&mut set);
+            libc::sigaddset(&mut set, libc::SIGTERM);
+            libc::sigprocmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+            Ok(())
+        });
+    }
+    let child = cmd.spawn().unwrap();
+    // Pending from the first instruction: the handler must take it, whenever it is installed.
+    signal(&child, libc::SIGTERM);
+    let (status, out, err) = wait_bounded(child, Duration::from_secs(120));
+    assert_eq!(status.code(), Some(0), "{status}\n{out}\n{err}");
+    assert!(
+        out.contains("ran ") && out.contains("timing:"),
+        "no summary:\n{out}\n{err}"
+    );
+    let ran: u64 = out
+        .split("ran ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{out}"));
+    assert!(
+        ran < 20_000,
+        "the signal was not taken: ran all {ran} ticks"
+    );
+    assert!(csv.exists(), "no telemetry file");
+}
