@@ -5,17 +5,18 @@
 
 use std::path::Path;
 use std::process::Command;
+use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use collector_hil::can::{Bus, InProcessBus};
 use collector_hil::config::Config;
 use collector_hil::controller::SkyhookController;
-use collector_hil::hil::plant::Plant;
-use collector_hil::hil::recording::{self, ConfigSource, Recorder, RunInfo};
+use collector_hil::hil::recording::{self, ConfigSource};
 use collector_hil::hil::replay;
 use collector_hil::hil::ring;
-use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
+use collector_hil::hil::rt::{SimClock, TickHook, Timing};
+use collector_hil::hil::session::{RecordRequest, Session};
 
 use super::preset;
 
@@ -67,7 +68,7 @@ fn record_closed_loop_with(
 ) -> (Config, Timing, collector_hil::hil::plant::Counters) {
     let cfg = preset(name, overrides);
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let setup = cfg.setup();
     let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
     let mut bench = Skyhook {
         bus: bench_bus,
@@ -77,58 +78,33 @@ fn record_closed_loop_with(
     };
     // Big enough that nothing is dropped while the writer catches up (a simulated clock
     // runs the loop far faster than real time).
-    let (mut tx, rx) = ring::ring(64 * ticks as usize / 10 + 1024);
-    let recorder = Recorder::create(
-        dir,
-        RunInfo {
+    let out = Session::<1>::new(&setup, Default::default(), Arc::new(AtomicBool::new(false)))
+        .unwrap()
+        .ring_capacity(64 * ticks as usize / 10 + 1024)
+        .record(RecordRequest {
+            dir: dir.to_path_buf(),
             command: "test".into(),
-            interface: "inprocess".into(),
-            can_fd: false,
-            rate_hz: h.plant.rate_hz,
-            period_ns: period_ns(h.plant.rate_hz),
-            clock_origin_ns: 0,
-            start_unix_ns: 1_765_000_000_000_000_000,
             config: config_source(&cfg, overrides),
             scenario: None,
-            ring_capacity: tx.capacity(),
-        },
-    )
-    .unwrap();
-    let writer = recording::spawn(rx, recorder).unwrap();
-    let params = LoopParams {
-        period_ns: period_ns(h.plant.rate_hz),
-        overrun: h.overrun,
-        max_ticks: Some(ticks),
-    };
-    let timing = run_loop(
-        &mut plant,
-        &mut plant_bus,
-        &mut SimClock::new(compute),
-        params,
-        &AtomicBool::new(false),
-        Some(&mut tx),
-        &mut bench,
-        None,
-    )
-    .unwrap();
-    let dropped = tx.dropped();
-    drop(tx);
-    let (n, recorder) = writer.join().unwrap();
-    n.unwrap();
-    let m = recorder
-        .close(
-            "ticks",
-            Some(&timing),
-            plant.counters(),
-            dropped,
-            plant.ticks(),
+            replace: true,
+            simulated_clock: true,
+        })
+        .unwrap()
+        .run(
+            &mut plant_bus,
+            &mut SimClock::new(compute),
+            Some(ticks),
+            &mut bench,
         )
         .unwrap();
+    assert!(out.sink_error.is_none(), "{:?}", out.sink_error);
+    let m = out.recording.expect("recorded").manifest.unwrap();
+    assert_eq!(m.exit_reason, "ticks");
     assert_eq!(m.records.dropped.total(), 0, "{:?}", m.records);
     assert!(m.records.complete);
     assert_eq!(m.records.ticks_written, ticks);
-    let c = *plant.counters();
-    (cfg, timing, c)
+    let c = *out.plant.counters();
+    (cfg, out.timing.unwrap(), c)
 }
 
 /// A stall of the loop (overrun, skipped deadlines) while the controller is silent trips

@@ -119,11 +119,11 @@ impl Recordings {
 
 impl RecorderControl for Recordings {
     fn start(&self, dir: Option<&Path>, tick: u64) -> Result<PathBuf, String> {
+        let new = self.new.as_ref().ok_or_else(|| self.refusal.clone())?;
         let mut slot = self.slot();
         if let Some(r) = slot.as_ref() {
             return Err(format!("already recording into {}", r.dir().display()));
         }
-        let new = self.new.as_ref().ok_or_else(|| self.refusal.clone())?;
         let dir = match dir {
             Some(d) => d.to_path_buf(),
             None => PathBuf::from(format!("recording-tick-{tick}")),
