@@ -29,6 +29,7 @@ mod systemd_watchdog;
 mod vcan;
 mod vcan_rail;
 mod vcan_reliability;
+mod vcan_trust;
 
 use std::path::Path;
 use std::sync::{Mutex, MutexGuard};
