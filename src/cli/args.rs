@@ -296,12 +296,18 @@ pub struct ReplayArgs {
     /// Override a key of the (recorded or given) config, e.g. `rails.natural_frequency="120 rad/s"`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
-    /// Folder for replay.md, replay.json and the plots (default DIR/replay).
+    /// Folder for what replay writes (replay.md, replay.json and the plots; with
+    /// `--scenario` summary.json, junit.xml, report.html); default out/replay/NAME, never DIR.
     #[arg(long, short)]
     pub output: Option<PathBuf>,
-    /// Only re-judge DIR/ticks.csv against this scenario's (possibly changed) criteria; nothing is run.
-    #[arg(long, conflicts_with_all = ["config", "overrides", "output"])]
+    /// Re-judge the recorded ticks against this scenario's (possibly changed) criteria,
+    /// once DIR verifies and replays identical.
+    #[arg(long, conflicts_with_all = ["config", "overrides"])]
     pub scenario: Option<PathBuf>,
+    /// Read DIR without checking its files against the manifest's sizes and hashes (a
+    /// recording that was never closed); everything printed then says UNVERIFIED.
+    #[arg(long)]
+    pub no_verify: bool,
 }
 
 /// Arguments of `check-config`.

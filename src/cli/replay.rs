@@ -25,7 +25,13 @@ pub fn record_request(
         dir,
         command: command.to_string(),
         config: ConfigSource {
-            source: std::path::absolute(&args.config).unwrap_or_else(|_| args.config.clone()),
+            // An embedded preset keeps its `<embedded>/` name: its profile resolves next to it.
+            source: collector_hil::config::inputs::source_path(&args.config),
+            inputs: collector_hil::config::inputs::read_inputs(
+                &text,
+                &args.config,
+                &args.overrides,
+            ),
             text,
             overrides: args.overrides.clone(),
             resolved: serde_json::to_value(cfg).context("serialising the resolved config")?,
@@ -59,6 +65,30 @@ impl ReplayConfig {
                 let text = std::fs::read_to_string(&path)
                     .with_context(|| format!("reading {}", path.display()))?;
                 let mut all = m.config.overrides.clone();
+                // The data files the config names are read from their copies in the
+                // recording (an embedded preset's profile, a file moved since).
+                let user_keys: Vec<&str> = args
+                    .overrides
+                    .iter()
+                    .map(|o| o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim())
+                    .collect();
+                for i in &m.config.inputs {
+                    let alternative = match i.key.as_str() {
+                        "run.profile" => "run.speed",
+                        "rail_model.irregularity.measured" => "rail_model.irregularity.psd",
+                        k => k,
+                    };
+                    if user_keys.contains(&i.key.as_str()) || user_keys.contains(&alternative) {
+                        continue;
+                    }
+                    let copy = std::path::absolute(rec.dir.join(&i.file))
+                        .unwrap_or_else(|_| rec.dir.join(&i.file));
+                    all.push(format!(
+                        "{}={}",
+                        i.key,
+                        toml::Value::String(copy.display().to_string())
+                    ));
+                }
                 all.extend(args.overrides.iter().cloned());
                 ReplayConfig::Recorded(text, PathBuf::from(&m.config.source), all)
             }
@@ -80,14 +110,65 @@ impl ReplayConfig {
     }
 }
 
-/// `replay DIR [--config FILE] [--set KEY=VALUE]… [-o OUT]`, or `replay DIR --scenario S.toml` (re-judge).
-pub fn replay(args: ReplayArgs) -> Result<()> {
-    if let Some(scenario) = &args.scenario {
-        return super::scenario::rejudge(&args.dir, scenario);
+/// The folder `replay` writes into: `-o`, else `out/replay/NAME` (never the evidence folder).
+fn output_dir(args: &ReplayArgs) -> PathBuf {
+    args.output.clone().unwrap_or_else(|| {
+        let name = std::path::absolute(&args.dir)
+            .ok()
+            .and_then(|d| d.file_name().map(|n| n.to_os_string()))
+            .unwrap_or_else(|| "recording".into());
+        PathBuf::from("out/replay").join(name)
+    })
+}
+
+/// Read the recording: verified, or (`--no-verify`) as it is on disk, saying so.
+fn load(args: &ReplayArgs) -> Result<recording::Recording> {
+    if !args.no_verify {
+        let rec = recording::load_recording(&args.dir).map_err(|e| {
+            anyhow::anyhow!(
+                "refused: {e}\n(the evidence does not verify against its manifest; `--no-verify` replays it anyway, unverified)"
+            )
+        })?;
+        println!(
+            "verified: {} files of {} against manifest.json (sizes, SHA-256)",
+            rec.manifest.files.len(),
+            args.dir.display()
+        );
+        return Ok(rec);
     }
-    let rec = recording::load_recording(&args.dir)?;
-    let changed = args.config.is_some() || !args.overrides.is_empty();
-    let recipe = ReplayConfig::of(&rec, &args)?;
+    println!("warning: --no-verify: the evidence is UNVERIFIED (its files are not checked against the manifest)");
+    if let Err(e) = recording::verify(&args.dir) {
+        println!("warning: it would not verify: {e}");
+    }
+    Ok(recording::load_unverified(&args.dir)?)
+}
+
+/// The recorded run's tick rows as the judge's samples.
+fn samples(rec: &recording::Recording) -> Vec<collector_hil::scenario::TickSample> {
+    rec.ticks
+        .iter()
+        .map(|r| collector_hil::scenario::TickSample {
+            tick: r.tick,
+            time_s: r.time_s,
+            speed_m_per_s: r.speed_m_per_s,
+            collector_disp_m: r.collector_disp_m,
+            brush_upper_n: r.brush_upper_n,
+            brush_lower_n: r.brush_lower_n,
+            commanded_force_n: r.commanded_force_n,
+            applied_force_n: r.applied_force_n,
+            command_stale: r.command_stale,
+            rejected_commands: r.rejected_commands,
+            watchdog_fallbacks: r.watchdog_fallbacks,
+            overruns: r.overruns,
+            latency_ns: r.latency_ns,
+            compute_ns: r.compute_ns,
+        })
+        .collect()
+}
+
+/// Replay `rec` through its recorded config (or `--config`/`--set`).
+fn run_replay(rec: &recording::Recording, args: &ReplayArgs) -> Result<replay::ReplayResult> {
+    let recipe = ReplayConfig::of(rec, args)?;
     let cfg = recipe.load(&[])?;
     let rate = rec.manifest.rate_hz;
     if (cfg.hil.plant.rate_hz - rate).abs() > 1e-9 * rate {
@@ -98,8 +179,96 @@ pub fn replay(args: ReplayArgs) -> Result<()> {
     }
     // Recorded live `set`s are re-validated on the replayed config, as the run's socket did.
     let validate = cfg.live_validator(move |extra: &[String]| recipe.load(extra));
-    let result = replay::replay_with(&rec, &cfg.setup(), Some(&*validate))?;
-    let out = args.output.unwrap_or_else(|| args.dir.join("replay"));
+    Ok(replay::replay_with(rec, &cfg.setup(), Some(&*validate))?)
+}
+
+/// `replay DIR --scenario S.toml`: re-judge the recorded ticks against the scenario's
+/// criteria, once the files verify and the replay reproduces them; the verdict files go
+/// to the output folder.
+fn rejudge(args: &ReplayArgs, scenario: &std::path::Path) -> Result<()> {
+    use collector_hil::scenario::{Scenario, judge, output::write_outputs, run::RunInfo};
+    let sc = Scenario::load(scenario)?;
+    let rec = load(args)?;
+    let m = &rec.manifest;
+    if let Some(why) = &m.incomplete_reason
+        && m.write_failure.is_some()
+        && !args.no_verify
+    {
+        anyhow::bail!(
+            "refused: the recording is incomplete ({why}): a verdict on part of a run is not one; `--no-verify` judges the rows there are"
+        );
+    }
+    let result = run_replay(&rec, args)?;
+    if let Some(d) = result.describe_difference() {
+        anyhow::bail!(
+            "refused: the recording's files do not match their replay, first at {d}; not judged"
+        );
+    }
+    let samples = samples(&rec);
+    let rate = m.rate_hz;
+    let mut v = judge(&sc, &samples, rate);
+    if !rec.verified {
+        v.notes
+            .insert(0, "UNVERIFIED evidence (replay --no-verify)".into());
+    }
+    let out = output_dir(args);
+    let ticks = rec.ticks.last().map_or(0, |t| t.tick);
+    let info = RunInfo {
+        scenario: sc.name.clone(),
+        interface: m.interface.clone(),
+        controller: format!("recorded in {} (re-judged)", args.dir.display()),
+        lockstep: m.command.contains("lockstep"),
+        rate_hz: rate,
+        ticks,
+        sim_seconds: ticks as f64 / rate,
+        wall_seconds: 0.0,
+        realtime_factor: f64::INFINITY,
+        lockstep_misses: 0,
+        lockstep_matched: 0,
+        samples_dropped: m.records.dropped.ticks,
+        timing: m
+            .timing
+            .as_ref()
+            .map(|t| format!("{} overruns, {} skipped ticks (recorded)", t.overruns, t.skipped_ticks))
+            .unwrap_or_default(),
+        counters: result.counters,
+        tx_dropped: m.timing.as_ref().map_or(0, |t| t.tx_dropped),
+        recording: Some(args.dir.clone()),
+    };
+    write_outputs(&out, &sc, &v, &info, &samples)
+        .with_context(|| format!("writing {}", out.display()))?;
+    println!(
+        "re-judged {} ({} ticks, {}) against {}: {}",
+        args.dir.display(),
+        samples.len(),
+        if rec.verified { "verified and replayed identical" } else { "UNVERIFIED" },
+        scenario.display(),
+        if v.passed() { "PASS" } else { "FAIL" }
+    );
+    print!("{}", v.table());
+    println!("wrote summary.json, junit.xml, report.html in {}", out.display());
+    if v.passed() {
+        Ok(())
+    } else {
+        Err(super::scenario::CriteriaFailed(v.failed().iter().map(|s| s.to_string()).collect()).into())
+    }
+}
+
+/// `replay DIR [--config FILE] [--set KEY=VALUE]… [-o OUT]`, or `replay DIR --scenario S.toml` (re-judge).
+pub fn replay(args: ReplayArgs) -> Result<()> {
+    if let Some(scenario) = &args.scenario {
+        return rejudge(&args, &scenario.clone());
+    }
+    let rec = load(&args)?;
+    if let Some(why) = &rec.manifest.incomplete_reason {
+        println!(
+            "warning: the recording is INCOMPLETE: {why}; replaying the {} tick rows it holds",
+            rec.ticks.len()
+        );
+    }
+    let changed = args.config.is_some() || !args.overrides.is_empty();
+    let result = run_replay(&rec, &args)?;
+    let out = output_dir(&args);
     // The plots and replay.md say what was changed, not only that something was.
     let changes: Vec<String> = args
         .config
@@ -129,19 +298,16 @@ pub fn replay(args: ReplayArgs) -> Result<()> {
     for w in &result.warnings {
         println!("warning: {w}");
     }
-    match &result.first_difference {
-        None => println!(
-            "identical: {} ticks, {} frames compared byte for byte",
-            result.ticks, result.frames_compared
-        ),
+    match result.describe_difference() {
+        None => println!("identical: {}", result.compared()),
         Some(d) => println!(
-            "differs: first at {d}; {} of {} ticks differ",
-            result.ticks_differing, result.ticks
+            "differs: first at {d}; {} of {} ticks differ in their frames, {} of {} rows in their outputs",
+            result.ticks_differing, result.ticks, result.rows_differing, result.rows_compared
         ),
     }
     println!("wrote {} in {}", files.join(", "), out.display());
-    match &result.first_difference {
-        Some(d) if !changed => Err(ReplayDiffers(d.to_string()).into()),
+    match result.describe_difference() {
+        Some(d) if !changed => Err(ReplayDiffers(d).into()),
         _ => Ok(()),
     }
 }

@@ -2,14 +2,14 @@
 //! report folders; exit 0 all pass, 1 a criterion failed, 2 usage/config error.
 
 use std::io::{IsTerminal as _, Write as _};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
 
 use collector_hil::scenario::output::write_outputs;
 use collector_hil::scenario::run::{Controller, LiveServe, Progress, TestOptions, run_scenario};
-use collector_hil::scenario::{Scenario, judge, read_ticks_csv};
+use collector_hil::scenario::Scenario;
 use collector_hil::units::{MPH, Quantity as Kind, parse_quantity};
 
 /// A criterion failed (exit status 1; the table is already printed).
@@ -198,27 +198,3 @@ pub fn test(a: TestArgs) -> Result<()> {
     }
 }
 
-/// Re-judge a recorded run folder against a (possibly changed) scenario without running.
-pub fn rejudge(dir: &Path, scenario: &Path) -> Result<()> {
-    let sc = Scenario::load(scenario)?;
-    let samples = read_ticks_csv(&dir.join("ticks.csv"))?;
-    let rate = samples
-        .last()
-        .filter(|s| s.time_s > 0.0)
-        .map(|s| s.tick as f64 / s.time_s)
-        .unwrap_or(sc.config.hil.plant.rate_hz);
-    let v = judge(&sc, &samples, rate);
-    println!(
-        "re-judged {} ({} ticks) against {}: {}",
-        dir.display(),
-        samples.len(),
-        scenario.display(),
-        if v.passed() { "PASS" } else { "FAIL" }
-    );
-    print!("{}", v.table());
-    if v.passed() {
-        Ok(())
-    } else {
-        Err(CriteriaFailed(v.failed().iter().map(|s| s.to_string()).collect()).into())
-    }
-}

@@ -9,6 +9,7 @@
 
 mod ctx;
 mod error;
+pub mod inputs;
 mod overrides;
 pub mod presets;
 pub mod profile;

@@ -11,14 +11,22 @@
 //! speed source, parameter changes — the last re-validated against the config by a
 //! [`SetValidator`]) are applied at the tick boundary where the loop applied them,
 //! through the loop's own [`live::apply`]. Every frame the plant produces is then
-//! compared byte for byte with the frame the loop recorded for that tick; the
-//! first difference is reported by tick, message and signal.
+//! compared byte for byte with the frame the loop recorded for that tick, and every
+//! per-tick output of its `ticks.csv` row is recomputed and compared bit for bit
+//! ([`rows`]); the first difference is reported by tick and message and signal, or
+//! tick and column.
 //!
 //! With changed parameters the same inputs drive a different plant ("what if this
 //! rail were stiffer"): the commands are the recorded ones, open loop — a
 //! controller that would have reacted to the changed plant is not re-run.
 
 use std::path::Path;
+
+mod comparison;
+pub mod rows;
+
+pub use comparison::write_comparison;
+pub use rows::RowDifference;
 
 use crate::can::{self, Frame, Ids, MESSAGES, Message};
 use crate::hil::fault::FaultTimeline;
@@ -144,6 +152,12 @@ pub struct ReplayResult {
     pub first_difference: Option<Difference>,
     /// Ticks with at least one differing frame.
     pub ticks_differing: u64,
+    /// `ticks.csv` rows whose outputs were recomputed and compared.
+    pub rows_compared: u64,
+    /// Where a recomputed per-tick output first differs from its `ticks.csv` row.
+    pub first_row_difference: Option<RowDifference>,
+    /// Rows with at least one differing column.
+    pub rows_differing: u64,
     /// The replayed run, tick by tick.
     pub trace: Vec<TracePoint>,
     /// The replayed plant's counters at the end.
@@ -153,9 +167,27 @@ pub struct ReplayResult {
 }
 
 impl ReplayResult {
-    /// Every compared frame identical.
+    /// Every compared frame and every recomputed per-tick output identical.
     pub fn identical(&self) -> bool {
-        self.first_difference.is_none()
+        self.first_difference.is_none() && self.first_row_difference.is_none()
+    }
+
+    /// What was compared, as one line.
+    pub fn compared(&self) -> String {
+        format!(
+            "{} ticks, {} frames compared byte for byte, {} rows of ticks.csv recomputed column by column",
+            self.ticks, self.frames_compared, self.rows_compared
+        )
+    }
+
+    /// The first difference, frames before rows, as one line.
+    pub fn describe_difference(&self) -> Option<String> {
+        match (&self.first_difference, &self.first_row_difference) {
+            (Some(d), Some(r)) if r.tick < d.tick => Some(r.to_string()),
+            (Some(d), _) => Some(d.to_string()),
+            (None, Some(r)) => Some(r.to_string()),
+            (None, None) => None,
+        }
     }
 }
 
@@ -461,6 +493,9 @@ fn replay_n<const N: usize>(
         frames_compared: 0,
         first_difference: None,
         ticks_differing: 0,
+        rows_compared: 0,
+        first_row_difference: None,
+        rows_differing: 0,
         trace: Vec::with_capacity(rec.ticks.len()),
         counters: Counters::default(),
         warnings: Vec::new(),
@@ -469,6 +504,8 @@ fn replay_n<const N: usize>(
     let mut skipped = 0u64;
     let mut recorded_tx: Vec<Frame> = Vec::with_capacity(8);
     let period = m.period_ns.max(1);
+    // As the recorder computes plant time.
+    let period_s = m.period_ns as f64 * 1e-9;
     // The row of the tick before (for the deadlines the loop skipped).
     let mut prev_row: Option<&TickRow> = None;
     for n in 1..=last {
@@ -555,6 +592,12 @@ fn replay_n<const N: usize>(
         }
         if let Some(r) = row {
             plant.set_timing(r.overruns, r.fault);
+            let mine = rows::replayed_row(&plant, r, period_s);
+            result.rows_compared += 1;
+            if let Some(d) = rows::difference(r, &mine) {
+                result.rows_differing += 1;
+                result.first_row_difference.get_or_insert(d);
+            }
         }
         let o = plant.outputs();
         result.trace.push(TracePoint {
@@ -587,136 +630,3 @@ pub fn recorded_trace(rec: &Recording) -> Vec<TracePoint> {
     rec.ticks.iter().map(TracePoint::of_row).collect()
 }
 
-/// Write the side-by-side comparison of two runs into `out`: `replay.md`
-/// (statistics table), `replay.json`, and SVG plots of collector displacement,
-/// brush pressures and applied force versus time.
-pub fn write_comparison(
-    out: &Path,
-    title: &str,
-    names: [&str; 2],
-    runs: [&[TracePoint]; 2],
-    result: &ReplayResult,
-) -> std::io::Result<Vec<String>> {
-    let stats = [RunStats::of(runs[0]), RunStats::of(runs[1])];
-    let mut written = Vec::new();
-    let every = (runs[0].len().max(runs[1].len()) / 4000).max(1);
-    let plot = |file: &str,
-                y_label: &str,
-                value: &dyn Fn(&TracePoint) -> f64|
-     -> std::io::Result<String> {
-        let series = names
-            .iter()
-            .zip(runs)
-            .map(|(name, t)| crate::report::plot::Series {
-                name: name.to_string(),
-                points: t
-                    .iter()
-                    .step_by(every)
-                    .map(|p| (p.time_s, value(p)))
-                    .collect(),
-                markers: false,
-            })
-            .collect();
-        let chart = crate::report::plot::Chart {
-            title: format!("{title}: {y_label}"),
-            x_label: "plant time (s)".into(),
-            y_label: y_label.into(),
-            log_y: false,
-            series,
-            bands: vec![],
-        };
-        crate::report::output::write_atomically(&out.join(file), |w| {
-            w.write_all(chart.to_svg().as_bytes())
-        })?;
-        Ok(file.to_string())
-    };
-    written.push(plot(
-        "collector_disp.svg",
-        "collector displacement (mm)",
-        &|p| p.collector_disp_m * 1e3,
-    )?);
-    written.push(plot("brush_upper.svg", "upper brush pressure (N)", &|p| {
-        p.brush_n[0]
-    })?);
-    written.push(plot("brush_lower.svg", "lower brush pressure (N)", &|p| {
-        p.brush_n[1]
-    })?);
-    written.push(plot(
-        "applied_force.svg",
-        "applied damper force (N)",
-        &|p| p.applied_force_n,
-    )?);
-    let verdict = match &result.first_difference {
-        None => format!(
-            "**identical**: {} ticks, {} frames compared byte for byte",
-            result.ticks, result.frames_compared
-        ),
-        Some(d) => format!(
-            "**differs** from the recording, first at {d} ({} of {} ticks differ)",
-            result.ticks_differing, result.ticks
-        ),
-    };
-    let mut md = format!("# {title}\n\n{verdict}\n\n");
-    for w in &result.warnings {
-        md.push_str(&format!("- warning: {w}\n"));
-    }
-    let row = |label: &str, f: &dyn Fn(&RunStats) -> String| {
-        format!("| {label} | {} | {} |\n", f(&stats[0]), f(&stats[1]))
-    };
-    md.push_str(&format!(
-        "\n| statistic | {} | {} |\n|---|---|---|\n",
-        names[0], names[1]
-    ));
-    md.push_str(&row("ticks", &|s| s.ticks.to_string()));
-    md.push_str(&row("largest collector displacement (mm)", &|s| {
-        format!("{:.3}", s.max_abs_collector_disp_m * 1e3)
-    }));
-    md.push_str(&row(
-        "collector oscillation, half peak-to-peak (mm)",
-        &|s| format!("{:.3}", s.collector_osc_m * 1e3),
-    ));
-    for (i, b) in ["upper", "lower"].iter().enumerate() {
-        md.push_str(&row(&format!("{b} brush mean / σ (N)"), &|s| {
-            format!("{:.2} / {:.2}", s.contact[i].mean_n, s.contact[i].std_n)
-        }));
-        md.push_str(&row(&format!("{b} brush min / max (N)"), &|s| {
-            format!("{:.2} / {:.2}", s.contact[i].min_n, s.contact[i].max_n)
-        }));
-        md.push_str(&row(&format!("{b} brush mean − 3σ (N)"), &|s| {
-            format!("{:.2}", s.contact[i].mean_minus_3sigma_n)
-        }));
-        md.push_str(&row(
-            &format!("{b} brush contact lost (% of ticks)"),
-            &|s| format!("{:.3}", s.contact[i].contact_lost_percent),
-        ));
-    }
-    md.push_str(&row("largest applied damper force (N)", &|s| {
-        format!("{:.1}", s.max_abs_applied_force_n)
-    }));
-    md.push('\n');
-    for f in &written {
-        md.push_str(&format!("![{f}]({f})\n"));
-    }
-    crate::report::output::write_atomically(&out.join("replay.md"), |w| {
-        w.write_all(md.as_bytes())
-    })?;
-    written.push("replay.md".into());
-    let json = serde_json::json!({
-        "identical": result.identical(),
-        "ticks": result.ticks,
-        "frames_compared": result.frames_compared,
-        "ticks_differing": result.ticks_differing,
-        "first_difference": result.first_difference,
-        "warnings": result.warnings,
-        "runs": { names[0]: stats[0], names[1]: stats[1] },
-    });
-    crate::report::output::write_atomically(&out.join("replay.json"), |w| {
-        w.write_all(
-            serde_json::to_string_pretty(&json)
-                .unwrap_or_default()
-                .as_bytes(),
-        )
-    })?;
-    written.push("replay.json".into());
-    Ok(written)
-}

@@ -341,16 +341,34 @@ fn scenario_recorder(
             period_ns: rt::period_ns(h.plant.rate_hz),
             clock_origin_ns,
             start_unix_ns,
-            config: ConfigSource {
-                source: std::path::absolute(&sc.config_path)
-                    .unwrap_or_else(|_| sc.config_path.clone()),
-                text: read(&sc.config_path)?,
-                overrides: sc.overrides.clone(),
-                resolved: serde_json::to_value(&sc.config).unwrap_or_default(),
+            config: {
+                let text = read(&sc.config_path)?;
+                ConfigSource {
+                    source: crate::config::inputs::source_path(&sc.config_path),
+                    inputs: crate::config::inputs::read_inputs(
+                        &text,
+                        &sc.config_path,
+                        &sc.overrides,
+                    ),
+                    text,
+                    overrides: sc.overrides.clone(),
+                    resolved: serde_json::to_value(&sc.config).unwrap_or_default(),
+                }
             },
             scenario: Some(ScenarioSource {
                 source: std::path::absolute(&sc.source).unwrap_or_else(|_| sc.source.clone()),
                 text: read(&sc.source)?,
+                inputs: match &sc.speed {
+                    crate::scenario::SpeedInput::ProfileFile(p) => {
+                        vec![crate::config::inputs::read_input("speed_profile", p).map_err(
+                            |source| RunError::Read {
+                                path: p.clone(),
+                                cause: source,
+                            },
+                        )?]
+                    }
+                    _ => Vec::new(),
+                },
             }),
             ring_capacity,
         },
@@ -710,6 +728,11 @@ fn run_n<const N: usize>(
     let wall = started.elapsed().as_secs_f64();
     let sim = plant.ticks() as f64 / rate;
     let mut verdict = judge(sc, &samples, rate);
+    if let Some(f) = manifest.as_ref().and_then(|m| m.write_failure.as_ref()) {
+        verdict.notes.push(format!(
+            "evidence incomplete: {f}; the recording ends at the last whole row before it"
+        ));
+    }
     if let Some(note) = live_inputs.and_then(|rx| live_note(rx.try_iter())) {
         verdict.notes.push(note);
     }

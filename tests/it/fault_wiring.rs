@@ -271,6 +271,7 @@ fn a_scenario_fault_timeline_and_a_live_fault_record_and_replay_byte_identical()
                 text: std::fs::read_to_string(&cfg.source).unwrap(),
                 overrides: sc.overrides.clone(),
                 resolved: serde_json::to_value(cfg).unwrap(),
+                inputs: Vec::new(),
             },
             scenario: None,
             ring_capacity: tx.capacity(),

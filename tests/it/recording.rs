@@ -40,10 +40,13 @@ impl TickHook for Skyhook {
 }
 
 fn config_source(cfg: &Config, overrides: &[&str]) -> ConfigSource {
+    let text = std::fs::read_to_string(&cfg.source).unwrap();
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     ConfigSource {
         source: cfg.source.clone(),
-        text: std::fs::read_to_string(&cfg.source).unwrap(),
-        overrides: overrides.iter().map(|s| s.to_string()).collect(),
+        inputs: collector_hil::config::inputs::read_inputs(&text, &cfg.source, &overrides),
+        text,
+        overrides,
         resolved: serde_json::to_value(cfg).unwrap(),
     }
 }

@@ -227,6 +227,7 @@ fn vcan_python_controller_run_recorded_replays_byte_identical() {
                 text: std::fs::read_to_string(&cfg.source).unwrap(),
                 overrides: vec!["run.speed=\"52.5 mph\"".into()],
                 resolved: serde_json::to_value(&cfg).unwrap(),
+                inputs: Vec::new(),
             },
             scenario: None,
             ring_capacity: tx.capacity(),

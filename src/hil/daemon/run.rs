@@ -179,8 +179,7 @@ impl live::RecorderControl for Recordings {
         dir: Option<&std::path::Path>,
         tick: u64,
     ) -> std::result::Result<PathBuf, String> {
-        let mut slot = self.slot();
-        if let Some(r) = slot.as_ref() {
+        if let Some(r) = self.slot().as_ref() {
             return Err(format!("already recording into {}", r.dir().display()));
         }
         let new = self
@@ -191,11 +190,19 @@ impl live::RecorderControl for Recordings {
             Some(d) => d.to_path_buf(),
             None => PathBuf::from(format!("recording-tick-{tick}")),
         };
+        // Made without the lock: the telemetry thread takes it for every record.
         let (info, events) = new();
         let mut r = Recorder::create_new(&dir, info).map_err(|e| e.to_string())?;
         r.set_faults(self.faults.clone())
             .map_err(|e| e.to_string())?;
         r.add_event_source(events).map_err(|e| e.to_string())?;
+        let mut slot = self.slot();
+        if let Some(cur) = slot.as_ref() {
+            let msg = format!("already recording into {}", cur.dir().display());
+            drop(slot);
+            let _ = r.close_now("record-start refused: already recording");
+            return Err(msg);
+        }
         *slot = Some(r);
         Ok(dir)
     }
@@ -203,8 +210,12 @@ impl live::RecorderControl for Recordings {
     fn stop(&self, tick: u64) -> std::result::Result<PathBuf, String> {
         let r = self.slot().take().ok_or("not recording")?;
         let dir = r.dir().to_path_buf();
-        r.close_now(&format!("record-stop at tick {tick}"))
+        let m = r
+            .close_now(&format!("record-stop at tick {tick}"))
             .map_err(|e| e.to_string())?;
+        if let Some(why) = &m.incomplete_reason {
+            warn!(dir = %dir.display(), "recording incomplete: {why}");
+        }
         Ok(dir)
     }
 }
@@ -519,6 +530,9 @@ pub(super) fn run_n<const N: usize>(
             m.records.frames_written,
             m.records.dropped.total()
         );
+        if let Some(f) = &m.write_failure {
+            println!("warning: recording INCOMPLETE: {f}; it ends at the last whole row");
+        }
     }
     written.map_err(io("writing telemetry"))?;
     let timing = result?;

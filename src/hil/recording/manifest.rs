@@ -6,7 +6,10 @@ use sha2::{Digest, Sha256};
 use crate::hil::ring::Dropped;
 
 /// The format tag in every manifest; readers refuse other formats.
-pub const FORMAT: &str = "collector-hil-recording/1";
+pub const FORMAT: &str = "collector-hil-recording/2";
+
+/// The format before file hashes: read only unverified (`replay --no-verify`).
+pub const FORMAT_1: &str = "collector-hil-recording/1";
 
 /// `exit_reason` while the run is going on (and after a SIGKILL).
 pub const RUNNING: &str = "running";
@@ -48,6 +51,88 @@ pub struct ConfigInfo {
     pub resolved: serde_json::Value,
     /// SHA-256 of `resolved` as compact JSON, hex.
     pub resolved_sha256: String,
+    /// Data files the config names (speed, heave, irregularity profiles), copied in.
+    #[serde(default)]
+    pub inputs: Vec<InputInfo>,
+}
+
+/// A data file a config or scenario names, copied into the recording folder.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InputInfo {
+    /// The key that names it (`run.profile`, `rail_model.heave_profile`, `speed_profile`).
+    pub key: String,
+    /// The file it was read from.
+    pub source: String,
+    /// Its copy in the recording folder.
+    pub file: String,
+    /// SHA-256 of its bytes, hex.
+    pub sha256: String,
+}
+
+/// One file of a closed recording: its size and hash, in the order a reader reads them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(from = "FileEntryText")]
+pub struct FileEntry {
+    /// Name in the folder.
+    pub name: String,
+    /// Bytes (`None` while running, or in a format-1 manifest).
+    pub size: Option<u64>,
+    /// SHA-256, hex (`None` as `size`).
+    pub sha256: Option<String>,
+}
+
+/// A file entry as written: a bare name (format 1, or while running) or the full entry.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum FileEntryText {
+    Name(String),
+    Full {
+        name: String,
+        size: Option<u64>,
+        sha256: Option<String>,
+    },
+}
+
+impl From<FileEntryText> for FileEntry {
+    fn from(t: FileEntryText) -> FileEntry {
+        match t {
+            FileEntryText::Name(name) => FileEntry::named(&name),
+            FileEntryText::Full { name, size, sha256 } => FileEntry { name, size, sha256 },
+        }
+    }
+}
+
+impl FileEntry {
+    /// An entry not hashed yet.
+    pub fn named(name: &str) -> FileEntry {
+        FileEntry {
+            name: name.to_string(),
+            size: None,
+            sha256: None,
+        }
+    }
+}
+
+/// The first write the recorder could not make (disk full, I/O error): the files end at
+/// the last whole row written before it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WriteFailure {
+    /// The file it failed on.
+    pub file: String,
+    /// The last tick recorded when it failed.
+    pub tick: u64,
+    /// The error.
+    pub error: String,
+}
+
+impl std::fmt::Display for WriteFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "writing {} failed at tick {}: {}",
+            self.file, self.tick, self.error
+        )
+    }
 }
 
 /// The scenario a run used.
@@ -59,6 +144,9 @@ pub struct ScenarioInfo {
     pub file: String,
     /// SHA-256 of its text, hex.
     pub sha256: String,
+    /// Data files it names (`speed_profile`), copied in.
+    #[serde(default)]
+    pub inputs: Vec<InputInfo>,
 }
 
 /// Loop timing of the run.
@@ -111,6 +199,12 @@ pub struct RecordCounts {
     pub ticks_written: u64,
     /// Rows in `frames.csv` (lines in `bus.log` are the rows that were on the bus).
     pub frames_written: u64,
+    /// Rows in `events.csv`.
+    #[serde(default)]
+    pub events_written: u64,
+    /// Lines in `bus.log`.
+    #[serde(default)]
+    pub bus_log_lines: u64,
     /// Records the loop dropped because the ring was full (the writer fell behind).
     pub dropped: Dropped,
     /// Ring capacity, records.
@@ -156,8 +250,19 @@ pub struct Manifest {
     pub timing: Option<TimingInfo>,
     /// What the files hold.
     pub records: RecordCounts,
-    /// The files of the recording, relative to its folder.
-    pub files: Vec<String>,
+    /// The evidence is whole: the run stopped cleanly, nothing was dropped, every write
+    /// succeeded (`false` while running).
+    #[serde(default)]
+    pub complete: bool,
+    /// Why it is not complete (`None` when it is, or while running).
+    #[serde(default)]
+    pub incomplete_reason: Option<String>,
+    /// The first write that failed, when one did.
+    #[serde(default)]
+    pub write_failure: Option<WriteFailure>,
+    /// The files of the recording, relative to its folder, in the order they are read;
+    /// with their size and SHA-256 once it is closed.
+    pub files: Vec<FileEntry>,
     /// The fault timeline in the text form with ticks (`silence at_tick=500 for_ticks=20`),
     /// entry `i` in engine slot `i`; live faults are in `events.csv`.
     #[serde(default)]

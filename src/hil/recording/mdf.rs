@@ -5,8 +5,10 @@
 //!
 //! One channel group `plant`, master channel `time_s` (plant time), then one
 //! 64-bit float channel per numeric column of `ticks.csv`, named as the column
-//! (the unit is in the name, as in the CSV). `tests/it/recording.rs` reads it
-//! back with Python `asammdf`.
+//! (the unit is in the name, as in the CSV) and carrying its unit ([`unit`]; empty
+//! for flags and counts). `tests/it/recording.rs` reads it back with Python `asammdf`.
+//! The file is written as `ticks.mf4.tmp` (created new, never through a link) and
+//! renamed when whole.
 
 use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
@@ -64,6 +66,26 @@ fn names() -> impl Iterator<Item = &'static str> {
     TICK_COLUMNS.iter().copied().filter(|c| *c != "time_s")
 }
 
+/// The unit of a `ticks.csv` column, from its name's suffix (`""`: a flag, a count, a
+/// fraction).
+pub fn unit(column: &str) -> &'static str {
+    const SUFFIXES: [(&str, &str); 9] = [
+        ("_n_s_per_m", "N*s/m"),
+        ("_m_per_s2", "m/s^2"),
+        ("_m_per_s", "m/s"),
+        ("_ns", "ns"),
+        ("_s", "s"),
+        ("_n", "N"),
+        ("_m", "m"),
+        ("_hz", "Hz"),
+        ("_rad", "rad"),
+    ];
+    SUFFIXES
+        .iter()
+        .find(|(s, _)| column.ends_with(s))
+        .map_or("", |(_, u)| u)
+}
+
 /// Rows converted and written at a time: memory stays bounded however long the run.
 const CHUNK_ROWS: usize = 4096;
 
@@ -95,7 +117,8 @@ pub fn write_from_table(ticks_csv: &Path, out: &Path) -> Result<(), String> {
     let mut rows = csv::Reader::from_reader(BufReader::new(f.take(len)));
     let rows = rows.deserialize::<TickRow>();
     let tmp = out.with_extension("mf4.tmp");
-    let written = write_rows(rows, &tmp);
+    let file = super::lines::create_new(&tmp).map_err(|e| e.to_string())?;
+    let written = write_rows(rows, file);
     match written {
         Ok(Ok(())) => std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display())),
         Ok(Err(e)) => {
@@ -112,9 +135,9 @@ pub fn write_from_table(ticks_csv: &Path, out: &Path) -> Result<(), String> {
 /// Write the rows; the outer error is the MDF writer's, the inner one the table's.
 fn write_rows(
     rows: impl Iterator<Item = Result<TickRow, csv::Error>>,
-    path: &Path,
+    file: File,
 ) -> Result<Result<(), csv::Error>, mf4_rs::error::MdfError> {
-    let mut w = MdfWriter::new(&path.to_string_lossy())?;
+    let mut w = MdfWriter::new_from_writer(std::io::BufWriter::with_capacity(1 << 20, file));
     w.init_mdf_file()?;
     let cg = w.add_channel_group(None, |_| {})?;
     w.set_channel_group_name(&cg, "plant")?;
@@ -123,11 +146,24 @@ fn write_rows(
         ch.bit_count = 64;
         ch.name = Some(name.to_string());
     };
+    // The unit: a text block linked from the channel block (link 7, at byte 72).
+    let with_unit = |w: &mut MdfWriter, cn: &str, name: &str| {
+        let u = unit(name);
+        if u.is_empty() {
+            return Ok(());
+        }
+        let id = format!("tx_unit_{cn}");
+        let bytes = mf4_rs::blocks::text_block::TextBlock::new(u).to_bytes()?;
+        w.write_block_with_id(&bytes, &id)?;
+        w.update_block_link(cn, 72, &id)
+    };
     let time = w.add_channel(&cg, None, |ch| f64_channel(ch, "time_s"))?;
     w.set_time_channel(&time)?;
+    with_unit(&mut w, &time, "time_s")?;
     let mut prev = time;
     for name in names() {
         prev = w.add_channel(&cg, Some(&prev), |ch| f64_channel(ch, name))?;
+        with_unit(&mut w, &prev, name)?;
     }
     w.start_data_block_for_cg(&cg, 0)?;
     let mut columns: Vec<Vec<f64>> = vec![Vec::with_capacity(CHUNK_ROWS); TICK_COLUMNS.len()];
