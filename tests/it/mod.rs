@@ -3,6 +3,7 @@ mod bad_config;
 mod cli;
 mod dbc_contract;
 mod determinism;
+mod evidence;
 mod fault_wiring;
 mod faults;
 mod futex;

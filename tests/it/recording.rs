@@ -52,7 +52,7 @@ fn config_source(cfg: &Config, overrides: &[&str]) -> ConfigSource {
 }
 
 /// Record `ticks` of the closed loop (skyhook over the in-process bus, simulated clock) into `dir`.
-fn record_closed_loop(name: &str, overrides: &[&str], ticks: u64, dir: &Path) -> Config {
+pub(super) fn record_closed_loop(name: &str, overrides: &[&str], ticks: u64, dir: &Path) -> Config {
     let (cfg, _, counters) = record_closed_loop_with(name, overrides, ticks, dir, |_| 20_000, 0..0);
     assert!(counters.commands_received >= ticks - 1);
     cfg
@@ -68,6 +68,37 @@ fn record_closed_loop_with(
     compute: fn(u64) -> u64,
     silent: std::ops::Range<u64>,
 ) -> (Config, Timing, collector_hil::hil::plant::Counters) {
+    let (cfg, timing, c, m) = record_raw(name, overrides, ticks, dir, compute, silent);
+    assert_eq!(m.records.dropped.total(), 0, "{:?}", m.records);
+    assert!(m.records.complete);
+    assert_eq!(m.records.ticks_written, ticks);
+    (cfg, timing, c)
+}
+
+/// [`record_closed_loop`] without its checks: the closed manifest as it came back.
+pub(super) fn record_closed_loop_manifest(
+    name: &str,
+    overrides: &[&str],
+    ticks: u64,
+    dir: &Path,
+) -> (Config, recording::Manifest) {
+    let (cfg, _, _, m) = record_raw(name, overrides, ticks, dir, |_| 20_000, 0..0);
+    (cfg, m)
+}
+
+fn record_raw(
+    name: &str,
+    overrides: &[&str],
+    ticks: u64,
+    dir: &Path,
+    compute: fn(u64) -> u64,
+    silent: std::ops::Range<u64>,
+) -> (
+    Config,
+    Timing,
+    collector_hil::hil::plant::Counters,
+    recording::Manifest,
+) {
     let cfg = preset(name, overrides);
     let h = &cfg.hil;
     let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
@@ -127,11 +158,8 @@ fn record_closed_loop_with(
             plant.ticks(),
         )
         .unwrap();
-    assert_eq!(m.records.dropped.total(), 0, "{:?}", m.records);
-    assert!(m.records.complete);
-    assert_eq!(m.records.ticks_written, ticks);
     let c = *plant.counters();
-    (cfg, timing, c)
+    (cfg, timing, c, m)
 }
 
 /// A stall of the loop (overrun, skipped deadlines) while the controller is silent trips
@@ -359,7 +387,10 @@ fn a_run_killed_with_sigkill_leaves_files_readable_up_to_the_last_flush() {
         let text = std::fs::read_to_string(rec_dir.join(f)).unwrap();
         assert!(text.ends_with('\n'), "{f} ends in a torn line");
     }
-    let rec = recording::load_recording(&rec_dir).unwrap();
+    // Never closed: no hashes, so it does not verify; read unverified by choice.
+    let refused = recording::load_recording(&rec_dir).unwrap_err().to_string();
+    assert!(refused.contains("never closed"), "{refused}");
+    let rec = recording::load_unverified(&rec_dir).unwrap();
     assert_eq!(rec.manifest.exit_reason, "running");
     assert!(!rec.is_complete());
     assert!(rec.ticks.len() > 300, "{} rows", rec.ticks.len());
@@ -375,6 +406,26 @@ fn a_run_killed_with_sigkill_leaves_files_readable_up_to_the_last_flush() {
         "{:?}",
         r.warnings
     );
+    // The command line refuses it unless told, and then says it is unverified.
+    let bin = env!("CARGO_BIN_EXE_collector-hil");
+    let out = Command::new(bin)
+        .current_dir(dir.path())
+        .arg("replay")
+        .arg(&rec_dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("never closed") && err.contains("--no-verify"), "{err}");
+    let out = Command::new(bin)
+        .current_dir(dir.path())
+        .args(["replay", "--no-verify"])
+        .arg(&rec_dir)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("UNVERIFIED") && text.contains("identical:"), "{text}");
 }
 
 /// Outside the repository the config is a preset built into the binary: `run --record`
