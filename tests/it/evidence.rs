@@ -116,6 +116,14 @@ fn a_closed_recording_verifies_and_every_hostile_change_is_refused_naming_the_fi
         refused(&dir)
     };
     let e = case("doctored", &|d| doctor(d));
+    assert!(e.contains("ticks.csv") && e.contains("changed after the recording closed"), "{e}");
+    let e = case("same-size", &|d| {
+        let t = std::fs::read_to_string(d.join("ticks.csv")).unwrap();
+        let k = t.rfind("0.").unwrap();
+        let mut b = t.into_bytes();
+        b[k] = if b[k] == b'0' { b'1' } else { b'0' };
+        std::fs::write(d.join("ticks.csv"), b).unwrap();
+    });
     assert!(e.contains("ticks.csv") && e.contains("SHA-256"), "{e}");
     let e = case("cut", &|d| {
         edit_ticks(d, |_, _| {});
