@@ -136,7 +136,9 @@ fn load(args: &ReplayArgs) -> Result<recording::Recording> {
         );
         return Ok(rec);
     }
-    println!("warning: --no-verify: the evidence is UNVERIFIED (its files are not checked against the manifest)");
+    println!(
+        "warning: --no-verify: the evidence is UNVERIFIED (its files are not checked against the manifest)"
+    );
     if let Err(e) = recording::verify(&args.dir) {
         println!("warning: it would not verify: {e}");
     }
@@ -229,7 +231,12 @@ fn rejudge(args: &ReplayArgs, scenario: &std::path::Path) -> Result<()> {
         timing: m
             .timing
             .as_ref()
-            .map(|t| format!("{} overruns, {} skipped ticks (recorded)", t.overruns, t.skipped_ticks))
+            .map(|t| {
+                format!(
+                    "{} overruns, {} skipped ticks (recorded)",
+                    t.overruns, t.skipped_ticks
+                )
+            })
             .unwrap_or_default(),
         counters: result.counters,
         tx_dropped: m.timing.as_ref().map_or(0, |t| t.tx_dropped),
@@ -241,16 +248,26 @@ fn rejudge(args: &ReplayArgs, scenario: &std::path::Path) -> Result<()> {
         "re-judged {} ({} ticks, {}) against {}: {}",
         args.dir.display(),
         samples.len(),
-        if rec.verified { "verified and replayed identical" } else { "UNVERIFIED" },
+        if rec.verified {
+            "verified and replayed identical"
+        } else {
+            "UNVERIFIED"
+        },
         scenario.display(),
         if v.passed() { "PASS" } else { "FAIL" }
     );
     print!("{}", v.table());
-    println!("wrote summary.json, junit.xml, report.html in {}", out.display());
+    println!(
+        "wrote summary.json, junit.xml, report.html in {}",
+        out.display()
+    );
     if v.passed() {
         Ok(())
     } else {
-        Err(super::scenario::CriteriaFailed(v.failed().iter().map(|s| s.to_string()).collect()).into())
+        Err(
+            super::scenario::CriteriaFailed(v.failed().iter().map(|s| s.to_string()).collect())
+                .into(),
+        )
     }
 }
 

@@ -7,9 +7,9 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 
+use collector_hil::scenario::Scenario;
 use collector_hil::scenario::output::write_outputs;
 use collector_hil::scenario::run::{Controller, LiveServe, Progress, TestOptions, run_scenario};
-use collector_hil::scenario::Scenario;
 use collector_hil::units::{MPH, Quantity as Kind, parse_quantity};
 
 /// A criterion failed (exit status 1; the table is already printed).
@@ -197,4 +197,3 @@ pub fn test(a: TestArgs) -> Result<()> {
         Err(CriteriaFailed(failed).into())
     }
 }
-

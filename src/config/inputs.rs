@@ -98,7 +98,11 @@ mod tests {
             ]
         );
         // `run.speed` replaces the profile.
-        let got = input_files(text, Path::new("/c/x.toml"), &["run.speed=\"1 m/s\"".into()]);
+        let got = input_files(
+            text,
+            Path::new("/c/x.toml"),
+            &["run.speed=\"1 m/s\"".into()],
+        );
         assert_eq!(got.len(), 1);
     }
 }

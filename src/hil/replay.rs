@@ -629,4 +629,3 @@ fn replay_n<const N: usize>(
 pub fn recorded_trace(rec: &Recording) -> Vec<TracePoint> {
     rec.ticks.iter().map(TracePoint::of_row).collect()
 }
-

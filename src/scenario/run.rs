@@ -360,12 +360,14 @@ fn scenario_recorder(
                 text: read(&sc.source)?,
                 inputs: match &sc.speed {
                     crate::scenario::SpeedInput::ProfileFile(p) => {
-                        vec![crate::config::inputs::read_input("speed_profile", p).map_err(
-                            |source| RunError::Read {
-                                path: p.clone(),
-                                cause: source,
-                            },
-                        )?]
+                        vec![
+                            crate::config::inputs::read_input("speed_profile", p).map_err(
+                                |source| RunError::Read {
+                                    path: p.clone(),
+                                    cause: source,
+                                },
+                            )?,
+                        ]
                     }
                     _ => Vec::new(),
                 },

@@ -46,7 +46,11 @@ fn edit_ticks(dir: &Path, f: impl Fn(usize, &mut Vec<String>)) {
     let text = std::fs::read_to_string(&path).unwrap();
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
-    let cols = [col("collector_disp_m"), col("brush_upper_n"), col("brush_lower_n")];
+    let cols = [
+        col("collector_disp_m"),
+        col("brush_upper_n"),
+        col("brush_lower_n"),
+    ];
     let mut out = String::new();
     for (k, line) in text.lines().enumerate() {
         let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
@@ -106,9 +110,16 @@ fn a_closed_recording_verifies_and_every_hostile_change_is_refused_naming_the_fi
     record_closed_loop("closed-loop-demo.toml", &[], 3000, &good);
     let m = recording::load_recording(&good).unwrap().manifest;
     assert!(m.complete, "{m:?}");
-    assert!(m.files.iter().all(|f| f.sha256.is_some() && f.size.is_some()));
+    assert!(
+        m.files
+            .iter()
+            .all(|f| f.sha256.is_some() && f.size.is_some())
+    );
     let names: Vec<&str> = m.files.iter().map(|f| f.name.as_str()).collect();
-    assert!(names.contains(&"ticks.mf4") && names.contains(&"input.run.profile.csv"), "{names:?}");
+    assert!(
+        names.contains(&"ticks.mf4") && names.contains(&"input.run.profile.csv"),
+        "{names:?}"
+    );
     let case = |name: &str, change: &dyn Fn(&Path)| -> String {
         let dir = tmp.path().join(name);
         copy_dir(&good, &dir);
@@ -116,7 +127,10 @@ fn a_closed_recording_verifies_and_every_hostile_change_is_refused_naming_the_fi
         refused(&dir)
     };
     let e = case("doctored", &|d| doctor(d));
-    assert!(e.contains("ticks.csv") && e.contains("changed after the recording closed"), "{e}");
+    assert!(
+        e.contains("ticks.csv") && e.contains("changed after the recording closed"),
+        "{e}"
+    );
     let e = case("same-size", &|d| {
         let t = std::fs::read_to_string(d.join("ticks.csv")).unwrap();
         let k = t.rfind("0.").unwrap();
@@ -138,7 +152,10 @@ fn a_closed_recording_verifies_and_every_hostile_change_is_refused_naming_the_fi
         std::fs::write(d.join("ticks.csv"), kept.join("\n") + "\n").unwrap();
         rehash(d);
     });
-    assert!(e.contains("ticks.csv") && e.contains("2000 rows, the manifest says 3000"), "{e}");
+    assert!(
+        e.contains("ticks.csv") && e.contains("2000 rows, the manifest says 3000"),
+        "{e}"
+    );
     let e = case("torn", &|d| {
         let t = std::fs::read_to_string(d.join("ticks.csv")).unwrap();
         std::fs::write(d.join("ticks.csv"), t + "3001,3.001,12").unwrap();
@@ -166,33 +183,59 @@ fn a_closed_recording_verifies_and_every_hostile_change_is_refused_naming_the_fi
         });
         rehash(d);
     });
-    assert!(e.contains("1000000000000") && e.contains("last tick 3000"), "{e}");
+    assert!(
+        e.contains("1000000000000") && e.contains("last tick 3000"),
+        "{e}"
+    );
     assert!(started.elapsed() < Duration::from_secs(60));
     let e = case("random-bus-log", &|d| {
-        let junk: Vec<u8> = (0..4096u32).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect();
+        let junk: Vec<u8> = (0..4096u32)
+            .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+            .collect();
         std::fs::write(d.join("bus.log"), junk).unwrap();
     });
     assert!(e.contains("bus.log"), "{e}");
     let e = case("config", &|d| {
         let t = std::fs::read_to_string(d.join("config.toml")).unwrap();
-        std::fs::write(d.join("config.toml"), t.replace("natural_frequency", "natural_frequency ")).unwrap();
+        std::fs::write(
+            d.join("config.toml"),
+            t.replace("natural_frequency", "natural_frequency "),
+        )
+        .unwrap();
     });
     assert!(e.contains("config.toml"), "{e}");
-    let e = case("no-mf4", &|d| std::fs::remove_file(d.join("ticks.mf4")).unwrap());
+    let e = case("no-mf4", &|d| {
+        std::fs::remove_file(d.join("ticks.mf4")).unwrap()
+    });
     assert!(e.contains("ticks.mf4") && e.contains("missing"), "{e}");
-    let e = case("no-bus-log", &|d| std::fs::remove_file(d.join("bus.log")).unwrap());
+    let e = case("no-bus-log", &|d| {
+        std::fs::remove_file(d.join("bus.log")).unwrap()
+    });
     assert!(e.contains("bus.log") && e.contains("missing"), "{e}");
     // A kill during the close leaves the MDF's temporary: named, with a hint.
-    let e = case("stray-tmp", &|d| std::fs::write(d.join("ticks.mf4.tmp"), b"MDF").unwrap());
+    let e = case("stray-tmp", &|d| {
+        std::fs::write(d.join("ticks.mf4.tmp"), b"MDF").unwrap()
+    });
     assert!(e.contains("ticks.mf4.tmp") && e.contains("killed"), "{e}");
-    let e = case("extra", &|d| std::fs::write(d.join("notes.txt"), b"hi").unwrap());
-    assert!(e.contains("notes.txt") && e.contains("not part of the recording"), "{e}");
+    let e = case("extra", &|d| {
+        std::fs::write(d.join("notes.txt"), b"hi").unwrap()
+    });
+    assert!(
+        e.contains("notes.txt") && e.contains("not part of the recording"),
+        "{e}"
+    );
     // The command line refuses too (status 2), naming the file; --no-verify says UNVERIFIED.
     let (code, text) = cli(tmp.path(), &["replay", "config"]);
     assert_eq!(code, Some(2), "{text}");
-    assert!(text.contains("config.toml") && text.contains("--no-verify"), "{text}");
+    assert!(
+        text.contains("config.toml") && text.contains("--no-verify"),
+        "{text}"
+    );
     let (_, text) = cli(tmp.path(), &["replay", "--no-verify", "stray-tmp"]);
-    assert!(text.contains("UNVERIFIED") && text.contains("ticks.mf4.tmp"), "{text}");
+    assert!(
+        text.contains("UNVERIFIED") && text.contains("ticks.mf4.tmp"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -206,14 +249,20 @@ fn a_doctored_ticks_csv_with_rewritten_hashes_is_caught_by_the_replay_by_tick_an
     let r = replay::replay(&rec, &cfg.setup()).unwrap();
     // The frames are the recorded ones: only the table lies.
     assert!(r.first_difference.is_none(), "{:?}", r.first_difference);
-    let d = r.first_row_difference.clone().expect("the recomputed outputs differ");
+    let d = r
+        .first_row_difference
+        .clone()
+        .expect("the recomputed outputs differ");
     assert_eq!((d.tick, d.column.as_str()), (1, "collector_disp_m"), "{d}");
     assert!(!r.identical());
     assert_eq!(r.rows_compared, 3000);
     assert_eq!(r.rows_differing, 3000);
     let (code, text) = cli(tmp.path(), &["replay", "rec"]);
     assert_eq!(code, Some(1), "{text}");
-    assert!(text.contains("differs: first at tick 1: ticks.csv collector_disp_m"), "{text}");
+    assert!(
+        text.contains("differs: first at tick 1: ticks.csv collector_disp_m"),
+        "{text}"
+    );
 }
 
 /// A scenario of the closed-loop demo over `profile` (a file in `dir`), `secs` long.
@@ -235,7 +284,10 @@ fn listing(dir: &Path) -> Vec<(String, u64)> {
         .unwrap()
         .map(|e| {
             let e = e.unwrap();
-            (e.file_name().to_string_lossy().into_owned(), e.metadata().unwrap().len())
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                e.metadata().unwrap().len(),
+            )
         })
         .collect();
     v.sort();
@@ -250,14 +302,28 @@ fn replay_and_rejudge_write_only_into_their_output_folder_and_judge_only_verifie
     // A 200,000-row speed profile: kept as a file, not in the manifest.
     let mut csv = String::from("time_s,speed_mph\n");
     for k in 0..200_000 {
-        csv.push_str(&format!("{},{}\n", k as f64 * 1e-4, 40.0 + (k % 100) as f64 * 0.01));
+        csv.push_str(&format!(
+            "{},{}\n",
+            k as f64 * 1e-4,
+            40.0 + (k % 100) as f64 * 0.01
+        ));
     }
     std::fs::write(t.join("long-profile.csv"), &csv).unwrap();
     let sc = scenario(t, "long-profile.csv", 2.0);
     let sc = sc.to_str().unwrap();
     let (code, text) = cli(
         t,
-        &["test", sc, "--interface", "inprocess", "--controller", "reference", "--lockstep", "-o", "runs"],
+        &[
+            "test",
+            sc,
+            "--interface",
+            "inprocess",
+            "--controller",
+            "reference",
+            "--lockstep",
+            "-o",
+            "runs",
+        ],
     );
     assert_eq!(code, Some(0), "{text}");
     let rec = t.join("runs/short");
@@ -268,9 +334,15 @@ fn replay_and_rejudge_write_only_into_their_output_folder_and_judge_only_verifie
     let before = listing(&rec);
     let (code, text) = cli(t, &["replay", "runs/short"]);
     assert_eq!(code, Some(0), "{text}");
-    assert!(text.contains("verified:") && text.contains("identical: 2000 ticks"), "{text}");
+    assert!(
+        text.contains("verified:") && text.contains("identical: 2000 ticks"),
+        "{text}"
+    );
     assert!(t.join("out/replay/short/replay.md").exists(), "{text}");
-    let (code, text) = cli(t, &["replay", "runs/short", "--scenario", sc, "-o", "judged"]);
+    let (code, text) = cli(
+        t,
+        &["replay", "runs/short", "--scenario", sc, "-o", "judged"],
+    );
     assert_eq!(code, Some(0), "{text}");
     assert!(text.contains("PASS"), "{text}");
     for f in ["junit.xml", "summary.json", "report.html"] {
@@ -280,9 +352,15 @@ fn replay_and_rejudge_write_only_into_their_output_folder_and_judge_only_verifie
     // A doctored table with its hashes rewritten is not judged.
     doctor(&rec);
     rehash(&rec);
-    let (code, text) = cli(t, &["replay", "runs/short", "--scenario", sc, "-o", "judged2"]);
+    let (code, text) = cli(
+        t,
+        &["replay", "runs/short", "--scenario", sc, "-o", "judged2"],
+    );
     assert_eq!(code, Some(2), "{text}");
-    assert!(text.contains("not judged") && text.contains("ticks.csv collector_disp_m"), "{text}");
+    assert!(
+        text.contains("not judged") && text.contains("ticks.csv collector_disp_m"),
+        "{text}"
+    );
     assert!(!t.join("judged2/summary.json").exists());
 }
 
@@ -291,12 +369,23 @@ fn a_recording_of_a_built_in_preset_with_a_profile_replays_without_its_config() 
     let tmp = tempfile::tempdir().unwrap();
     let (code, text) = cli(
         tmp.path(),
-        &["run", "-c", "closed-loop-demo", "--interface", "inprocess", "--ticks", "300", "--record", "rec"],
+        &[
+            "run",
+            "-c",
+            "closed-loop-demo",
+            "--interface",
+            "inprocess",
+            "--ticks",
+            "300",
+            "--record",
+            "rec",
+        ],
     );
     assert_eq!(code, Some(0), "{text}");
-    let m: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("rec/manifest.json")).unwrap())
-            .unwrap();
+    let m: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("rec/manifest.json")).unwrap(),
+    )
+    .unwrap();
     assert_eq!(m["config"]["inputs"][0]["key"], "run.profile", "{m}");
     let (code, text) = cli(tmp.path(), &["replay", "rec"]);
     assert_eq!(code, Some(0), "{text}");
@@ -316,9 +405,17 @@ fn the_mdf_channels_carry_their_units_as_asammdf_reads_them() {
         .arg(tmp.path().join("ticks.mf4"))
         .output()
         .expect("python3 with asammdf (pip install asammdf)");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let u: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(u.as_object().unwrap().len(), recording::TICK_COLUMNS.len(), "{u}");
+    assert_eq!(
+        u.as_object().unwrap().len(),
+        recording::TICK_COLUMNS.len(),
+        "{u}"
+    );
     for (name, unit) in [
         ("time_s", "s"),
         ("collector_disp_m", "m"),
@@ -434,23 +531,34 @@ fn a_full_disk_ends_the_recording_at_a_whole_row_marked_incomplete_and_the_loop_
         return;
     };
     let dir = fs.0.join("rec");
-    let (cfg, m) = super::recording::record_closed_loop_manifest(
-        "closed-loop-demo.toml",
-        &[],
-        10_000,
-        &dir,
-    );
-    let f = m.write_failure.clone().expect("2 MB cannot hold 10,000 ticks");
+    let (cfg, m) =
+        super::recording::record_closed_loop_manifest("closed-loop-demo.toml", &[], 10_000, &dir);
+    let f = m
+        .write_failure
+        .clone()
+        .expect("2 MB cannot hold 10,000 ticks");
     assert!(f.error.contains("No space left"), "{f:?}");
     assert!(f.tick > 0 && f.tick < 10_000, "{f:?}");
     assert!(!m.complete);
-    assert!(m.incomplete_reason.as_deref().unwrap().contains("ticks.csv") || m.incomplete_reason.is_some());
+    assert!(
+        m.incomplete_reason
+            .as_deref()
+            .unwrap()
+            .contains("ticks.csv")
+            || m.incomplete_reason.is_some()
+    );
     assert_eq!(m.ticks, 10_000, "the loop ran every tick");
     assert_eq!(m.exit_reason, "ticks");
     let on_disk: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(on_disk["complete"], false);
-    assert!(on_disk["incomplete_reason"].as_str().unwrap().contains("No space left"), "{on_disk}");
+    assert!(
+        on_disk["incomplete_reason"]
+            .as_str()
+            .unwrap()
+            .contains("No space left"),
+        "{on_disk}"
+    );
     for name in ["ticks.csv", "frames.csv", "bus.log"] {
         let t = std::fs::read(dir.join(name)).unwrap();
         assert_eq!(t.last(), Some(&b'\n'), "{name} ends in a torn line");
@@ -462,5 +570,8 @@ fn a_full_disk_ends_the_recording_at_a_whole_row_marked_incomplete_and_the_loop_
     let r = replay::replay(&rec, &cfg.setup()).unwrap();
     assert!(r.identical(), "{:?}", r.describe_difference());
     let (_, text) = cli(tmp.path(), &["replay", dir.to_str().unwrap()]);
-    assert!(text.contains("INCOMPLETE") && text.contains("No space left"), "{text}");
+    assert!(
+        text.contains("INCOMPLETE") && text.contains("No space left"),
+        "{text}"
+    );
 }

@@ -416,7 +416,10 @@ fn a_run_killed_with_sigkill_leaves_files_readable_up_to_the_last_flush() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("never closed") && err.contains("--no-verify"), "{err}");
+    assert!(
+        err.contains("never closed") && err.contains("--no-verify"),
+        "{err}"
+    );
     let out = Command::new(bin)
         .current_dir(dir.path())
         .args(["replay", "--no-verify"])
@@ -424,8 +427,15 @@ fn a_run_killed_with_sigkill_leaves_files_readable_up_to_the_last_flush() {
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{text}{}", String::from_utf8_lossy(&out.stderr));
-    assert!(text.contains("UNVERIFIED") && text.contains("identical:"), "{text}");
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("UNVERIFIED") && text.contains("identical:"),
+        "{text}"
+    );
 }
 
 /// Outside the repository the config is a preset built into the binary: `run --record`

@@ -226,7 +226,10 @@ fn check_ticks(
     if closed && last.tick > m.ticks {
         return Err(bad(
             ticks.len() - 1,
-            format!("tick {} after the run's last tick {} (manifest.json)", last.tick, m.ticks),
+            format!(
+                "tick {} after the run's last tick {} (manifest.json)",
+                last.tick, m.ticks
+            ),
         ));
     }
     if first.tick > m.ticks.max(1) && (closed || first.tick > m.ticks + rows) {

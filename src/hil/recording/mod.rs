@@ -43,7 +43,6 @@ pub use recorder::{Recorder, spawn};
 pub use table::{FRAME_COLUMNS, FrameRow, TICK_COLUMNS, TickRow};
 pub use verify::{VerifyError, verify};
 
-
 /// Buffered rows go to the files at least this often.
 pub const FLUSH_INTERVAL: Duration = Duration::from_millis(200);
 /// … or when a buffer holds this many bytes.
@@ -201,4 +200,3 @@ impl RunInfo {
         (unix, mono)
     }
 }
-

@@ -12,8 +12,8 @@ use super::manifest::{
 };
 use super::table::{FRAME_COLUMNS, FrameRow, TICK_COLUMNS, TickRow};
 use super::{
-    EventSource, FLUSH_BYTES, FLUSH_INTERVAL, InputFile, MANIFEST_INTERVAL,
-    RecordError, RunInfo, candump, files, mdf,
+    EventSource, FLUSH_BYTES, FLUSH_INTERVAL, InputFile, MANIFEST_INTERVAL, RecordError, RunInfo,
+    candump, files, mdf,
 };
 use crate::hil::plant::Counters;
 use crate::hil::ring::{Direction, Dropped, Record, RecordSink};
@@ -196,22 +196,22 @@ impl Recorder {
             copies.push((name.to_string(), size, sha.clone()));
             Ok(sha)
         };
-        let copy_inputs = |inputs: &[InputFile],
-                               copy: &mut dyn FnMut(&str, &[u8]) -> Result<String, RecordError>|
-         -> Result<Vec<InputInfo>, RecordError> {
-            inputs
-                .iter()
-                .map(|i| {
-                    let file = files::input(&i.key, &i.source);
-                    Ok(InputInfo {
-                        key: i.key.clone(),
-                        source: i.source.display().to_string(),
-                        sha256: copy(&file, &i.bytes)?,
-                        file,
+        type CopyFn<'a> = dyn FnMut(&str, &[u8]) -> Result<String, RecordError> + 'a;
+        let copy_inputs =
+            |inputs: &[InputFile], copy: &mut CopyFn<'_>| -> Result<Vec<InputInfo>, RecordError> {
+                inputs
+                    .iter()
+                    .map(|i| {
+                        let file = files::input(&i.key, &i.source);
+                        Ok(InputInfo {
+                            key: i.key.clone(),
+                            source: i.source.display().to_string(),
+                            sha256: copy(&file, &i.bytes)?,
+                            file,
+                        })
                     })
-                })
-                .collect()
-        };
+                    .collect()
+            };
         let config_sha = copy(files::CONFIG, info.config.text.as_bytes())?;
         let config_inputs = copy_inputs(&info.config.inputs, &mut copy)?;
         let scenario = match &info.scenario {
@@ -229,9 +229,7 @@ impl Recorder {
         let resolved = compact_resolved(info.config.resolved.clone());
         let resolved_json = serde_json::to_vec(&resolved).unwrap_or_default();
         let mut names: Vec<String> = copies.iter().map(|c| c.0.clone()).collect();
-        names.extend(
-            [files::FRAMES, files::TICKS, files::BUS_LOG, files::MF4].map(str::to_string),
-        );
+        names.extend([files::FRAMES, files::TICKS, files::BUS_LOG, files::MF4].map(str::to_string));
         let manifest = Manifest {
             format: manifest::FORMAT.into(),
             program: Program::this(),

@@ -66,7 +66,9 @@ pub fn verify(dir: &Path) -> Result<Manifest, VerifyError> {
     if manifest.format == FORMAT_1 {
         return refuse(
             at(files::MANIFEST),
-            format!("format `{FORMAT_1}` has no file hashes to verify; `replay --no-verify` reads it unverified"),
+            format!(
+                "format `{FORMAT_1}` has no file hashes to verify; `replay --no-verify` reads it unverified"
+            ),
         );
     }
     if manifest.exit_reason == RUNNING {
@@ -143,7 +145,11 @@ pub fn verify(dir: &Path) -> Result<Manifest, VerifyError> {
     );
     if let Some(s) = &manifest.scenario {
         named.push((s.file.as_str(), s.sha256.as_str()));
-        named.extend(s.inputs.iter().map(|i| (i.file.as_str(), i.sha256.as_str())));
+        named.extend(
+            s.inputs
+                .iter()
+                .map(|i| (i.file.as_str(), i.sha256.as_str())),
+        );
     }
     for name in [files::TICKS, files::FRAMES, files::BUS_LOG] {
         if !listed.contains(&name) {
