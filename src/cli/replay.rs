@@ -245,16 +245,16 @@ fn rejudge(args: &ReplayArgs, scenario: &std::path::Path) -> Result<()> {
     write_outputs(&out, &sc, &v, &info, &samples)
         .with_context(|| format!("writing {}", out.display()))?;
     println!(
-        "re-judged {} ({} ticks, {}) against {}: {}",
+        "re-judged {} ({} ticks) against {}: {} ({})",
         args.dir.display(),
         samples.len(),
+        scenario.display(),
+        if v.passed() { "PASS" } else { "FAIL" },
         if rec.verified {
-            "verified and replayed identical"
+            "verified, replayed identical"
         } else {
             "UNVERIFIED"
         },
-        scenario.display(),
-        if v.passed() { "PASS" } else { "FAIL" }
     );
     print!("{}", v.table());
     println!(

@@ -723,7 +723,12 @@ fn dashboard_in_headless_chromium() {
 /// code, stdout + stderr).
 fn replay_with_events(rec: &Path, events: &str) -> (Option<i32>, String) {
     std::fs::write(rec.join("events.csv"), events).unwrap();
-    let out = bin().arg("replay").arg(rec).output().unwrap();
+    // The inputs are edited on purpose (a what-if on events.csv): past the hash check.
+    let out = bin()
+        .args(["replay", "--no-verify"])
+        .arg(rec)
+        .output()
+        .unwrap();
     (
         out.status.code(),
         format!(

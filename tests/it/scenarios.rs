@@ -792,7 +792,12 @@ fn test_takes_live_set_and_faults_into_its_recording_and_replays_identical() {
     );
     let replay = |events: &str| {
         std::fs::write(folder.join("events.csv"), events).unwrap();
-        let o = bin().arg("replay").arg(&folder).output().unwrap();
+        // The inputs are edited on purpose (a what-if on events.csv): past the hash check.
+        let o = bin()
+            .args(["replay", "--no-verify"])
+            .arg(&folder)
+            .output()
+            .unwrap();
         (
             o.status.code(),
             format!(

@@ -64,12 +64,14 @@ fn read(dir: &Path, name: &str) -> Result<(PathBuf, String), LoadError> {
     Ok((file, text))
 }
 
-/// Rows of a CSV table, at most `max` (`None`: no bound). A last line without its
-/// newline (a write cut short) is ignored when `torn_ok`, refused otherwise.
+/// Rows of a CSV table, at most `max` (`None`: no bound), exactly `max` when `exact`. A
+/// last line without its newline (a write cut short) is ignored when `torn_ok`, refused
+/// otherwise.
 fn rows<T: serde::de::DeserializeOwned>(
     file: &Path,
     text: &str,
     max: Option<u64>,
+    exact: bool,
     torn_ok: bool,
 ) -> Result<Vec<T>, LoadError> {
     let err = |row: Option<u64>, problem: String| LoadError {
@@ -104,6 +106,7 @@ fn rows<T: serde::de::DeserializeOwned>(
         out.push(row.map_err(|e| err(Some(line), e.to_string()))?);
     }
     if let Some(m) = max
+        && exact
         && (out.len() as u64) < m
     {
         return Err(err(
@@ -138,29 +141,32 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest, LoadError> {
 /// Verify the recording in `dir` ([`super::verify`]), then read it.
 pub fn load_recording(dir: &Path) -> Result<Recording, super::VerifyError> {
     let manifest = super::verify(dir)?;
-    let mut rec = load_with(dir, manifest).map_err(super::VerifyError::from)?;
+    let mut rec = load_with(dir, manifest, true).map_err(super::VerifyError::from)?;
     rec.verified = true;
     Ok(rec)
 }
 
 /// Read the recording in `dir` without checking its files against the manifest (a run
-/// that was never closed has no hashes). Row counts and ticks are still bounded.
+/// that was never closed has no hashes). Row counts and ticks are still bounded by the
+/// manifest (from above: rows may be missing, and a torn last line is skipped).
 pub fn load_unverified(dir: &Path) -> Result<Recording, LoadError> {
     let manifest = read_manifest(dir)?;
-    load_with(dir, manifest)
+    load_with(dir, manifest, false)
 }
 
-fn load_with(dir: &Path, manifest: Manifest) -> Result<Recording, LoadError> {
-    // A closed recording's counts are exact; a running one's manifest lags its files.
+/// `strict`: the files verified, so the counts are exact and lines whole.
+fn load_with(dir: &Path, manifest: Manifest, strict: bool) -> Result<Recording, LoadError> {
+    // A closed recording's counts bound its tables; a running one's manifest lags them.
     let closed = manifest.exit_reason != RUNNING && manifest.format == FORMAT;
+    let torn_ok = !(closed && strict);
     let r = &manifest.records;
     let bound = |n: u64| closed.then_some(n);
     let (file, text) = read(dir, files::TICKS)?;
-    let ticks: Vec<TickRow> = rows(&file, &text, bound(r.ticks_written), !closed)?;
+    let ticks: Vec<TickRow> = rows(&file, &text, bound(r.ticks_written), strict, torn_ok)?;
     drop(text);
     check_ticks(&file, &ticks, &manifest, closed)?;
     let (file, text) = read(dir, files::FRAMES)?;
-    let frames: Vec<FrameRow> = rows(&file, &text, bound(r.frames_written), !closed)?;
+    let frames: Vec<FrameRow> = rows(&file, &text, bound(r.frames_written), strict, torn_ok)?;
     drop(text);
     let last = ticks.last().map_or(0, |t| t.tick).max(manifest.ticks);
     for (k, f) in frames.iter().enumerate() {
@@ -181,7 +187,7 @@ fn load_with(dir: &Path, manifest: Manifest) -> Result<Recording, LoadError> {
     let events: Vec<EventRow> = if events_listed || dir.join(files::EVENTS).exists() {
         let (file, text) = read(dir, files::EVENTS)?;
         let bound = (closed && r.events_written > 0).then_some(r.events_written);
-        rows(&file, &text, bound, !closed)?
+        rows(&file, &text, bound, strict, torn_ok)?
     } else {
         Vec::new()
     };
