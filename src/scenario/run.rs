@@ -332,15 +332,32 @@ fn scenario_record_request(
     Ok(RecordRequest {
         dir: dir.to_path_buf(),
         command: if lockstep { "test --lockstep" } else { "test" }.into(),
-        config: ConfigSource {
-            source: std::path::absolute(&sc.config_path).unwrap_or_else(|_| sc.config_path.clone()),
-            text: read(&sc.config_path)?,
-            overrides: sc.overrides.clone(),
-            resolved: serde_json::to_value(&sc.config).unwrap_or_default(),
+        config: {
+            let text = read(&sc.config_path)?;
+            ConfigSource {
+                source: crate::config::inputs::source_path(&sc.config_path),
+                inputs: crate::config::inputs::read_inputs(&text, &sc.config_path, &sc.overrides),
+                text,
+                overrides: sc.overrides.clone(),
+                resolved: serde_json::to_value(&sc.config).unwrap_or_default(),
+            }
         },
         scenario: Some(ScenarioSource {
             source: std::path::absolute(&sc.source).unwrap_or_else(|_| sc.source.clone()),
             text: read(&sc.source)?,
+            inputs: match &sc.speed {
+                crate::scenario::SpeedInput::ProfileFile(p) => {
+                    vec![
+                        crate::config::inputs::read_input("speed_profile", p).map_err(
+                            |source| RunError::Read {
+                                path: p.clone(),
+                                cause: source,
+                            },
+                        )?,
+                    ]
+                }
+                _ => Vec::new(),
+            },
         }),
         // `test` re-runs a scenario into the same folder.
         replace: true,
@@ -623,6 +640,11 @@ fn run_n<const N: usize>(
         verdict.notes.push(format!(
             "ABORTED by a signal at tick {} of {ticks}: the run was cut short, its evidence closed",
             plant.ticks()
+        ));
+    }
+    if let Some(f) = manifest.as_ref().and_then(|m| m.write_failure.as_ref()) {
+        recording_problem.get_or_insert(format!(
+            "evidence incomplete: {f}; the recording ends at the last whole row before it"
         ));
     }
     if let Some(p) = &recording_problem {

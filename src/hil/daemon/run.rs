@@ -198,6 +198,9 @@ pub(super) fn run_n<const N: usize>(
                     m.records.frames_written,
                     m.records.dropped.total()
                 );
+                if let Some(f) = &m.write_failure {
+                    println!("warning: recording INCOMPLETE: {f}; it ends at the last whole row");
+                }
                 None
             }
             Err(e) => {

@@ -120,19 +120,27 @@ impl Recordings {
 impl RecorderControl for Recordings {
     fn start(&self, dir: Option<&Path>, tick: u64) -> Result<PathBuf, String> {
         let new = self.new.as_ref().ok_or_else(|| self.refusal.clone())?;
-        let mut slot = self.slot();
-        if let Some(r) = slot.as_ref() {
+        if let Some(r) = self.slot().as_ref() {
             return Err(format!("already recording into {}", r.dir().display()));
         }
         let dir = match dir {
             Some(d) => d.to_path_buf(),
             None => PathBuf::from(format!("recording-tick-{tick}")),
         };
+        // Made without the lock: the telemetry thread takes it for every record, and the
+        // file system may be slow.
         let (info, events) = new();
         let mut r = Recorder::create_new(&dir, info).map_err(|e| e.to_string())?;
         r.set_faults(self.faults.clone())
             .map_err(|e| e.to_string())?;
         r.add_event_source(events).map_err(|e| e.to_string())?;
+        let mut slot = self.slot();
+        if let Some(cur) = slot.as_ref() {
+            let msg = format!("already recording into {}", cur.dir().display());
+            drop(slot);
+            let _ = r.close_now("record-start refused: already recording");
+            return Err(msg);
+        }
         *slot = Some(r);
         Ok(dir)
     }
@@ -140,8 +148,12 @@ impl RecorderControl for Recordings {
     fn stop(&self, tick: u64) -> Result<PathBuf, String> {
         let r = self.slot().take().ok_or("not recording")?;
         let dir = r.dir().to_path_buf();
-        r.close_now(&format!("record-stop at tick {tick}"))
+        let m = r
+            .close_now(&format!("record-stop at tick {tick}"))
             .map_err(|e| e.to_string())?;
+        if let Some(why) = &m.incomplete_reason {
+            tracing::warn!(dir = %dir.display(), "recording incomplete: {why}");
+        }
         Ok(dir)
     }
 }
