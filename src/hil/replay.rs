@@ -562,7 +562,11 @@ fn replay_n<const N: usize>(
             frames.next();
         }
         match row {
-            Some(r) => plant.set_speed_override(SpeedOverride::Constant(r.speed_m_per_s)),
+            Some(r) => {
+                plant.set_speed_override(SpeedOverride::Constant(r.speed_m_per_s));
+                // The loop's view of the bus for this tick: passive while it was down.
+                plant.set_bus_state(r.bus_down, r.bus_outages, r.last_bus_errno);
+            }
             None => {
                 missing_rows += 1;
                 plant.set_speed_override(speed_source);

@@ -137,6 +137,12 @@ impl Bus for LockStepBus<'_> {
         Ok(f)
     }
 
+    fn reopen(&mut self) -> Result<(), BusError> {
+        self.inner.reopen()
+    }
+    fn refresh_stats(&mut self) {
+        self.inner.refresh_stats()
+    }
     fn describe(&self) -> String {
         format!("{} (lock-step)", self.inner.describe())
     }

@@ -13,6 +13,7 @@ mod input_bounds;
 mod live;
 mod model_equations;
 mod notify;
+mod outage_replay;
 mod position;
 mod rail_cli;
 mod rail_config;

@@ -58,6 +58,9 @@ fn values(r: &TickRow) -> [f64; TICK_COLUMNS.len() - 1] {
         r.contact_lost_ticks as f64,
         r.speed_rejected as f64,
         r.unknown_frames as f64,
+        b(r.bus_down),
+        r.bus_outages as f64,
+        r.last_bus_errno as f64,
     ]
 }
 

@@ -81,10 +81,19 @@ pub struct TickRow {
     pub speed_rejected: u64,
     /// Frames with ids the plant does not read, so far.
     pub unknown_frames: u64,
+    /// The bus was down in this tick (the plant ran passive); replay feeds it back.
+    #[serde(default)]
+    pub bus_down: bool,
+    /// Bus outages so far.
+    #[serde(default)]
+    pub bus_outages: u64,
+    /// OS error number of the last bus error (0: none).
+    #[serde(default)]
+    pub last_bus_errno: i32,
 }
 
 /// The column names of `ticks.csv`, in order.
-pub const TICK_COLUMNS: [&str; 35] = [
+pub const TICK_COLUMNS: [&str; 38] = [
     "tick",
     "time_s",
     "wall_ns",
@@ -120,6 +129,9 @@ pub const TICK_COLUMNS: [&str; 35] = [
     "contact_lost_ticks",
     "speed_rejected",
     "unknown_frames",
+    "bus_down",
+    "bus_outages",
+    "last_bus_errno",
 ];
 
 impl TickRow {
@@ -164,6 +176,9 @@ impl TickRow {
             contact_lost_ticks: c.contact_lost_ticks,
             speed_rejected: c.speed_rejected,
             unknown_frames: c.unknown_frames,
+            bus_down: c.bus_down,
+            bus_outages: c.bus_outages,
+            last_bus_errno: c.last_bus_errno,
         }
     }
 }

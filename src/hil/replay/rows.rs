@@ -69,7 +69,7 @@ macro_rules! plain_cell {
         }
     )*};
 }
-plain_cell!(u64, u32, bool);
+plain_cell!(u64, u32, i32, bool);
 
 macro_rules! columns {
     ($($f:ident),* $(,)?) => {
@@ -125,6 +125,9 @@ columns!(
     contact_lost_ticks,
     speed_rejected,
     unknown_frames,
+    bus_down,
+    bus_outages,
+    last_bus_errno,
 );
 
 /// The row the loop would have written for the plant's last tick: timing columns (inputs
