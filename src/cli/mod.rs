@@ -188,7 +188,8 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// Parse arguments, install logging, run the command; errors exit 2, failed criteria 1.
+/// Parse arguments, install logging, run the command; errors exit 2, verdicts by outcome
+/// (`test`: 1 fail, 3 inconclusive, 4 aborted, 5 lock-step miss).
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Err(e) = init_logging(cli.log_format) {
@@ -204,7 +205,10 @@ pub fn main() -> ExitCode {
         }
         Err(e) if e.downcast_ref::<scenario::CriteriaFailed>().is_some() => {
             eprintln!("{e}");
-            ExitCode::from(1)
+            ExitCode::from(
+                e.downcast_ref::<scenario::CriteriaFailed>()
+                    .map_or(1, |c| c.code),
+            )
         }
         Err(e) => {
             eprintln!("error: {e:#}");

@@ -1,5 +1,5 @@
 //! `collector-hil test`: run scenarios one after the other, live progress, verdict table,
-//! report folders; exit 0 all pass, 1 a criterion failed, 2 usage/config error.
+//! report folders; exit status by outcome (see [`TEST_EXIT_CODES`]).
 
 use std::io::{IsTerminal as _, Write as _};
 use std::path::{Path, PathBuf};
@@ -7,25 +7,57 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 
+use collector_hil::scenario::outcome::{EXIT_PASS, suite_exit_code};
 use collector_hil::scenario::output::write_outputs;
 use collector_hil::scenario::run::{Controller, LiveServe, Progress, TestOptions, run_scenario};
-use collector_hil::scenario::{Scenario, judge, read_ticks_csv};
+use collector_hil::scenario::{Outcome, Scenario, judge, read_ticks_csv};
 use collector_hil::units::{MPH, Quantity as Kind, parse_quantity};
 
-/// A criterion failed (exit status 1; the table is already printed).
+/// The exit status of `test` and `replay --scenario`, as `--help` shows it.
+pub const TEST_EXIT_CODES: &str = "Exit status: 0 every scenario PASS; 1 a criterion FAILed; \
+2 usage or configuration error; 3 INCONCLUSIVE (the run was not real-time faithful: overruns \
+or skipped ticks above the scenario's realtime_tolerance, default 0.1 % of the ticks; or the \
+evidence is incomplete); 4 ABORTED (a signal ended the suite); 5 LOCK-STEP MISS (every \
+criterion passed, but ticks ran without their command). Across scenarios the first of \
+ABORTED, FAIL, LOCK-STEP MISS, INCONCLUSIVE that occurs decides.";
+
+/// The verdicts were not all PASS: the exit status and one line per scenario that was not
+/// (the tables are already printed).
 #[derive(Debug)]
-pub struct CriteriaFailed(pub Vec<String>);
+pub struct CriteriaFailed {
+    /// Exit status (`collector_hil::scenario::outcome::EXIT_*`).
+    pub code: u8,
+    /// `scenario: OUTCOME: reason`, one per scenario that did not pass.
+    pub lines: Vec<String>,
+}
 
 impl std::fmt::Display for CriteriaFailed {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "criteria failed: {}", self.0.join(", "))
+        write!(f, "{}", self.lines.join("\n"))
     }
 }
 
 impl std::error::Error for CriteriaFailed {}
 
+fn conclude(outcomes: &[(String, Outcome)]) -> Result<()> {
+    let code = suite_exit_code(outcomes.iter().map(|(_, o)| o));
+    if code == EXIT_PASS {
+        return Ok(());
+    }
+    Err(CriteriaFailed {
+        code,
+        lines: outcomes
+            .iter()
+            .filter(|(_, o)| *o != Outcome::Pass)
+            .map(|(n, o)| format!("{n}: {}: {}", o.label(), o.reason()))
+            .collect(),
+    }
+    .into())
+}
+
 /// Arguments of `test`.
 #[derive(clap::Args)]
+#[command(after_help = TEST_EXIT_CODES)]
 pub struct TestArgs {
     /// Scenario files (hil-config/scenarios/*.toml), run in this order.
     #[arg(required = true)]
@@ -105,7 +137,7 @@ pub fn test(a: TestArgs) -> Result<()> {
     };
     let on_terminal = std::io::stderr().is_terminal();
     let mut summary = Vec::new();
-    let mut failed = Vec::new();
+    let mut outcomes: Vec<(String, Outcome)> = Vec::new();
     for (k, sc) in scenarios.iter().enumerate() {
         if k > 0 && !a.lockstep {
             std::thread::sleep(Duration::from_secs_f64(settle.unwrap_or(sc.settle)));
@@ -161,7 +193,7 @@ pub fn test(a: TestArgs) -> Result<()> {
         println!(
             "\n== {} — {} ({} ticks, {:.1} s plant time in {:.1} s wall, real-time factor {:.2}{})",
             sc.name,
-            if v.passed() { "PASS" } else { "FAIL" },
+            v.outcome.label(),
             outcome.info.ticks,
             outcome.info.sim_seconds,
             outcome.info.wall_seconds,
@@ -178,24 +210,19 @@ pub fn test(a: TestArgs) -> Result<()> {
             dir.join("report.html").display(),
             dir.display()
         );
-        summary.push((sc.name.clone(), v.passed(), v.rows.len(), v.failed().len()));
-        failed.extend(v.failed().iter().map(|f| format!("{}: {f}", sc.name)));
+        summary.push((
+            sc.name.clone(),
+            v.outcome.label(),
+            v.rows.len(),
+            v.failed().len(),
+        ));
+        outcomes.push((sc.name.clone(), v.outcome.clone()));
     }
     println!("\n== summary");
-    for (name, pass, n, f) in &summary {
-        println!(
-            "{:<40} {}  ({} criteria, {} failed)",
-            name,
-            if *pass { "PASS" } else { "FAIL" },
-            n,
-            f
-        );
+    for (name, label, n, f) in &summary {
+        println!("{name:<40} {label}  ({n} criteria, {f} failed)");
     }
-    if failed.is_empty() {
-        Ok(())
-    } else {
-        Err(CriteriaFailed(failed).into())
-    }
+    conclude(&outcomes)
 }
 
 /// Re-judge a recorded run folder against a (possibly changed) scenario without running.
@@ -207,18 +234,28 @@ pub fn rejudge(dir: &Path, scenario: &Path) -> Result<()> {
         .filter(|s| s.time_s > 0.0)
         .map(|s| s.tick as f64 / s.time_s)
         .unwrap_or(sc.config.hil.plant.rate_hz);
-    let v = judge(&sc, &samples, rate);
+    let mut v = judge(&sc, &samples, rate);
+    // The run's timing as the recording's manifest kept it, so a re-judged real-time run
+    // that was not faithful stays INCONCLUSIVE.
+    if let Some((t, ticks, lockstep)) = std::fs::read(dir.join("manifest.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice::<collector_hil::hil::recording::Manifest>(&b).ok())
+        .and_then(|m| {
+            let lockstep = m.command.contains("--lockstep");
+            m.timing.map(|t| (t, m.ticks, lockstep))
+        })
+    {
+        v.set_timing(collector_hil::scenario::RunTiming::of_manifest(
+            &t, ticks, lockstep, 0,
+        ));
+    }
     println!(
         "re-judged {} ({} ticks) against {}: {}",
         dir.display(),
         samples.len(),
         scenario.display(),
-        if v.passed() { "PASS" } else { "FAIL" }
+        v.outcome.label()
     );
     print!("{}", v.table());
-    if v.passed() {
-        Ok(())
-    } else {
-        Err(CriteriaFailed(v.failed().iter().map(|s| s.to_string()).collect()).into())
-    }
+    conclude(&[(sc.name.clone(), v.outcome.clone())])
 }

@@ -39,6 +39,17 @@ pub struct Chart {
     pub bands: Vec<ShadedBand>,
 }
 
+/// How a chart is drawn beyond its data ([`Chart::to_svg`] uses the defaults).
+#[derive(Clone, Debug, Default)]
+pub struct Style {
+    /// Series (by index) drawn dashed, such as limit lines.
+    pub dashed: Vec<usize>,
+    /// Legend text for the shaded bands (default: the first band's name).
+    pub band_legend: Option<String>,
+    /// Print each band's name at its top edge.
+    pub band_labels: bool,
+}
+
 const COLORS: [&str; 6] = [
     "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b",
 ];
@@ -101,6 +112,12 @@ fn esc(s: &str) -> String {
 impl Chart {
     /// Render to an SVG document.
     pub fn to_svg(&self) -> String {
+        self.to_svg_styled(&Style::default())
+    }
+
+    /// Render to an SVG document with `style`. A non-finite point breaks a line (one
+    /// series, one colour and legend row, several pieces: ± limits).
+    pub fn to_svg_styled(&self, style: &Style) -> String {
         let pts = self
             .series
             .iter()
@@ -137,7 +154,9 @@ impl Chart {
                 (y0, y1) = (y0 - d, y1 + d);
             }
             let pad = 0.05 * (y1 - y0).max(1e-12);
-            y0 = if y0 >= 0.0 && y0 - pad < 0.0 {
+            // Clamp to zero only above it: a line at exactly 0 (a `> 0 N` limit, a
+            // 0/1 flag) would lie on the frame and vanish.
+            y0 = if y0 > 0.0 && y0 - pad < 0.0 {
                 0.0
             } else {
                 y0 - pad
@@ -183,6 +202,15 @@ impl Chart {
                 H - top - B,
                 esc(&b.name)
             );
+            if style.band_labels {
+                let _ = writeln!(
+                    s,
+                    r##"<text x="{:.1}" y="{:.1}" font-size="10" fill="#6d4c00">{}</text>"##,
+                    px(b.from) + 2.0,
+                    top + 11.0,
+                    esc(&b.name)
+                );
+            }
         }
         for (t, label) in nice_ticks(x0, x1) {
             let x = px(t);
@@ -256,16 +284,26 @@ impl Chart {
                         py(ty(*y))
                     );
                 }
-            } else if !visible.is_empty() {
-                let d: Vec<String> = visible
-                    .iter()
-                    .map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(ty(*y))))
-                    .collect();
-                let _ = writeln!(
-                    s,
-                    r#"<polyline fill="none" stroke="{c}" stroke-width="1.4" points="{}"/>"#,
-                    d.join(" ")
-                );
+            } else {
+                let dash = if style.dashed.contains(&k) {
+                    r#" stroke-dasharray="6 4""#
+                } else {
+                    ""
+                };
+                let drawable = |p: &(f64, f64)| {
+                    p.0.is_finite() && p.1.is_finite() && (!self.log_y || p.1 > 0.0)
+                };
+                for piece in ser.points.split(|p| !drawable(p)).filter(|p| !p.is_empty()) {
+                    let d: Vec<String> = piece
+                        .iter()
+                        .map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(ty(*y))))
+                        .collect();
+                    let _ = writeln!(
+                        s,
+                        r#"<polyline fill="none" stroke="{c}" stroke-width="1.4"{dash} points="{}"/>"#,
+                        d.join(" ")
+                    );
+                }
             }
             let ly = T - 4.0 + 16.0 * rows as f64;
             rows += 1;
@@ -292,6 +330,7 @@ impl Chart {
             );
         }
         if let Some(b) = self.bands.first() {
+            let name = style.band_legend.as_ref().unwrap_or(&b.name);
             let ly = T - 4.0 + 16.0 * rows as f64;
             let _ = writeln!(
                 s,
@@ -300,7 +339,7 @@ impl Chart {
                 ly - 9.0,
                 L + 20.0,
                 ly,
-                esc(&b.name)
+                esc(name)
             );
         }
         s.push_str("</svg>\n");

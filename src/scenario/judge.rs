@@ -7,6 +7,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::criteria::{Brush, Criterion, Quantity, fmt_num};
+use super::outcome::{Outcome, RunTiming};
 use super::{Scenario, ScenarioError};
 use crate::model::Running;
 
@@ -181,6 +182,9 @@ pub struct CriterionResult {
     pub samples: u64,
     /// Why it failed beyond the number, if it could not be measured.
     pub note: Option<String>,
+    /// Set when the criterion depends on the loop keeping time and the run did not
+    /// (not real-time faithful, or lock-step misses): its result tells of the host too.
+    pub timing_note: Option<String>,
 }
 
 /// The outcome of judging one run.
@@ -196,11 +200,29 @@ pub struct Verdict {
     pub ticks: u64,
     /// Share of ticks the plant ran passive because commands were stale, %.
     pub stale_percent: f64,
+    /// What the verdict concludes (PASS, FAIL, INCONCLUSIVE, ABORTED, LOCK-STEP MISS).
+    pub outcome: Outcome,
+    /// The run's timing figures, when known (`None`: judged on the samples alone).
+    pub timing: Option<RunTiming>,
+    /// Overruns or skipped ticks above this share of the ticks make a real-time run
+    /// INCONCLUSIVE (the scenario's `realtime_tolerance`).
+    pub realtime_tolerance: f64,
+    /// Ticks the scenario has.
+    pub expected_ticks: u64,
+    /// Why the evidence is incomplete, when it is.
+    pub evidence_incomplete: Option<String>,
+    /// The signal that ended the scenario, when one did.
+    pub aborted: Option<String>,
 }
 
 impl Verdict {
-    /// Every criterion passed.
+    /// The outcome is PASS: every criterion passed on a faithful, complete run.
     pub fn passed(&self) -> bool {
+        self.outcome == Outcome::Pass
+    }
+
+    /// Every criterion passed (whatever the outcome).
+    pub fn criteria_passed(&self) -> bool {
         self.rows.iter().all(|r| r.passed)
     }
 
@@ -228,15 +250,26 @@ impl Verdict {
         );
         for r in &self.rows {
             s += &format!(
-                "{:<w$}  {:>16}  {:>16}  {}\n",
+                "{:<w$}  {:>16}  {:>16}  {}{}\n",
                 r.criterion.name,
                 r.measured_text,
                 r.limit_text,
-                if r.passed { "pass" } else { "FAIL" }
+                if r.passed { "pass" } else { "FAIL" },
+                if r.timing_note.is_some() { "*" } else { "" }
             );
+        }
+        if let Some(n) = self.rows.iter().find_map(|r| r.timing_note.as_ref()) {
+            s += &format!("* {n}\n");
         }
         for n in &self.notes {
             s += &format!("note: {n}\n");
+        }
+        if self.outcome != Outcome::Pass {
+            s += &format!(
+                "outcome: {}: {}\n",
+                self.outcome.label(),
+                self.outcome.reason()
+            );
         }
         s
     }
@@ -278,13 +311,21 @@ pub fn judge(scenario: &Scenario, samples: &[TickSample], rate_hz: f64) -> Verdi
             "only {n} of {expected} ticks were judged (the run stopped early or samples were dropped)"
         ));
     }
-    Verdict {
+    let mut v = Verdict {
         scenario: scenario.name.clone(),
         rows,
         notes,
         ticks: n,
         stale_percent,
-    }
+        outcome: Outcome::Pass,
+        timing: None,
+        realtime_tolerance: scenario.realtime_tolerance,
+        expected_ticks: expected,
+        evidence_incomplete: None,
+        aborted: None,
+    };
+    v.conclude();
+    v
 }
 
 fn in_window(c: &Criterion, s: &TickSample) -> bool {
@@ -392,5 +433,6 @@ fn measure(c: &Criterion, samples: &[TickSample], dt: f64) -> CriterionResult {
         note: win
             .is_empty()
             .then(|| format!("no ticks in the window {}", c.describe_window())),
+        timing_note: None,
     }
 }

@@ -24,7 +24,9 @@
 pub mod criteria;
 pub mod judge;
 pub mod lockstep;
+pub mod outcome;
 pub mod output;
+pub mod report;
 pub mod run;
 
 use std::fmt;
@@ -39,6 +41,7 @@ use crate::units::{Quantity as Kind, parse_quantity};
 
 pub use criteria::{Brush, Compare, Criterion, Quantity};
 pub use judge::{CriterionResult, TickSample, Verdict, judge, read_ticks_csv};
+pub use outcome::{Inconclusive, Outcome, RunTiming};
 
 /// A scenario problem, naming the file (the scenario or one it refers to), the dotted key
 /// (e.g. `criterion[2].limit`) and the value: the same shape as a config error.
@@ -53,6 +56,7 @@ struct RawScenario {
     set: Vec<String>,
     duration: Option<toml::Value>,
     settle: Option<toml::Value>,
+    realtime_tolerance: Option<toml::Value>,
     speed: Option<toml::Value>,
     speed_profile: Option<String>,
     #[serde(default)]
@@ -99,6 +103,9 @@ pub struct Scenario {
     pub duration: f64,
     /// Settle time before this scenario when run after another, s.
     pub settle: f64,
+    /// Overruns or skipped ticks above this share of the ticks (a fraction) make a
+    /// real-time run INCONCLUSIVE (`realtime_tolerance`, default [`crate::hil::rt::HEALTH_THRESHOLD`]).
+    pub realtime_tolerance: f64,
     /// Acceptance criteria, one per verdict row (a brush criterion without `brush` is two).
     pub criteria: Vec<Criterion>,
     /// The `[[fault]]` timeline, resolved to ticks at the config's rate.
@@ -353,6 +360,32 @@ impl Scenario {
             return Err(ctx.err("settle", show(&raw.settle), "must be within 0 s ..= 60 s"));
         }
 
+        let realtime_tolerance = match &raw.realtime_tolerance {
+            None => crate::hil::rt::HEALTH_THRESHOLD,
+            Some(v) => {
+                let pct = match v {
+                    toml::Value::Integer(n) => Some(*n as f64),
+                    toml::Value::Float(x) => Some(*x),
+                    toml::Value::String(s) => s
+                        .trim()
+                        .strip_suffix('%')
+                        .and_then(|n| n.trim().parse::<f64>().ok()),
+                    _ => None,
+                }
+                .ok_or_else(|| {
+                    ctx.err(
+                        "realtime_tolerance",
+                        v,
+                        "expected a percentage of the ticks like \"0.1 %\"",
+                    )
+                })?;
+                if !(0.0..=100.0).contains(&pct) {
+                    return Err(ctx.err("realtime_tolerance", v, "must be within 0..=100 %"));
+                }
+                pct / 100.0
+            }
+        };
+
         // The fault timeline: one parser for scenario tables, `--fault` and the socket.
         let fault_err = |i: Option<usize>, e: crate::hil::fault::FaultError| {
             let key = match (i, e.key.as_str()) {
@@ -405,6 +438,7 @@ impl Scenario {
             speed,
             duration,
             settle,
+            realtime_tolerance,
             criteria,
             faults,
         })

@@ -177,6 +177,8 @@ pub struct RunInfo {
     pub tx_dropped: u64,
     /// The recording folder (every frame, tick and the manifest), when recorded.
     pub recording: Option<PathBuf>,
+    /// Every fault of the run (timeline and live) and every live mark, for the report.
+    pub faults: Vec<super::report::FaultSpan>,
 }
 
 /// Samples, run facts and verdict of one scenario run.
@@ -495,6 +497,7 @@ fn run_n<const N: usize>(
     let mut plant: Plant<N> = cfg.setup().plant()?;
     plant.set_faults(sc.faults.clone())?;
     let book = std::sync::Arc::new(FaultBook::from_timeline(&sc.faults));
+    let book_after = book.clone();
     let (tx, rx) = ring::ring(RING_CAPACITY.max(h.telemetry_capacity));
     let mut recorder = match &opts.record_dir {
         Some(dir) => {
@@ -710,7 +713,16 @@ fn run_n<const N: usize>(
     let wall = started.elapsed().as_secs_f64();
     let sim = plant.ticks() as f64 / rate;
     let mut verdict = judge(sc, &samples, rate);
-    if let Some(note) = live_inputs.and_then(|rx| live_note(rx.try_iter())) {
+    verdict.set_timing(crate::scenario::RunTiming::of(
+        &timing,
+        plant.ticks(),
+        lockstep,
+        misses,
+    ));
+    let live_events: Vec<_> = live_inputs
+        .map(|rx| rx.try_iter().collect())
+        .unwrap_or_default();
+    if let Some(note) = live_note(live_events.iter().cloned()) {
         verdict.notes.push(note);
     }
     if let Controller::External = opts.controller
@@ -749,6 +761,7 @@ fn run_n<const N: usize>(
         counters: *plant.counters(),
         tx_dropped: timing.tx_dropped,
         recording: manifest.as_ref().and(opts.record_dir.clone()),
+        faults: super::report::FaultSpan::of_run(&book_after.entries(), &live_events, rate),
     };
     Ok(RunOutcome {
         samples,

@@ -54,7 +54,8 @@ fn the_shipped_actuator_cut_scenario_cuts_the_actuator_and_the_reference_recover
         interface: Some("inprocess".into()),
         controller: Controller::Reference { gain: 2000.0 },
         lockstep: true,
-        lockstep_timeout: Duration::from_millis(500),
+        // Far above any scheduling delay: a miss must not depend on host speed.
+        lockstep_timeout: Duration::from_secs(10),
         record_dir: Some(folder.path().to_path_buf()),
         live: None,
     };

@@ -28,6 +28,7 @@ mod systemd_watchdog;
 mod vcan;
 mod vcan_rail;
 mod vcan_reliability;
+mod verdicts;
 
 use std::path::Path;
 use std::sync::{Mutex, MutexGuard};

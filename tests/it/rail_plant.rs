@@ -352,6 +352,9 @@ fn a_scenario_runs_on_the_window_model_and_its_folder_replays_identical() {
             "--controller",
             "reference",
             "--lockstep",
+            // Far above any scheduling delay: a miss must not depend on host speed.
+            "--lockstep-timeout",
+            "10 s",
         ])
         .arg(&window)
         .arg(&report)

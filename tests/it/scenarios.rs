@@ -9,7 +9,9 @@ use std::time::Duration;
 
 use collector_hil::scenario::output::write_outputs;
 use collector_hil::scenario::run::{Controller, TestOptions, replay_frames, run_scenario};
-use collector_hil::scenario::{Scenario, ScenarioError, judge, read_ticks_csv};
+use collector_hil::scenario::{
+    Inconclusive, Outcome, Scenario, ScenarioError, judge, read_ticks_csv,
+};
 
 fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_collector-hil"));
@@ -31,10 +33,11 @@ fn lockstep(controller: Controller) -> TestOptions {
     TestOptions {
         interface: Some("inprocess".into()),
         lockstep: true,
-        // With a controller, a generous wait so a loaded machine cannot turn a late answer into a
-        // miss; passive runs wait this long for the first misses only (then the bus stops waiting).
+        // With a controller, a wait no scheduler delay reaches (a miss is then the
+        // controller's, not the host's); passive runs wait this long for the first misses
+        // only (then the bus stops waiting).
         lockstep_timeout: if matches!(controller, Controller::Reference { .. }) {
-            Duration::from_millis(500)
+            GENEROUS_LOCKSTEP_TIMEOUT
         } else {
             Duration::from_millis(5)
         },
@@ -45,6 +48,12 @@ fn lockstep(controller: Controller) -> TestOptions {
 }
 
 const REFERENCE: Controller = Controller::Reference { gain: 2000.0 };
+
+/// Lock-step wait per tick in tests with a controller: far above any scheduling delay of a
+/// loaded machine (a late answer at 500 ms was seen), so a miss never depends on host speed.
+const GENEROUS_LOCKSTEP_TIMEOUT: Duration = Duration::from_secs(10);
+/// The same, as `--lockstep-timeout` takes it.
+const GENEROUS_LOCKSTEP_ARG: &str = "10 s";
 
 #[test]
 fn every_shipped_scenario_passes_with_the_reference_controller_and_fails_passive() {
@@ -61,8 +70,9 @@ fn every_shipped_scenario_passes_with_the_reference_controller_and_fails_passive
         let sc = shipped(n);
         let active = run_scenario(&sc, &lockstep(REFERENCE), None).unwrap();
         println!("{n} reference:\n{}", active.verdict.table());
-        assert!(
-            active.verdict.passed(),
+        assert_eq!(
+            active.verdict.outcome,
+            Outcome::Pass,
             "{n} with the reference controller:\n{}",
             active.verdict.table()
         );
@@ -70,9 +80,11 @@ fn every_shipped_scenario_passes_with_the_reference_controller_and_fails_passive
         assert_eq!(active.info.lockstep_misses, 0);
         let passive = run_scenario(&sc, &lockstep(Controller::External), None).unwrap();
         println!("{n} passive:\n{}", passive.verdict.table());
+        // Lock-step is judged on the simulated clock: passive is a FAIL (its misses are the
+        // absent controller's), never INCONCLUSIVE.
         assert!(
-            !passive.verdict.passed(),
-            "{n} passes passive too:\n{}",
+            matches!(passive.verdict.outcome, Outcome::Fail { .. }),
+            "{n} passive:\n{}",
             passive.verdict.table()
         );
         assert!(
@@ -100,6 +112,8 @@ fn cli_exit_codes_verdict_table_and_junit_name_the_failing_criterion() {
             "--controller",
             "reference",
             "--lockstep",
+            "--lockstep-timeout",
+            GENEROUS_LOCKSTEP_ARG,
             "-o",
         ])
         .arg(out_dir.path().join("ref"))
@@ -184,7 +198,7 @@ fn cli_exit_codes_verdict_table_and_junit_name_the_failing_criterion() {
 }
 
 #[test]
-fn lockstep_runs_60_s_of_plant_time_faster_than_real_time_and_equals_a_replay_of_its_commands() {
+fn lockstep_runs_60_s_of_plant_time_and_equals_a_replay_of_its_commands() {
     let _cpu = super::cpu_heavy();
     let sc = shipped("accel-300mph.toml");
     assert_eq!(sc.duration, 60.0);
@@ -200,11 +214,13 @@ fn lockstep_runs_60_s_of_plant_time_faster_than_real_time_and_equals_a_replay_of
     assert_eq!(run.info.lockstep_matched, 59_999);
     assert_eq!(run.info.counters.rejected_commands(), 0);
     assert_eq!(run.info.counters.commands_received, 60_000 - 1);
-    // Very generous: 60 s of plant time in under 60 s of wall time (measured ~0.8 s).
-    assert!(
-        run.info.wall_seconds < 60.0,
-        "{:.1} s",
-        run.info.wall_seconds
+    // How much faster than real time is a benchmark (scripts/bench-lockstep, BENCHMARKS.md),
+    // not a test: a loaded machine took 65 s of wall time for these 60 s.
+    assert_eq!(
+        run.verdict.outcome,
+        Outcome::Pass,
+        "{}",
+        run.verdict.table()
     );
     let replayed = replay_frames(&sc, &run.rx_log, run.info.ticks);
     assert_eq!(replayed.len(), run.samples.len());
@@ -256,7 +272,19 @@ limit = "0 s"
     println!("real time:\n{}\n{}", run.verdict.table(), run.info.timing);
     assert_eq!(run.info.ticks, 3000);
     assert_eq!(run.samples.len(), 3000);
-    assert!(run.verdict.rows[0].passed, "{}", run.verdict.table());
+    let timing = run.verdict.timing.expect("a run gives its timing");
+    assert_eq!((timing.ticks, timing.lockstep), (3000, false));
+    // A loaded machine may starve the loop: then the verdict is INCONCLUSIVE (the host
+    // failed), never a FAIL; on a faithful run the controller keeps the amplitude.
+    match &run.verdict.outcome {
+        Outcome::Inconclusive(Inconclusive::NotRealTime { .. }) => {
+            assert!(timing.unfaithful(sc.realtime_tolerance), "{timing:?}")
+        }
+        _ => {
+            assert!(!timing.unfaithful(sc.realtime_tolerance), "{timing:?}");
+            assert!(run.verdict.rows[0].passed, "{}", run.verdict.table());
+        }
+    }
     let manifest = run.manifest.as_ref().expect("recorded");
     assert_eq!(
         (manifest.ticks, manifest.exit_reason.as_str()),
@@ -270,13 +298,17 @@ limit = "0 s"
     if let Some(k) = (0..back.len()).find(|&k| back[k] != run.samples[k]) {
         panic!("row {k}: ticks.csv {:?}, run {:?}", back[k], run.samples[k]);
     }
-    assert_eq!(judge(&sc, &back, 1000.0), run.verdict);
+    let mut again = judge(&sc, &back, 1000.0);
+    again.set_timing(timing);
+    again.notes = run.verdict.notes.clone();
+    assert_eq!(again, run.verdict);
     // A tighter limit on the same recording fails, naming the criterion.
     let strict = std::fs::read_to_string(&path)
         .unwrap()
         .replace("\"2 mm\"", "\"0.001 mm\"");
     let strict = Scenario::parse(&strict, &path).unwrap();
-    let v = judge(&strict, &back, 1000.0);
+    let mut v = judge(&strict, &back, 1000.0);
+    v.set_timing(timing);
     // What the real-time run failed already (a loaded machine can starve the controller:
     // stale commands) plus the tightened criterion, nothing else.
     let want: Vec<&str> = run
@@ -315,7 +347,12 @@ fn test_keeps_a_full_recording_that_replays_identical_and_rejudges() {
             "--controller",
             "reference",
         ])
-        .args(["--lockstep", "--lockstep-timeout", "500 ms", "-o"])
+        .args([
+            "--lockstep",
+            "--lockstep-timeout",
+            GENEROUS_LOCKSTEP_ARG,
+            "-o",
+        ])
         .arg(out.path())
         .output()
         .unwrap();
@@ -598,6 +635,8 @@ fn replay_with_a_scenario_rejudges_a_run_folder_and_exits_1_on_a_tighter_limit()
             "--controller",
             "reference",
             "--lockstep",
+            "--lockstep-timeout",
+            GENEROUS_LOCKSTEP_ARG,
             "-o",
         ])
         .arg(dir.path())
@@ -719,7 +758,12 @@ fn test_takes_live_set_and_faults_into_its_recording_and_replays_identical() {
         .args(["--interface", "inprocess", "--controller", "reference"])
         // Lock-step: no tick depends on how the machine schedules the threads (60 s of
         // plant time take a few seconds, time enough for the requests below).
-        .args(["--lockstep", "--lockstep-timeout", "500 ms", "-o"])
+        .args([
+            "--lockstep",
+            "--lockstep-timeout",
+            GENEROUS_LOCKSTEP_ARG,
+            "-o",
+        ])
         .arg(&out)
         .arg("--control-socket")
         .arg(&sock)
@@ -824,7 +868,12 @@ fn progress_is_not_redrawn_with_carriage_returns_into_a_pipe() {
     let out = bin()
         .args(["test", "hil-config/scenarios/aerotrain-single-sided.toml"])
         .args(["--interface", "inprocess", "--controller", "reference"])
-        .args(["--lockstep", "--lockstep-timeout", "500 ms", "-o"])
+        .args([
+            "--lockstep",
+            "--lockstep-timeout",
+            GENEROUS_LOCKSTEP_ARG,
+            "-o",
+        ])
         .arg(out_dir.path())
         .output()
         .unwrap();
