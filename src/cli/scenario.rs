@@ -72,7 +72,8 @@ pub struct TestArgs {
     /// Lock-step (software in the loop): each tick waits for the controller's command, simulated clock.
     #[arg(long)]
     lockstep: bool,
-    /// Lock-step: wait per tick before counting a miss, with unit.
+    /// Lock-step: wait per tick before counting a miss, with unit (up to 60 s; far above the
+    /// host's scheduling delays when a miss must be the controller's).
     #[arg(long, default_value = "200 ms")]
     lockstep_timeout: String,
     /// Settle time between scenarios, with unit (default: each scenario's `settle`, 1 s).

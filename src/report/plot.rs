@@ -437,6 +437,65 @@ mod tests {
         assert!(svg.matches("<line").count() < 40, "{}", svg.len());
     }
 
+    /// A ± limit is one series in two pieces (one colour, one legend row), dashed; a line
+    /// at exactly 0 lies above the frame's bottom edge, not on it.
+    #[test]
+    fn a_nan_breaks_a_line_and_a_zero_line_stays_off_the_frame() {
+        let c = Chart {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            log_y: false,
+            series: vec![
+                Series {
+                    name: "data".into(),
+                    points: vec![(0.0, 1.0), (1.0, 5.0)],
+                    markers: false,
+                },
+                Series {
+                    name: "limit (±)".into(),
+                    points: vec![
+                        (0.0, 0.0),
+                        (1.0, 0.0),
+                        (f64::NAN, f64::NAN),
+                        (0.0, 6.0),
+                        (1.0, 6.0),
+                    ],
+                    markers: false,
+                },
+            ],
+            bands: vec![],
+        };
+        let style = Style {
+            dashed: vec![1],
+            ..Style::default()
+        };
+        let svg = c.to_svg_styled(&style);
+        assert_eq!(svg.matches("<polyline").count(), 3, "{svg}");
+        assert_eq!(
+            svg.matches(&format!(
+                "stroke=\"{}\" stroke-width=\"1.4\" stroke-dasharray",
+                COLORS[1]
+            ))
+            .count(),
+            2
+        );
+        assert_eq!(svg.matches(">limit (±)</text>").count(), 1);
+        let bottom = H - B;
+        let zero_y: f64 = svg
+            .lines()
+            .find(|l| l.contains("stroke-dasharray"))
+            .and_then(|l| l.split("points=\"").nth(1))
+            .and_then(|p| p.split([',', ' ']).nth(1))
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(
+            zero_y < bottom - 2.0,
+            "the zero line at y {zero_y} lies on the frame at {bottom}"
+        );
+    }
+
     #[test]
     fn ticks_cover_range() {
         let t = nice_ticks(0.0, 300.0);
