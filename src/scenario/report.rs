@@ -9,7 +9,6 @@ use serde::Serialize;
 use super::Scenario;
 use super::criteria::{Brush, Quantity, fmt_num};
 use super::judge::{TickSample, Verdict};
-use super::outcome::Outcome;
 use super::output::xml_escape;
 use super::run::RunInfo;
 use crate::hil::faultlog::BookEntry;
@@ -317,18 +316,14 @@ td,th{{border:1px solid #ccc;padding:4px 8px;text-align:left}}td.n{{text-align:r
 .banner.pass{{background:#e8f5e9;border-color:#1b7f1b}}.banner.fail{{background:#ffebee;border-color:#c62828}}\
 .banner.inconclusive,.banner.lockstep_miss{{background:#fff3cd;border-color:#e0a800;color:#5d4300}}\
 .banner.aborted{{background:#eceff1;border-color:#455a64;color:#263238}}\
-td.timing{{font-size:0.9em;color:#5d4300}}</style></head><body>\n",
+td.timing{{font-size:0.9em;color:#5d4300}}.o-pass{{color:#1b7f1b}}.o-fail{{color:#c62828}}\
+.o-inconclusive,.o-lockstep_miss{{color:#b26a00}}.o-aborted{{color:#455a64}}</style></head><body>\n",
         e(&sc.name),
     );
     let _ = writeln!(
         h,
-        "<h1>{} <span class=\"{}\">{label}</span></h1>\n<p>{}</p>",
+        "<h1>{} <span class=\"o-{class}\">{label}</span></h1>\n<p>{}</p>",
         e(&sc.name),
-        if matches!(outcome, Outcome::Pass) {
-            "pass"
-        } else {
-            "fail"
-        },
         e(&sc.description)
     );
     let reason = outcome.reason();
@@ -390,7 +385,14 @@ td.timing{{font-size:0.9em;color:#5d4300}}</style></head><body>\n",
         (None, false) => info.timing.clone(),
     };
     let mut rows: Vec<(String, String)> = vec![
-        ("outcome".into(), format!("{label} {reason}")),
+        (
+            "outcome".into(),
+            if reason.is_empty() {
+                label.to_string()
+            } else {
+                format!("{label}: {reason}")
+            },
+        ),
         ("scenario file".into(), sc.source.display().to_string()),
         ("plant config".into(), sc.config_path.display().to_string()),
         ("overrides".into(), sc.overrides.join("; ")),
