@@ -211,6 +211,19 @@ fn rejudge(args: &ReplayArgs, scenario: &std::path::Path) -> Result<()> {
     let samples = samples(&rec);
     let rate = m.rate_hz;
     let mut v = judge(&sc, &samples, rate);
+    // The run's timing as the manifest kept it: a re-judged real-time run that was not
+    // faithful stays INCONCLUSIVE.
+    if let Some(t) = &m.timing {
+        v.set_timing(collector_hil::scenario::RunTiming::of_manifest(
+            t,
+            m.ticks,
+            m.command.contains("--lockstep"),
+            0,
+        ));
+    }
+    if let Some(why) = &m.incomplete_reason {
+        v.set_evidence_incomplete(why.clone());
+    }
     if !rec.verified {
         v.notes
             .insert(0, "UNVERIFIED evidence (replay --no-verify)".into());
@@ -243,6 +256,7 @@ fn rejudge(args: &ReplayArgs, scenario: &std::path::Path) -> Result<()> {
         counters: result.counters,
         tx_dropped: m.timing.as_ref().map_or(0, |t| t.tx_dropped),
         recording: Some(args.dir.clone()),
+        faults: vec![],
     };
     write_outputs(&out, &sc, &v, &info, &samples)
         .with_context(|| format!("writing {}", out.display()))?;
@@ -251,7 +265,7 @@ fn rejudge(args: &ReplayArgs, scenario: &std::path::Path) -> Result<()> {
         args.dir.display(),
         samples.len(),
         scenario.display(),
-        if v.passed() { "PASS" } else { "FAIL" },
+        v.outcome.label(),
         if rec.verified {
             "verified, replayed identical"
         } else {
@@ -263,14 +277,7 @@ fn rejudge(args: &ReplayArgs, scenario: &std::path::Path) -> Result<()> {
         "wrote summary.json, junit.xml, report.html in {}",
         out.display()
     );
-    if v.passed() {
-        Ok(())
-    } else {
-        Err(
-            super::scenario::CriteriaFailed(v.failed().iter().map(|s| s.to_string()).collect())
-                .into(),
-        )
-    }
+    super::scenario::conclude(&[(sc.name.clone(), v.outcome.clone())])
 }
 
 /// `replay DIR [--config FILE] [--set KEY=VALUE]… [-o OUT]`, or `replay DIR --scenario S.toml` (re-judge).

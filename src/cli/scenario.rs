@@ -1,5 +1,5 @@
 //! `collector-hil test`: run scenarios one after the other, live progress, verdict table,
-//! report folders; exit 0 all pass, 1 a criterion failed, 2 usage/config error.
+//! report folders; exit status by outcome (see [`TEST_EXIT_CODES`]).
 
 use std::io::{IsTerminal as _, Write as _};
 use std::path::PathBuf;
@@ -7,25 +7,57 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 
-use collector_hil::scenario::Scenario;
+use collector_hil::scenario::outcome::{EXIT_PASS, suite_exit_code};
 use collector_hil::scenario::output::write_outputs;
 use collector_hil::scenario::run::{Controller, LiveServe, Progress, TestOptions, run_scenario};
+use collector_hil::scenario::{Outcome, Scenario};
 use collector_hil::units::{MPH, Quantity as Kind, parse_quantity};
 
-/// A criterion failed (exit status 1; the table is already printed).
+/// The exit status of `test` and `replay --scenario`, as `--help` shows it.
+pub const TEST_EXIT_CODES: &str = "Exit status: 0 every scenario PASS; 1 a criterion FAILed; \
+2 usage or configuration error; 3 INCONCLUSIVE (the run was not real-time faithful: overruns \
+or skipped ticks above the scenario's realtime_tolerance, default 0.1 % of the ticks; or the \
+evidence is incomplete); 4 ABORTED (a signal ended the suite); 5 LOCK-STEP MISS (every \
+criterion passed, but ticks ran without their command). Across scenarios the strongest \
+decides: ABORTED > FAIL > LOCK-STEP MISS > INCONCLUSIVE > PASS (docs/scenarios.md).";
+
+/// The verdicts were not all PASS: the exit status and one line per scenario that was not
+/// (the tables are already printed).
 #[derive(Debug)]
-pub struct CriteriaFailed(pub Vec<String>);
+pub struct CriteriaFailed {
+    /// Exit status (`collector_hil::scenario::outcome::EXIT_*`).
+    pub code: u8,
+    /// `scenario: OUTCOME: reason`, one per scenario that did not pass.
+    pub lines: Vec<String>,
+}
 
 impl std::fmt::Display for CriteriaFailed {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "criteria failed: {}", self.0.join(", "))
+        write!(f, "{}", self.lines.join("\n"))
     }
 }
 
 impl std::error::Error for CriteriaFailed {}
 
+pub(super) fn conclude(outcomes: &[(String, Outcome)]) -> Result<()> {
+    let code = suite_exit_code(outcomes.iter().map(|(_, o)| o));
+    if code == EXIT_PASS {
+        return Ok(());
+    }
+    Err(CriteriaFailed {
+        code,
+        lines: outcomes
+            .iter()
+            .filter(|(_, o)| *o != Outcome::Pass)
+            .map(|(n, o)| format!("{n}: {}: {}", o.label(), o.reason()))
+            .collect(),
+    }
+    .into())
+}
+
 /// Arguments of `test`.
 #[derive(clap::Args)]
+#[command(after_help = TEST_EXIT_CODES)]
 pub struct TestArgs {
     /// Scenario files (hil-config/scenarios/*.toml), run in this order.
     #[arg(required = true)]
@@ -40,7 +72,8 @@ pub struct TestArgs {
     /// Lock-step (software in the loop): each tick waits for the controller's command, simulated clock.
     #[arg(long)]
     lockstep: bool,
-    /// Lock-step: wait per tick before counting a miss, with unit.
+    /// Lock-step: wait per tick before counting a miss, with unit (up to 60 s; far above the
+    /// host's scheduling delays when a miss must be the controller's).
     #[arg(long, default_value = "200 ms")]
     lockstep_timeout: String,
     /// Settle time between scenarios, with unit (default: each scenario's `settle`, 1 s).
@@ -106,8 +139,7 @@ pub fn test(a: TestArgs) -> Result<()> {
     };
     let on_terminal = std::io::stderr().is_terminal();
     let mut summary = Vec::new();
-    let mut failed = Vec::new();
-    let mut aborted = false;
+    let mut outcomes: Vec<(String, Outcome)> = Vec::new();
     for (k, sc) in scenarios.iter().enumerate() {
         if k > 0 && !a.lockstep {
             settle_unless_stopped(Duration::from_secs_f64(settle.unwrap_or(sc.settle)));
@@ -117,8 +149,13 @@ pub fn test(a: TestArgs) -> Result<()> {
                 "\n== {} — ABORTED (not started: a signal stopped the test)",
                 sc.name
             );
-            summary.push((sc.name.clone(), false, 0, 0));
-            aborted = true;
+            let o = Outcome::Aborted {
+                signal: "a signal (SIGINT, SIGTERM or SIGHUP) before it started".into(),
+                ticks: 0,
+                expected: sc.ticks(),
+            };
+            summary.push((sc.name.clone(), o.label(), 0, 0));
+            outcomes.push((sc.name.clone(), o));
             continue;
         }
         let mut next_plain_line_s = PLAIN_PROGRESS_EVERY_S;
@@ -169,18 +206,10 @@ pub fn test(a: TestArgs) -> Result<()> {
         write_outputs(&dir, sc, &outcome.verdict, &outcome.info, &outcome.samples)
             .with_context(|| format!("writing {}", dir.display()))?;
         let v = &outcome.verdict;
-        let stopped = outcome.ended == collector_hil::hil::session::Ended::Stopped;
-        aborted |= stopped;
         println!(
             "\n== {} — {} ({} ticks, {:.1} s plant time in {:.1} s wall, real-time factor {:.2}{})",
             sc.name,
-            if stopped {
-                "ABORTED"
-            } else if v.passed() {
-                "PASS"
-            } else {
-                "FAIL"
-            },
+            v.outcome.label(),
             outcome.info.ticks,
             outcome.info.sim_seconds,
             outcome.info.wall_seconds,
@@ -197,34 +226,20 @@ pub fn test(a: TestArgs) -> Result<()> {
             dir.join("report.html").display(),
             dir.display()
         );
-        summary.push((sc.name.clone(), v.passed(), v.rows.len(), v.failed().len()));
-        failed.extend(v.failed().iter().map(|f| format!("{}: {f}", sc.name)));
+        summary.push((
+            sc.name.clone(),
+            v.outcome.label(),
+            v.rows.len(),
+            v.failed().len(),
+        ));
+        outcomes.push((sc.name.clone(), v.outcome.clone()));
     }
     println!("\n== summary");
-    for (name, pass, n, f) in &summary {
-        println!(
-            "{:<40} {}  ({} criteria, {} failed)",
-            name,
-            if *pass { "PASS" } else { "FAIL" },
-            n,
-            f
-        );
+    for (name, label, n, f) in &summary {
+        println!("{name:<40} {label}  ({n} criteria, {f} failed)");
     }
-    if aborted {
-        Err(TestAborted.into())
-    } else if failed.is_empty() {
-        Ok(())
-    } else {
-        Err(CriteriaFailed(failed).into())
-    }
+    conclude(&outcomes)
 }
-
-/// A signal stopped `test`: the scenario in progress was judged ABORTED, later ones not run.
-#[derive(Debug, thiserror::Error)]
-#[error(
-    "test ABORTED by a signal: the scenario in progress was cut short, later scenarios not run"
-)]
-pub struct TestAborted;
 
 /// Sleep `d` (the settle time between scenarios), returning early on a signal.
 fn settle_unless_stopped(d: Duration) {

@@ -181,6 +181,8 @@ pub struct RunInfo {
     pub tx_dropped: u64,
     /// The recording folder (every frame, tick and the manifest), when recorded.
     pub recording: Option<PathBuf>,
+    /// Every fault of the run (timeline and live) and every live mark, for the report.
+    pub faults: Vec<super::report::FaultSpan>,
 }
 
 /// Samples, run facts and verdict of one scenario run.
@@ -546,6 +548,7 @@ fn run_n<const N: usize>(
     if let Some(dir) = &opts.record_dir {
         session = session.record(scenario_record_request(sc, dir, lockstep)?)?;
     }
+    let book = session.fault_book().clone();
     let session = session.sink(&mut samples);
     let timeout = opts.lockstep_timeout;
     let controller_stop = AtomicBool::new(false);
@@ -604,7 +607,16 @@ fn run_n<const N: usize>(
     let sim = plant.ticks() as f64 / rate;
     let samples = samples.out;
     let mut verdict = judge(sc, &samples, rate);
-    if let Some(note) = live_inputs.and_then(|rx| live_note(rx.try_iter())) {
+    verdict.set_timing(crate::scenario::RunTiming::of(
+        &timing,
+        plant.ticks(),
+        lockstep,
+        misses,
+    ));
+    let live_events: Vec<_> = live_inputs
+        .map(|rx| rx.try_iter().collect())
+        .unwrap_or_default();
+    if let Some(note) = live_note(live_events.iter().cloned()) {
         verdict.notes.push(note);
     }
     if let Controller::External = opts.controller
@@ -636,19 +648,16 @@ fn run_n<const N: usize>(
             }
         ));
     }
-    if out.ended == Ended::Stopped {
-        verdict.notes.push(format!(
-            "ABORTED by a signal at tick {} of {ticks}: the run was cut short, its evidence closed",
-            plant.ticks()
-        ));
-    }
     if let Some(f) = manifest.as_ref().and_then(|m| m.write_failure.as_ref()) {
         recording_problem.get_or_insert(format!(
             "evidence incomplete: {f}; the recording ends at the last whole row before it"
         ));
     }
     if let Some(p) = &recording_problem {
-        verdict.notes.push(p.clone());
+        verdict.set_evidence_incomplete(p.clone());
+    }
+    if out.ended == Ended::Stopped {
+        verdict.set_aborted("a signal (SIGINT, SIGTERM or SIGHUP)");
     }
     let info = RunInfo {
         scenario: sc.name.clone(),
@@ -671,6 +680,7 @@ fn run_n<const N: usize>(
         counters: *plant.counters(),
         tx_dropped: timing.tx_dropped,
         recording: manifest.as_ref().and(opts.record_dir.clone()),
+        faults: super::report::FaultSpan::of_run(&book.entries(), &live_events, rate),
     };
     Ok(RunOutcome {
         samples,

@@ -32,6 +32,7 @@ mod vcan;
 mod vcan_rail;
 mod vcan_reliability;
 mod vcan_trust;
+mod verdicts;
 
 use std::path::Path;
 use std::sync::{Mutex, MutexGuard};
