@@ -440,6 +440,17 @@ pub struct LiveArgs {
     /// Serve Prometheus metrics at /metrics here, e.g. 127.0.0.1:9100.
     #[arg(long, value_name = "ADDR:PORT")]
     pub metrics: Option<std::net::SocketAddr>,
+    /// Also accept requests whose Host header is HOST (or HOST:PORT; without a port, the
+    /// bound one), e.g. a name this machine has on the lab network; repeatable. The bound
+    /// address (and localhost for a loopback bind) is always accepted, others get 421.
+    #[arg(long = "http-allow-host", value_name = "HOST[:PORT]")]
+    pub http_allow_host: Vec<String>,
+    /// Dashboard `/events` readers served at once (more get 503).
+    #[arg(long, value_name = "N", default_value_t = collector_hil::hil::live::http::MAX_EVENT_READERS)]
+    pub http_max_event_readers: usize,
+    /// Connections each of the dashboard and metrics servers takes at once (more get 503).
+    #[arg(long, value_name = "N", default_value_t = collector_hil::hil::live::http::MAX_CONNECTIONS)]
+    pub http_max_connections: usize,
 }
 
 impl LiveArgs {
@@ -457,6 +468,12 @@ impl LiveArgs {
             http: self.http,
             metrics: self.metrics,
             allow_remote: cfg.hil.http_allow_remote,
+            http_limits: collector_hil::hil::live::http::HttpLimits {
+                allowed_hosts: self.http_allow_host.clone(),
+                max_connections: self.http_max_connections,
+                max_event_readers: self.http_max_event_readers,
+                avoid_cpu: cfg.hil.cpu,
+            },
             validator: Some(validator),
             config_name: args.config.display().to_string(),
             faults: Default::default(),

@@ -561,6 +561,7 @@ fn run_n<const N: usize>(
                     http: l.http,
                     metrics: l.metrics,
                     allow_remote: l.allow_remote,
+                    http_limits: Default::default(),
                     validator: None,
                     config_name: sc.source.display().to_string(),
                     faults: Default::default(),

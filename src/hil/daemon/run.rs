@@ -146,6 +146,8 @@ pub struct LiveOptions {
     pub metrics: Option<std::net::SocketAddr>,
     /// Serve non-loopback addresses (`hil.http_allow_remote`).
     pub allow_remote: bool,
+    /// Host names and caps of the dashboard and metrics servers.
+    pub http_limits: live::web::HttpLimits,
     /// Validates live parameter changes.
     pub validator: Option<live::Validator>,
     /// The config file, for the status.
@@ -302,7 +304,7 @@ pub fn serve_live(
     let web = match opts.http {
         None => None,
         Some(a) => {
-            let s = live::web::serve(a, opts.allow_remote, live.clone())?;
+            let s = live::web::serve(a, opts.allow_remote, &opts.http_limits, live.clone())?;
             info!(url = %format_args!("http://{}/", s.addr()), "dashboard: http://{}/", s.addr());
             Some(s)
         }
@@ -310,7 +312,7 @@ pub fn serve_live(
     let metrics = match opts.metrics {
         None => None,
         Some(a) => {
-            let s = live::metrics::serve(a, opts.allow_remote, live.clone())?;
+            let s = live::metrics::serve(a, opts.allow_remote, &opts.http_limits, live.clone())?;
             info!(url = %format_args!("http://{}/metrics", s.addr()), "metrics: http://{}/metrics", s.addr());
             Some(s)
         }
@@ -427,6 +429,7 @@ pub(super) fn run_n<const N: usize>(
         faults,
     });
     hub.set_recorder(recordings.clone());
+    hub.note_recording(recordings.slot().as_ref().map(|r| r.dir().to_path_buf()));
     let mut rec_sink = RecordingsSink(recordings.clone());
     // Telemetry, periodic logs and the recording leave the loop through the ring, on this thread.
     let telemetry = std::thread::Builder::new()

@@ -3,11 +3,11 @@
 //! that reads a request line, asks [`Live::handle`], and writes the reply line.
 
 use std::io::{BufRead, BufReader, Read, Write};
-use std::os::unix::fs::PermissionsExt;
+use std::os::unix::fs::{FileTypeExt, PermissionsExt};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Duration;
 
 use serde_json::{Value, json};
@@ -16,6 +16,9 @@ use super::{Live, Request};
 
 /// Longest request line accepted, bytes.
 pub const MAX_LINE: usize = 64 * 1024;
+
+/// Control connections served at once; one more gets an error line and is closed.
+pub const MAX_CONNECTIONS: usize = 16;
 
 /// Why the socket could not be served.
 #[derive(Debug, thiserror::Error)]
@@ -31,6 +34,32 @@ pub enum ControlError {
     /// Another plant answers on this path.
     #[error("control socket {0}: another collector-hil is serving it")]
     InUse(PathBuf),
+    /// Something that is not a socket is in the way; it is left alone.
+    #[error(
+        "control socket {path}: that path is {what}, not a socket; refusing to replace it (choose another hil.control_socket / --control-socket)"
+    )]
+    NotASocket {
+        /// The path.
+        path: PathBuf,
+        /// What is there, e.g. `a regular file`.
+        what: &'static str,
+    },
+}
+
+fn describe(t: std::fs::FileType) -> &'static str {
+    if t.is_file() {
+        "a regular file"
+    } else if t.is_dir() {
+        "a directory"
+    } else if t.is_symlink() {
+        "a symbolic link"
+    } else if t.is_fifo() {
+        "a FIFO"
+    } else if t.is_block_device() || t.is_char_device() {
+        "a device"
+    } else {
+        "not a socket"
+    }
 }
 
 /// Where the control socket goes (`hil.control_socket`).
@@ -74,7 +103,8 @@ pub struct ControlServer {
 
 impl ControlServer {
     /// Bind `path` (mode 0600; a missing parent folder is created with mode 0700) and serve.
-    /// A stale socket file (nobody answers) is replaced; a live one is refused.
+    /// A stale socket (nobody listens) is replaced; a live one, or anything that is not a
+    /// socket, is refused and left alone.
     pub fn start(path: &Path, live: Arc<Live>) -> Result<ControlServer, ControlError> {
         let io = |source| ControlError::Io {
             path: path.to_path_buf(),
@@ -87,11 +117,23 @@ impl ControlServer {
             std::fs::create_dir_all(dir).map_err(io)?;
             std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700)).map_err(io)?;
         }
-        if path.exists() {
-            if UnixStream::connect(path).is_ok() {
-                return Err(ControlError::InUse(path.to_path_buf()));
+        match std::fs::symlink_metadata(path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(io(e)),
+            Ok(m) if !m.file_type().is_socket() => {
+                return Err(ControlError::NotASocket {
+                    path: path.to_path_buf(),
+                    what: describe(m.file_type()),
+                });
             }
-            std::fs::remove_file(path).map_err(io)?;
+            // Only a socket nobody listens on is stale; any other answer leaves it alone.
+            Ok(_) => match UnixStream::connect(path) {
+                Ok(_) => return Err(ControlError::InUse(path.to_path_buf())),
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {
+                    std::fs::remove_file(path).map_err(io)?;
+                }
+                Err(e) => return Err(io(e)),
+            },
         }
         let listener = UnixListener::bind(path).map_err(io)?;
         // Before anyone can have connected in practice, and checked: owner-only.
@@ -128,14 +170,38 @@ impl Drop for ControlServer {
     }
 }
 
+/// Gives a connection slot back when its thread ends.
+struct Slot(Arc<AtomicUsize>);
+
+impl Drop for Slot {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
 fn accept_loop(listener: UnixListener, live: Arc<Live>, stop: Arc<AtomicBool>) {
+    let open = Arc::new(AtomicUsize::new(0));
     while !stop.load(Ordering::Relaxed) {
         match listener.accept() {
-            Ok((stream, _)) => {
-                let live = live.clone();
+            Ok((mut stream, _)) => {
+                if open.fetch_add(1, Ordering::Relaxed) >= MAX_CONNECTIONS {
+                    open.fetch_sub(1, Ordering::Relaxed);
+                    // Unread request bytes do not reset a Unix socket: the client reads this.
+                    let _ = stream.set_nonblocking(true);
+                    let _ = writeln!(
+                        stream,
+                        "{}",
+                        json!({"ok": false, "error": format!("too many control connections (at most {MAX_CONNECTIONS} at once); close one and retry")})
+                    );
+                    continue;
+                }
+                let (live, slot) = (live.clone(), Slot(open.clone()));
                 let _ = std::thread::Builder::new()
                     .name("control-conn".into())
-                    .spawn(move || serve(stream, &live));
+                    .spawn(move || {
+                        let _slot = slot;
+                        serve(stream, &live)
+                    });
             }
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
                 std::thread::sleep(Duration::from_millis(20));

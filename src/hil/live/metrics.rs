@@ -1,5 +1,5 @@
 //! Prometheus metrics: `GET /metrics` in the OpenMetrics text format (prometheus-client),
-//! served by tiny_http on a non-real-time thread. Each scrape reads the loop's atomics and
+//! served by [`super::http`] off the loop's thread. Each scrape reads the loop's atomics and
 //! snapshots the telemetry histograms; nothing here touches the loop.
 
 use std::collections::HashMap;
@@ -18,7 +18,8 @@ use prometheus_client::registry::Registry;
 
 use super::Live;
 use super::link::{REJECT_REASONS, RX_KINDS, TX_MESSAGES};
-use super::web::HttpServer;
+use super::http::{Handler, HttpLimits, HttpServer, reply};
+use hyper::StatusCode;
 
 /// Histogram bucket upper bounds, seconds (1 µs … 100 ms, then +Inf).
 pub const BUCKETS_S: [f64; 16] = [
@@ -283,28 +284,27 @@ pub fn scrape(reg: &Registry) -> String {
 pub fn serve(
     addr: SocketAddr,
     allow_remote: bool,
+    limits: &HttpLimits,
     live: Arc<Live>,
 ) -> Result<HttpServer, super::web::WebError> {
     let reg = Arc::new(registry(live));
-    HttpServer::start(
-        addr,
-        allow_remote,
-        "metrics",
-        Default::default(),
-        move |req| {
-            if req.url() == "/metrics" || req.url().starts_with("/metrics?") {
-                let body = scrape(&reg);
-                let h = tiny_http::Header::from_bytes(
-                    "Content-Type",
+    let handler: Handler = Arc::new(move |req, _stop| {
+        let reg = reg.clone();
+        Box::pin(async move {
+            if req.uri().path() == "/metrics" {
+                reply(
+                    StatusCode::OK,
                     "application/openmetrics-text; version=1.0.0; charset=utf-8",
+                    scrape(&reg),
                 )
-                .expect("static header");
-                let _ = req.respond(tiny_http::Response::from_string(body).with_header(h));
             } else {
-                let _ = req.respond(
-                    tiny_http::Response::from_string("see /metrics\n").with_status_code(404),
-                );
+                reply(
+                    StatusCode::NOT_FOUND,
+                    "text/plain; charset=utf-8",
+                    "see /metrics\n",
+                )
             }
-        },
-    )
+        })
+    });
+    HttpServer::start(addr, allow_remote, "metrics", limits, handler)
 }

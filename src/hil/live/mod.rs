@@ -9,6 +9,7 @@
 //! metrics endpoint ([`metrics`]) all call [`Live::handle`] / read [`Live`]: one path.
 
 pub mod control;
+pub mod http;
 pub mod link;
 pub mod metrics;
 pub mod web;
@@ -407,6 +408,12 @@ impl Live {
     /// Recording start/stop go to `r`.
     pub fn set_recorder(&self, r: Arc<dyn RecorderControl>) {
         *lock(&self.recorder) = Some(r);
+    }
+
+    /// Say that a recording started outside `record-start` (`run --record`) writes into
+    /// `dir`, for the status.
+    pub fn note_recording(&self, dir: Option<PathBuf>) {
+        *lock(&self.recording) = dir;
     }
 
     /// The counters the loop publishes.
