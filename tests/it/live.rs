@@ -14,23 +14,23 @@ use collector_hil::hil::live::{Live, LiveParams, Request, RunInfo, link};
 use collector_hil::hil::plant::{Plant, SpeedOverride};
 use serde_json::Value;
 
-fn bin() -> Command {
+pub(super) fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_collector-hil"));
     c.current_dir(env!("CARGO_MANIFEST_DIR"));
     c
 }
 
 /// A `collector-hil run` child with its live endpoints; killed on drop.
-struct Running {
-    child: Child,
-    socket: PathBuf,
-    dashboard: Option<String>,
-    metrics: Option<String>,
+pub(super) struct Running {
+    pub(super) child: Child,
+    pub(super) socket: PathBuf,
+    pub(super) dashboard: Option<String>,
+    pub(super) metrics: Option<String>,
     _dir: tempfile::TempDir,
 }
 
 impl Running {
-    fn start(extra: &[&str]) -> Running {
+    pub(super) fn start(extra: &[&str]) -> Running {
         let dir = tempfile::tempdir().unwrap();
         let socket = dir.path().join("run/control.sock");
         let mut child = bin()
@@ -109,12 +109,12 @@ impl Running {
         )
     }
 
-    fn json(&self, req: &Request) -> Value {
+    pub(super) fn json(&self, req: &Request) -> Value {
         control::send(&self.socket, req, Duration::from_secs(5)).unwrap()
     }
 
     /// Wait until the plant is past `tick` (bounded: the test fails rather than hangs).
-    fn wait_past(&self, tick: u64) {
+    pub(super) fn wait_past(&self, tick: u64) {
         let start = Instant::now();
         while self.json(&Request::Status)["tick"].as_u64().unwrap() <= tick + 2 {
             assert!(
@@ -143,7 +143,7 @@ impl Drop for Running {
     }
 }
 
-fn http_get(url: &str) -> String {
+pub(super) fn http_get(url: &str) -> String {
     let rest = url.strip_prefix("http://").unwrap();
     let (host, path) = rest.split_once('/').unwrap();
     let mut s = TcpStream::connect(host).unwrap();

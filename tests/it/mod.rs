@@ -10,6 +10,8 @@ mod fuzz_inputs;
 mod hil_loop;
 mod input_bounds;
 mod live;
+mod live_control;
+mod live_http;
 mod model_equations;
 mod notify;
 mod position;
