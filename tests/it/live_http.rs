@@ -41,7 +41,8 @@ fn read_head(s: &mut TcpStream) -> String {
         }
     }
     // A little of the body too, for the refusal's words.
-    s.set_read_timeout(Some(Duration::from_millis(300))).unwrap();
+    s.set_read_timeout(Some(Duration::from_millis(300)))
+        .unwrap();
     if let Ok(n) = s.read(&mut buf) {
         got.extend_from_slice(&buf[..n]);
     }
@@ -157,7 +158,10 @@ fn huge_or_stalled_bodies_neither_kill_nor_freeze_the_plant() {
         still_serving(&mut run, &web, "a stalled body");
     }
     let status = terminate(&mut run);
-    assert!(status.success(), "SIGTERM with a stalled client: {status:?}");
+    assert!(
+        status.success(),
+        "SIGTERM with a stalled client: {status:?}"
+    );
     let _ = stalled.write_all(b"late");
 }
 
@@ -193,7 +197,11 @@ fn a_request_naming_another_host_changes_nothing() {
     assert_eq!(after["faults"], Value::Array(vec![]), "{after}");
     assert_eq!(after["overrides"], before["overrides"], "{after}");
     assert!(after["recording"].is_null(), "{after}");
-    assert!(!rec.exists(), "a rebound record-start wrote {}", rec.display());
+    assert!(
+        !rec.exists(),
+        "a rebound record-start wrote {}",
+        rec.display()
+    );
     // The bound address and localhost are accepted.
     let port = web.rsplit_once(':').unwrap().1;
     for named in [web.clone(), format!("localhost:{port}")] {
@@ -206,12 +214,7 @@ fn a_request_naming_another_host_changes_nothing() {
 
 #[test]
 fn an_allowed_host_name_is_accepted() {
-    let mut run = Running::start(&[
-        "--http",
-        "127.0.0.1:0",
-        "--http-allow-host",
-        "plant.lab",
-    ]);
+    let mut run = Running::start(&["--http", "127.0.0.1:0", "--http-allow-host", "plant.lab"]);
     let web = host_of(run.dashboard.as_ref().unwrap());
     let port = web.rsplit_once(':').unwrap().1;
     let resp = post(&web, &format!("plant.lab:{port}"), r#"{"cmd":"status"}"#);
@@ -266,12 +269,7 @@ fn events_readers_and_connections_beyond_the_caps_are_refused() {
     drop(readers);
 
     // The connection cap: two long-lived streams fill it, the third connection is refused.
-    let mut run = Running::start(&[
-        "--http",
-        "127.0.0.1:0",
-        "--http-max-connections",
-        "2",
-    ]);
+    let mut run = Running::start(&["--http", "127.0.0.1:0", "--http-max-connections", "2"]);
     let web = host_of(run.dashboard.as_ref().unwrap());
     let held: Vec<_> = (0..2).map(|_| open_events(&web).0).collect();
     let (_, resp) = send(
@@ -293,7 +291,10 @@ fn events_readers_and_connections_beyond_the_caps_are_refused() {
         if resp.starts_with("HTTP/1.1 200") {
             break;
         }
-        assert!(start.elapsed() < ANSWER * 2, "connections not freed: {resp}");
+        assert!(
+            start.elapsed() < ANSWER * 2,
+            "connections not freed: {resp}"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
     assert!(terminate(&mut run).success());

@@ -147,9 +147,11 @@ impl Hosts {
             if bad {
                 return Err(WebError::BadHost(e));
             }
-            let has_port = e
-                .rsplit_once(':')
-                .is_some_and(|(h, p)| !p.is_empty() && p.bytes().all(|b| b.is_ascii_digit()) && (!h.contains(':') || h.ends_with(']')));
+            let has_port = e.rsplit_once(':').is_some_and(|(h, p)| {
+                !p.is_empty()
+                    && p.bytes().all(|b| b.is_ascii_digit())
+                    && (!h.contains(':') || h.ends_with(']'))
+            });
             names.push(if has_port { e } else { format!("{e}:{port}") });
         }
         names.dedup();
@@ -159,7 +161,7 @@ impl Hosts {
     /// Whether a request naming `host` is for this server.
     pub fn allows(&self, host: &str) -> bool {
         let host = host.to_ascii_lowercase();
-        self.names.iter().any(|n| *n == host)
+        self.names.contains(&host)
     }
 
     /// The accepted values, for the refusal.

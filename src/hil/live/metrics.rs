@@ -17,8 +17,8 @@ use prometheus_client::metrics::gauge::ConstGauge;
 use prometheus_client::registry::Registry;
 
 use super::Live;
-use super::link::{REJECT_REASONS, RX_KINDS, TX_MESSAGES};
 use super::http::{Handler, HttpLimits, HttpServer, reply};
+use super::link::{REJECT_REASONS, RX_KINDS, TX_MESSAGES};
 use hyper::StatusCode;
 
 /// Histogram bucket upper bounds, seconds (1 µs … 100 ms, then +Inf).

@@ -15,8 +15,8 @@ use hyper::{Method, Request, StatusCode};
 use serde_json::json;
 use tokio::sync::{OwnedSemaphorePermit, watch};
 
-pub use super::http::{HttpLimits, HttpServer, WebError};
 use super::http::{Handler, Reply, read_body, reply};
+pub use super::http::{HttpLimits, HttpServer, WebError};
 use super::{Live, Request as LiveRequest};
 
 /// Interval between SSE updates (~20 Hz).
@@ -43,7 +43,10 @@ fn refusal(status: StatusCode, error: &str) -> Reply {
 /// (the Host itself is checked for every request by the server).
 fn same_origin(req: &Request<Incoming>) -> bool {
     let h = req.headers();
-    let get = |n| h.get(n).and_then(|v: &hyper::header::HeaderValue| v.to_str().ok());
+    let get = |n| {
+        h.get(n)
+            .and_then(|v: &hyper::header::HeaderValue| v.to_str().ok())
+    };
     let json = get(CONTENT_TYPE).is_some_and(|c| c.starts_with("application/json"));
     let origin_ok = match (get(ORIGIN), get(hyper::header::HOST)) {
         (None, _) => true,
@@ -71,16 +74,18 @@ async fn control(req: Request<Incoming>, live: Arc<Live>) -> Reply {
     };
     // The handler may wait for the loop (a tick or two, at most REQUEST_TIMEOUT): off the
     // runtime's only thread.
-    let answer = tokio::task::spawn_blocking(move || {
-        match serde_json::from_slice::<LiveRequest>(&body) {
+    let answer =
+        tokio::task::spawn_blocking(move || match serde_json::from_slice::<LiveRequest>(&body) {
             Ok(r) => live.handle(&r),
             Err(e) => json!({"ok": false, "error": format!("bad request: {e}")}),
-        }
-    })
-    .await;
+        })
+        .await;
     match answer {
         Ok(v) => json_reply(StatusCode::OK, v),
-        Err(_) => refusal(StatusCode::INTERNAL_SERVER_ERROR, "the request was cancelled"),
+        Err(_) => refusal(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "the request was cancelled",
+        ),
     }
 }
 
@@ -107,7 +112,9 @@ pub fn serve(
                 (&Method::GET, "/") => text("text/html; charset=utf-8", PAGE),
                 (&Method::GET, "/uPlot.min.js") => text("text/javascript; charset=utf-8", UPLOT_JS),
                 (&Method::GET, "/uPlot.min.css") => text("text/css; charset=utf-8", UPLOT_CSS),
-                (&Method::GET, "/uPlot.LICENSE") => text("text/plain; charset=utf-8", UPLOT_LICENSE),
+                (&Method::GET, "/uPlot.LICENSE") => {
+                    text("text/plain; charset=utf-8", UPLOT_LICENSE)
+                }
                 (&Method::GET, "/api/status") => json_reply(StatusCode::OK, live.status()),
                 (&Method::GET, "/api/stats") => json_reply(StatusCode::OK, live.statistics()),
                 (&Method::GET, "/events") => match readers.try_acquire_owned() {
@@ -115,11 +122,17 @@ pub fn serve(
                     Err(_) => reply(
                         StatusCode::SERVICE_UNAVAILABLE,
                         "text/plain; charset=utf-8",
-                        format!("too many /events readers (at most {max_readers} at once); close another dashboard tab\n"),
+                        format!(
+                            "too many /events readers (at most {max_readers} at once); close another dashboard tab\n"
+                        ),
                     ),
                 },
                 (&Method::POST, "/api/control") => control(req, live).await,
-                _ => reply(StatusCode::NOT_FOUND, "text/plain; charset=utf-8", "not found\n"),
+                _ => reply(
+                    StatusCode::NOT_FOUND,
+                    "text/plain; charset=utf-8",
+                    "not found\n",
+                ),
             }
         })
     });
@@ -138,8 +151,14 @@ fn events(live: Arc<Live>, stop: watch::Receiver<bool>, permit: OwnedSemaphorePe
     };
     let mut r = hyper::Response::new(http_body_util::BodyExt::boxed_unsync(body));
     let h = r.headers_mut();
-    h.insert(CONTENT_TYPE, hyper::header::HeaderValue::from_static("text/event-stream"));
-    h.insert(hyper::header::CACHE_CONTROL, hyper::header::HeaderValue::from_static("no-store"));
+    h.insert(
+        CONTENT_TYPE,
+        hyper::header::HeaderValue::from_static("text/event-stream"),
+    );
+    h.insert(
+        hyper::header::CACHE_CONTROL,
+        hyper::header::HeaderValue::from_static("no-store"),
+    );
     r
 }
 
