@@ -536,6 +536,7 @@ fn run_n<const N: usize>(
                 http: l.http,
                 metrics: l.metrics,
                 allow_remote: l.allow_remote,
+                http_limits: Default::default(),
                 validator: Some(validator),
                 config_name: sc.source.display().to_string(),
                 record: LiveRecording::Refused(refusal),

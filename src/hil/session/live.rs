@@ -22,6 +22,8 @@ pub struct LiveOptions {
     pub metrics: Option<std::net::SocketAddr>,
     /// Serve non-loopback addresses (`hil.http_allow_remote`).
     pub allow_remote: bool,
+    /// Host names and caps of the dashboard and metrics servers.
+    pub http_limits: live::web::HttpLimits,
     /// Validates live parameter changes.
     pub validator: Option<live::Validator>,
     /// The config file, for the status.
@@ -67,7 +69,7 @@ pub(super) fn serve(opts: &LiveOptions, hub: &Arc<Live>) -> Result<LiveServers, 
     let web = match opts.http {
         None => None,
         Some(a) => {
-            let s = live::web::serve(a, opts.allow_remote, hub.clone())?;
+            let s = live::web::serve(a, opts.allow_remote, &opts.http_limits, hub.clone())?;
             info!(url = %format_args!("http://{}/", s.addr()), "dashboard: http://{}/", s.addr());
             Some(s)
         }
@@ -75,7 +77,7 @@ pub(super) fn serve(opts: &LiveOptions, hub: &Arc<Live>) -> Result<LiveServers, 
     let metrics = match opts.metrics {
         None => None,
         Some(a) => {
-            let s = live::metrics::serve(a, opts.allow_remote, hub.clone())?;
+            let s = live::metrics::serve(a, opts.allow_remote, &opts.http_limits, hub.clone())?;
             info!(url = %format_args!("http://{}/metrics", s.addr()), "metrics: http://{}/metrics", s.addr());
             Some(s)
         }

@@ -220,6 +220,8 @@ impl<'s, const N: usize> Session<'s, N> {
         r.set_faults(self.recordings.faults.clone())?;
         if let Some((hub, _, _)) = &self.live {
             r.add_event_source(live::event_feed(hub))?;
+            // The status and the dashboard name it, as they do a live `record-start`.
+            hub.note_recording(Some(req.dir.clone()));
         }
         self.recordings.put(r);
         Ok(self)
