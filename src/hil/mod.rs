@@ -6,13 +6,11 @@
 //! May import: `model`, `can`, `controller`, `report`, `units`. Never `config`:
 //! the values it needs arrive as [`HilParams`] and [`ModelParams`](crate::model::ModelParams).
 
-pub mod clock;
 pub mod daemon;
 pub mod fault;
 pub mod faultlog;
 pub mod live;
 pub mod notify;
-pub mod pacer;
 pub mod plant;
 pub mod qos;
 pub mod recording;

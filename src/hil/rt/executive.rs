@@ -22,7 +22,8 @@ use hdrhistogram::Histogram;
 use crate::can::{Bus, BusError, BusStats};
 use crate::hil::plant::Plant;
 
-pub use super::pacer::{Pacer, Wake};
+use super::clock::{Clock, Nanos};
+use super::pacer::Pacer;
 use crate::hil::ring::{Direction, FrameRecord, Record, RecordTx, TickOutputs, TickRecord};
 
 /// What to do when the loop misses deadlines.
@@ -39,8 +40,6 @@ pub enum OverrunPolicy {
     },
 }
 use crate::hil::live::LoopLink;
-
-pub use super::clock::{Clock, MonotonicClock, Nanos, SimClock};
 
 /// Timing statistics of a run.
 #[derive(Clone, Debug)]

@@ -98,7 +98,7 @@ impl Pacer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hil::clock::SimClock;
+    use crate::hil::rt::clock::SimClock;
 
     #[test]
     fn deadlines_are_absolute_and_do_not_drift_with_work_time() {
