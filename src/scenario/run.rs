@@ -396,7 +396,7 @@ fn controller_loop(
     stop: &AtomicBool,
     spin: u32,
 ) -> u64 {
-    let mut link = rt::Link::default();
+    let mut link = rt::BusLink::default();
     let mut clock = MonotonicClock;
     let mut idle = 0u32;
     while !stop.load(Ordering::Relaxed) {

@@ -6,7 +6,7 @@ use crate::can::Bus;
 use crate::can::speed_command;
 use crate::controller::SkyhookController;
 use crate::hil::Setup;
-use crate::hil::rt::{self, Clock, Link, MonotonicClock, Nanos, Pacer};
+use crate::hil::rt::{self, BusLink, Clock, MonotonicClock, Nanos, Pacer};
 use crate::model::SpeedProfile;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -58,7 +58,7 @@ impl SenderReport {
 
 /// One paced send loop with bus recovery: each tick, `on_frame` for every received frame,
 /// then `next(tick)` gives the frame to send (`None` ends the loop). Bus errors do not
-/// end it: it counts them, stops I/O, and reopens with backoff (the same [`rt::Link`] as
+/// end it: it counts them, stops I/O, and reopens with backoff (the same [`rt::BusLink`] as
 /// the plant's loop).
 pub(super) fn paced_sender(
     bus: &mut dyn Bus,
@@ -69,7 +69,7 @@ pub(super) fn paced_sender(
     mut on_frame: impl FnMut(&crate::can::Frame),
     mut next: impl FnMut(u64, Nanos) -> Option<crate::can::Frame>,
 ) -> SenderReport {
-    let mut link = Link::default();
+    let mut link = BusLink::default();
     let mut r = SenderReport::default();
     while !stop.load(Ordering::Relaxed) && max_ticks.is_none_or(|m| r.ticks < m) {
         let wake = pacer.wait(clock);

@@ -209,7 +209,7 @@ const STATS_EVERY_TICKS: u64 = 256;
 /// outages, reconnects and failed reopens. Shared by the plant's loop, the reference
 /// controller and the profile replayer.
 #[derive(Clone, Debug)]
-pub struct Link {
+pub struct BusLink {
     down: bool,
     retry_at: Nanos,
     backoff: Nanos,
@@ -223,9 +223,9 @@ pub struct Link {
     pub last_errno: i32,
 }
 
-impl Default for Link {
-    fn default() -> Link {
-        Link {
+impl Default for BusLink {
+    fn default() -> BusLink {
+        BusLink {
             down: false,
             retry_at: 0,
             backoff: REOPEN_FIRST_NS,
@@ -237,7 +237,7 @@ impl Default for Link {
     }
 }
 
-impl Link {
+impl BusLink {
     /// Whether the bus is down.
     pub fn is_down(&self) -> bool {
         self.down
@@ -302,7 +302,7 @@ pub fn run_loop<const N: usize>(
             OverrunPolicy::Continue => 0,
         });
     let mut fault = false;
-    let mut link = Link::default();
+    let mut bus_link = BusLink::default();
     while !stop.load(Ordering::Relaxed) && params.max_ticks.is_none_or(|m| plant.ticks() < m) {
         let wake = pacer.wait(clock);
         // Live requests take effect at the tick boundary.
@@ -310,7 +310,7 @@ pub fn run_loop<const N: usize>(
             l.poll(plant);
         }
         // read (a failed bus is first reopened, with backoff)
-        if link.revive(bus, wake.at) {
+        if bus_link.revive(bus, wake.at) {
             loop {
                 match bus.try_recv() {
                     Ok(Some(f)) => {
@@ -331,18 +331,18 @@ pub fn run_loop<const N: usize>(
                     }
                     Ok(None) => break,
                     Err(e) => {
-                        link.fail(&e, wake.at);
+                        bus_link.fail(&e, wake.at);
                         break;
                     }
                 }
             }
         }
         // update
-        plant.set_bus_state(link.is_down(), link.outages, link.last_errno);
+        plant.set_bus_state(bus_link.is_down(), bus_link.outages, bus_link.last_errno);
         let frames = plant.tick();
         // write
         let mut sent = [false; 4];
-        if link.is_down() {
+        if bus_link.is_down() {
             timing.bus_down_ticks += 1;
             timing.tx_bus_down += frames.iter().count() as u64;
         } else {
@@ -351,7 +351,7 @@ pub fn run_loop<const N: usize>(
                     Ok(true) => *ok = true,
                     Ok(false) => timing.tx_dropped += 1,
                     Err(e) => {
-                        link.fail(&e, wake.at);
+                        bus_link.fail(&e, wake.at);
                         break;
                     }
                 }
@@ -360,7 +360,7 @@ pub fn run_loop<const N: usize>(
                 }
             }
         }
-        link.copy_to(&mut timing);
+        bus_link.copy_to(&mut timing);
         if plant.ticks().is_multiple_of(STATS_EVERY_TICKS) {
             bus.refresh_stats();
         }
@@ -428,7 +428,7 @@ pub fn run_loop<const N: usize>(
     }
     bus.refresh_stats();
     timing.bus = bus.stats();
-    link.copy_to(&mut timing);
+    bus_link.copy_to(&mut timing);
     if let Some(l) = live {
         l.finish();
     }

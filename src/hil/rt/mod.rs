@@ -22,7 +22,7 @@ pub mod pacer;
 
 pub use clock::{Clock, MonotonicClock, Nanos, SimClock};
 pub use executive::{
-    HEALTH_THRESHOLD, Link, LoopError, LoopParams, OverrunPolicy, TickHook, Timing,
+    BusLink, HEALTH_THRESHOLD, LoopError, LoopParams, OverrunPolicy, TickHook, Timing,
     apply_rt_options, period_ns, run_loop,
 };
 pub use pacer::{Pacer, Wake};
