@@ -12,7 +12,7 @@ use counting_alloc::watched;
 fn poll_tick_publish_do_not_allocate() {
     counting_alloc::self_check();
     use collector_hil::config::Config;
-    use collector_hil::hil::live::{Action, LiveParams, Outcome, link};
+    use collector_hil::hil::rt::link::{Action, LiveParams, Outcome, link};
     use collector_hil::hil::plant::{Plant, SpeedOverride};
 
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));

@@ -10,7 +10,7 @@
 //! and fault flag (`Plant::set_timing`). The live requests of `events.csv` (faults,
 //! speed source, parameter changes — the last re-validated against the config by a
 //! [`SetValidator`]) are applied at the tick boundary where the loop applied them,
-//! through the loop's own [`live::apply`]. Every frame the plant produces is then
+//! through the loop's own [`link::apply`]. Every frame the plant produces is then
 //! compared byte for byte with the frame the loop recorded for that tick; the
 //! first difference is reported by tick, message and signal.
 //!
@@ -22,7 +22,8 @@ use std::path::Path;
 
 use crate::can::{self, Frame, Ids, MESSAGES, Message};
 use crate::hil::fault::FaultTimeline;
-use crate::hil::live::{self, Action};
+use crate::hil::live;
+use crate::hil::rt::link::{self, Action};
 use crate::hil::plant::{Counters, LiveParams, Plant, SpeedOverride};
 use crate::hil::recording::{FrameRow, Recording, TickRow};
 use crate::hil::ring::Direction;
@@ -205,7 +206,7 @@ pub enum ReplayError {
 }
 
 /// A recorded live input (`events.csv`), applied at the boundary before tick `tick + 1`
-/// the way the loop applied it ([`live::apply`]).
+/// the way the loop applied it ([`link::apply`]).
 enum LiveInput {
     /// `fault-start`: what, and for how many ticks.
     FaultStart(crate::hil::fault::FaultSpec, Option<u64>),
@@ -494,7 +495,7 @@ fn replay_n<const N: usize>(
         }
         prev_row = row;
         // Live requests were applied at the boundary before this tick's frames, through
-        // the same `live::apply` as the loop's. A refused fault start here was refused in
+        // the same `link::apply` as the loop's. A refused fault start here was refused in
         // the run too (same engine, same state).
         while let Some((_, e)) = inputs.next_if(|(t, _)| *t < n) {
             let action = match e {
@@ -509,7 +510,7 @@ fn replay_n<const N: usize>(
                 }
                 LiveInput::Params(p) => Action::Params(p),
             };
-            let _ = live::apply(&mut plant, action);
+            let _ = link::apply(&mut plant, action);
         }
         // Frames of earlier ticks (should not exist) are skipped.
         while frames.peek().is_some_and(|f| f.tick < n) {

@@ -14,7 +14,7 @@ use collector_hil::can::{Bus, InProcessBus};
 use collector_hil::controller::SkyhookController;
 use collector_hil::hil::fault::TimedFault;
 use collector_hil::hil::faultlog::text_of;
-use collector_hil::hil::live::{self, Action, LinkClient, Outcome};
+use collector_hil::hil::rt::link::{self, Action, LinkClient, Outcome};
 use collector_hil::hil::plant::Plant;
 use collector_hil::hil::recording::{self, ConfigSource, EventRow, Recorder, RunInfo};
 use collector_hil::hil::replay;
@@ -242,7 +242,7 @@ fn a_scenario_fault_timeline_and_a_live_fault_record_and_replay_byte_identical()
     let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
     plant.set_faults(sc.faults.clone()).unwrap();
     let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
-    let (mut loop_end, client, _stats) = live::link(&h.plant.ids);
+    let (mut loop_end, client, _stats) = link::link(&h.plant.ids);
     let (events_tx, events_rx) = crossbeam_channel::unbounded();
     let mut bench = Bench {
         bus: bench_bus,

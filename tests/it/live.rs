@@ -10,7 +10,8 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use collector_hil::hil::live::control;
-use collector_hil::hil::live::{Live, LiveParams, Request, RunInfo, link};
+use collector_hil::hil::live::{Live, Request, RunInfo};
+use collector_hil::hil::rt::link::{self, LiveParams, link};
 use collector_hil::hil::plant::{Plant, SpeedOverride};
 use serde_json::Value;
 

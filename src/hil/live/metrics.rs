@@ -17,7 +17,7 @@ use prometheus_client::metrics::gauge::ConstGauge;
 use prometheus_client::registry::Registry;
 
 use super::Live;
-use super::link::{REJECT_REASONS, RX_KINDS, TX_MESSAGES};
+use crate::hil::rt::link::{REJECT_REASONS, RX_KINDS, TX_MESSAGES};
 use super::web::HttpServer;
 
 /// Histogram bucket upper bounds, seconds (1 µs … 100 ms, then +Inf).

@@ -9,7 +9,6 @@
 //! metrics endpoint ([`metrics`]) all call [`Live::handle`] / read [`Live`]: one path.
 
 pub mod control;
-pub mod link;
 pub mod metrics;
 pub mod web;
 
@@ -23,7 +22,7 @@ use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
-pub use link::{Action, LinkClient, LiveParams, LiveStats, LoopLink, Outcome, apply, link};
+use crate::hil::rt::link::{self, Action, LinkClient, LiveParams, LiveStats, Outcome};
 
 use crate::hil::fault::{Duration as FaultDuration, FaultSpec, TimedFault};
 use crate::hil::faultlog::{BookEntry, FaultBook, text_of};

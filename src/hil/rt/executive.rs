@@ -39,7 +39,7 @@ pub enum OverrunPolicy {
         window_ticks: u64,
     },
 }
-use crate::hil::live::LoopLink;
+use super::link::LoopLink;
 
 /// Timing statistics of a run.
 #[derive(Clone, Debug)]

@@ -18,6 +18,7 @@
 
 pub mod clock;
 mod executive;
+pub mod link;
 pub mod pacer;
 
 pub use clock::{Clock, MonotonicClock, Nanos, SimClock};

@@ -151,7 +151,7 @@ pub struct Session<'s, const N: usize> {
     book: Arc<FaultBook>,
     ring_capacity: usize,
     recordings: Arc<Recordings>,
-    live: Option<(Arc<Live>, crate::hil::live::LoopLink, LiveServers)>,
+    live: Option<(Arc<Live>, crate::hil::rt::link::LoopLink, LiveServers)>,
     sinks: Vec<&'s mut dyn RecordSink>,
     realtime: Option<RealTime>,
     stop: Arc<AtomicBool>,
@@ -234,7 +234,7 @@ impl<'s, const N: usize> Session<'s, N> {
         bus: String,
     ) -> Result<(Self, Arc<Live>), SessionError> {
         let h = &self.setup.hil;
-        let (end, client, stats) = crate::hil::live::link(&h.plant.ids);
+        let (end, client, stats) = crate::hil::rt::link::link(&h.plant.ids);
         let mut hub = Live::new(
             client,
             stats,
