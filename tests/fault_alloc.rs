@@ -14,7 +14,7 @@ fn ticks_with_faults_and_live_start_stop_do_not_allocate() {
     use collector_hil::can::damper_command;
     use collector_hil::config::Config;
     use collector_hil::hil::fault::{FaultTimeline, TimedFault};
-    use collector_hil::hil::plant::Plant;
+    use collector_hil::hil::rt::plant::Plant;
 
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let cfg = Config::load(&root.join("hil-config/closed-loop-demo.toml")).unwrap();

@@ -13,7 +13,7 @@ fn poll_tick_publish_do_not_allocate() {
     counting_alloc::self_check();
     use collector_hil::config::Config;
     use collector_hil::hil::rt::link::{Action, LiveParams, Outcome, link};
-    use collector_hil::hil::plant::{Plant, SpeedOverride};
+    use collector_hil::hil::rt::plant::{Plant, SpeedOverride};
 
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let cfg = Config::load(&root.join("hil-config/closed-loop-demo.toml")).unwrap();

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use collector_hil::config::Config;
 use collector_hil::hil::fault::{FaultTimeline, TimedFault};
-use collector_hil::hil::plant::{Plant, SpeedSource};
+use collector_hil::hil::rt::plant::{Plant, SpeedSource};
 use collector_hil::units::MPH;
 
 /// Noise on a signal the controller reads.

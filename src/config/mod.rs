@@ -194,7 +194,7 @@ impl Config {
                         .into(),
                 );
             }
-            Ok(crate::hil::plant::LiveParams {
+            Ok(crate::hil::rt::plant::LiveParams {
                 model: c.model,
                 actuator: c.hil.plant.actuator,
                 watchdog_ticks: c.hil.plant.watchdog_ticks,

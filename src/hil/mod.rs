@@ -11,7 +11,6 @@ pub mod fault;
 pub mod faultlog;
 pub mod live;
 pub mod notify;
-pub mod plant;
 pub mod qos;
 pub mod recording;
 pub mod replay;
@@ -23,8 +22,8 @@ pub mod signals;
 use crate::can;
 use crate::model::rail::{RailError, RailSetup};
 use crate::model::{IntegrationParameters, ModelParams};
-use plant::PlantParams;
 use rt::OverrunPolicy;
+use rt::plant::{self, PlantParams};
 
 /// Validated real-time settings: the plant, the bus and the loop.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]

@@ -24,7 +24,7 @@ use crate::can::{self, Frame, Ids, MESSAGES, Message};
 use crate::hil::fault::FaultTimeline;
 use crate::hil::live;
 use crate::hil::rt::link::{self, Action};
-use crate::hil::plant::{Counters, LiveParams, Plant, SpeedOverride};
+use crate::hil::rt::plant::{Counters, LiveParams, Plant, SpeedOverride};
 use crate::hil::recording::{FrameRow, Recording, TickRow};
 use crate::hil::ring::Direction;
 use crate::model::stats::{ContactSummary, Running};

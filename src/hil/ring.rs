@@ -15,7 +15,7 @@
 use std::time::Duration;
 
 use crate::can::Frame;
-use crate::hil::plant::Counters;
+use crate::hil::rt::plant::Counters;
 use crate::model::StepInputs;
 
 /// How long the consumer sleeps when the ring is empty. At 1 kHz and ~5 records a

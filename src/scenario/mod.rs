@@ -33,7 +33,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::config::Config;
-use crate::hil::plant::SpeedSource;
+use crate::hil::rt::plant::SpeedSource;
 use crate::model::SpeedProfile;
 use crate::units::{Quantity as Kind, parse_quantity};
 

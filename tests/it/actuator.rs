@@ -2,7 +2,7 @@
 //! transport delay, rate limit, first-order lag (the plant at 1 kHz, commands every tick).
 
 use collector_hil::can::{MODE_FORCE, damper_command};
-use collector_hil::hil::plant::{ActuatorParams, Plant};
+use collector_hil::hil::rt::plant::{ActuatorParams, Plant};
 
 use super::preset;
 

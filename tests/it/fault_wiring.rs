@@ -15,7 +15,7 @@ use collector_hil::controller::SkyhookController;
 use collector_hil::hil::fault::TimedFault;
 use collector_hil::hil::faultlog::text_of;
 use collector_hil::hil::rt::link::{self, Action, LinkClient, Outcome};
-use collector_hil::hil::plant::Plant;
+use collector_hil::hil::rt::plant::Plant;
 use collector_hil::hil::recording::{self, ConfigSource, EventRow, Recorder, RunInfo};
 use collector_hil::hil::replay;
 use collector_hil::hil::ring;

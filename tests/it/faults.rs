@@ -11,7 +11,7 @@ use collector_hil::can::{
 use collector_hil::config::Config;
 use collector_hil::controller::SkyhookController;
 use collector_hil::hil::fault::{FaultSpec, FaultTimeline, TimedFault};
-use collector_hil::hil::plant::Plant;
+use collector_hil::hil::rt::plant::Plant;
 use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
 use collector_hil::model::StepInputs;
 

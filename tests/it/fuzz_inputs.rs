@@ -20,7 +20,7 @@ use collector_hil::can::{
 };
 use collector_hil::config::Config;
 use collector_hil::controller::Observed;
-use collector_hil::hil::plant::Plant;
+use collector_hil::hil::rt::plant::Plant;
 use collector_hil::model::SpeedProfile;
 use collector_hil::units::{MAX_SPEED, MM_PER_M, Quantity, parse_quantity};
 use proptest::prelude::*;

@@ -7,7 +7,7 @@ use collector_hil::can::damper_command;
 use collector_hil::can::{Bus, Frame, InProcessBus};
 use collector_hil::config::Config;
 use collector_hil::controller::SkyhookController;
-use collector_hil::hil::plant::Plant;
+use collector_hil::hil::rt::plant::Plant;
 use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
 
 use super::preset;
@@ -598,7 +598,7 @@ fn with_the_bus_down_the_plant_is_passive_and_says_bus_down_until_resync() {
     let id = p.ids.damper_command;
     let status_id = p.ids.plant_status;
     let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, p);
-    let state = |frames: collector_hil::hil::plant::TickFrames| {
+    let state = |frames: collector_hil::hil::rt::plant::TickFrames| {
         let f = frames.iter().find(|f| f.id == status_id).copied().unwrap();
         decode(signal::STATUS_STATE, &f.data)
     };

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use collector_hil::hil::live::control;
 use collector_hil::hil::live::{Live, Request, RunInfo};
 use collector_hil::hil::rt::link::{self, LiveParams, link};
-use collector_hil::hil::plant::{Plant, SpeedOverride};
+use collector_hil::hil::rt::plant::{Plant, SpeedOverride};
 use serde_json::Value;
 
 fn bin() -> Command {

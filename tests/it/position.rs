@@ -4,7 +4,7 @@
 //! at 1.25 mph/s).
 
 use collector_hil::config::Config;
-use collector_hil::hil::plant::{Plant, SpeedSource};
+use collector_hil::hil::rt::plant::{Plant, SpeedSource};
 use collector_hil::model::{IntegrationParameters, Model, SpeedProfile, StepInputs};
 use collector_hil::units::MPH;
 

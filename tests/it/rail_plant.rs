@@ -6,7 +6,7 @@ use std::process::Command;
 use collector_hil::can::{self, Frame, VEHICLE_MOTION, encode_message};
 use collector_hil::config::Config;
 use collector_hil::hil::fault::{FaultTimeline, TimedFault};
-use collector_hil::hil::plant::Plant;
+use collector_hil::hil::rt::plant::Plant;
 use collector_hil::model::{LOWER, UPPER};
 
 use super::preset;

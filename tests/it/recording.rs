@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use collector_hil::can::{Bus, InProcessBus};
 use collector_hil::config::Config;
 use collector_hil::controller::SkyhookController;
-use collector_hil::hil::plant::Plant;
+use collector_hil::hil::rt::plant::Plant;
 use collector_hil::hil::recording::{self, ConfigSource, Recorder, RunInfo};
 use collector_hil::hil::replay;
 use collector_hil::hil::ring;
@@ -64,7 +64,7 @@ fn record_closed_loop_with(
     dir: &Path,
     compute: fn(u64) -> u64,
     silent: std::ops::Range<u64>,
-) -> (Config, Timing, collector_hil::hil::plant::Counters) {
+) -> (Config, Timing, collector_hil::hil::rt::plant::Counters) {
     let cfg = preset(name, overrides);
     let h = &cfg.hil;
     let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());

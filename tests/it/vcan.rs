@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use collector_hil::can::{Bus, Frame, SocketCanBus};
 use collector_hil::controller::SkyhookController;
-use collector_hil::hil::plant::Plant;
+use collector_hil::hil::rt::plant::Plant;
 use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
 
 use super::preset;

@@ -26,7 +26,7 @@ use crate::hil::rt::link::{self, Action, LinkClient, LiveParams, LiveStats, Outc
 
 use crate::hil::fault::{Duration as FaultDuration, FaultSpec, TimedFault};
 use crate::hil::faultlog::{BookEntry, FaultBook, text_of};
-use crate::hil::plant::SpeedOverride;
+use crate::hil::rt::plant::SpeedOverride;
 use crate::units::{Quantity, parse_quantity};
 
 /// How long a request waits for the loop to take it.

@@ -30,7 +30,7 @@ pub use load::{LoadError, Recording, load_recording};
 pub use manifest::{ConfigInfo, Manifest, Program, RecordCounts, ScenarioInfo, TimingInfo};
 pub use table::{FRAME_COLUMNS, FrameRow, TICK_COLUMNS, TickRow};
 
-use crate::hil::plant::Counters;
+use crate::hil::rt::plant::Counters;
 use crate::hil::ring::{Direction, Dropped, Record, RecordSink};
 
 /// Buffered rows go to the files at least this often.

@@ -20,7 +20,7 @@ use std::time::Duration;
 use hdrhistogram::Histogram;
 
 use crate::can::{Bus, BusError, BusStats};
-use crate::hil::plant::Plant;
+use super::plant::Plant;
 
 use super::clock::{Clock, Nanos};
 use super::pacer::Pacer;

@@ -12,8 +12,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::hil::fault::{FaultSlot, FaultSpec, status_bits};
-pub use crate::hil::plant::LiveParams;
-use crate::hil::plant::{Plant, SpeedOverride};
+pub use super::plant::LiveParams;
+use super::plant::{Plant, SpeedOverride};
 
 /// Requests in flight between the non-real-time side and the loop.
 pub const RING_CAPACITY: usize = 64;

@@ -20,6 +20,7 @@ pub mod clock;
 mod executive;
 pub mod link;
 pub mod pacer;
+pub mod plant;
 
 pub use clock::{Clock, MonotonicClock, Nanos, SimClock};
 pub use executive::{

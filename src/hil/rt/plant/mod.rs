@@ -6,7 +6,7 @@
 //! allocation after [`Plant::new`]. The real-time loop hands it received frames
 //! and sends what [`Plant::tick`] writes.
 
-use super::fault::{
+use crate::hil::fault::{
     ActuatorFault, FaultCounters, FaultEngine, FaultError, FaultSlot, FaultSpec, FaultTimeline,
     status_bits,
 };
