@@ -53,8 +53,8 @@ pub fn run(args: RunArgs) -> Result<()> {
 
 /// `check-config`: a readable table of what the config resolves to.
 pub fn check_config(args: CheckConfigArgs) -> Result<()> {
-    use collector_hil::hil::rt::plant::SpeedSource;
     use collector_hil::hil::rt::OverrunPolicy;
+    use collector_hil::hil::rt::plant::SpeedSource;
     use collector_hil::units::{INCH, LBF, to_mph};
     let CheckConfigArgs { file, overrides } = args;
     let cfg = Config::load_with_overrides(&file, &overrides)?;

@@ -7,8 +7,8 @@ use super::error::ConfigError;
 use super::raw::{RawConfig, RawHil};
 use super::{Config, RunParams, RunSpeed, SweepParams};
 use crate::hil::HilParams;
-use crate::hil::rt::plant::{ActuatorParams, PlantParams, SpeedSource as PlantSpeed};
 use crate::hil::rt::OverrunPolicy;
+use crate::hil::rt::plant::{ActuatorParams, PlantParams, SpeedSource as PlantSpeed};
 use crate::model::{
     BrushArrangement, BrushParams, CollectorInitial, IntegrationParameters, MAX_MODES, ModelParams,
     RailInitial, RailParams,

@@ -23,10 +23,10 @@ use std::path::Path;
 use crate::can::{self, Frame, Ids, MESSAGES, Message};
 use crate::hil::fault::FaultTimeline;
 use crate::hil::live;
-use crate::hil::rt::link::{self, Action};
-use crate::hil::rt::plant::{Counters, LiveParams, Plant, SpeedOverride};
 use crate::hil::recording::{FrameRow, Recording, TickRow};
 use crate::hil::ring::Direction;
+use crate::hil::rt::link::{self, Action};
+use crate::hil::rt::plant::{Counters, LiveParams, Plant, SpeedOverride};
 use crate::model::stats::{ContactSummary, Running};
 
 /// Where a replay first differs from the recording.

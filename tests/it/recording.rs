@@ -11,10 +11,10 @@ use std::time::{Duration, Instant};
 use collector_hil::can::{Bus, InProcessBus};
 use collector_hil::config::Config;
 use collector_hil::controller::SkyhookController;
-use collector_hil::hil::rt::plant::Plant;
 use collector_hil::hil::recording::{self, ConfigSource, Recorder, RunInfo};
 use collector_hil::hil::replay;
 use collector_hil::hil::ring;
+use collector_hil::hil::rt::plant::Plant;
 use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
 
 use super::preset;

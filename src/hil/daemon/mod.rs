@@ -11,8 +11,8 @@ use std::sync::Arc;
 use super::notify::Progress;
 use crate::can::Bus;
 use crate::can::BusError;
-use crate::hil::rt::plant::Counters;
 use crate::hil::recording::RecordError;
+use crate::hil::rt::plant::Counters;
 use crate::hil::rt::{self, TickHook, Timing};
 
 /// Why a daemon command failed.

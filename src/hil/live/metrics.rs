@@ -17,8 +17,8 @@ use prometheus_client::metrics::gauge::ConstGauge;
 use prometheus_client::registry::Registry;
 
 use super::Live;
-use crate::hil::rt::link::{REJECT_REASONS, RX_KINDS, TX_MESSAGES};
 use super::web::HttpServer;
+use crate::hil::rt::link::{REJECT_REASONS, RX_KINDS, TX_MESSAGES};
 
 /// Histogram bucket upper bounds, seconds (1 µs … 100 ms, then +Inf).
 pub const BUCKETS_S: [f64; 16] = [

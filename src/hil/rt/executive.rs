@@ -19,8 +19,8 @@ use std::time::Duration;
 
 use hdrhistogram::Histogram;
 
-use crate::can::{Bus, BusError, BusStats};
 use super::plant::Plant;
+use crate::can::{Bus, BusError, BusStats};
 
 use super::clock::{Clock, Nanos};
 use super::pacer::Pacer;

@@ -26,10 +26,10 @@ use crate::hil::Setup;
 use crate::hil::fault::{FaultError, FaultTimeline};
 use crate::hil::faultlog::{FaultBook, FaultLogSink};
 use crate::hil::live::Live;
-use crate::hil::rt::plant::Plant;
 use crate::hil::qos::{CpuDmaLatency, QosOutcome};
 use crate::hil::recording::{Manifest, RecordError, Recorder, RunInfo};
 use crate::hil::ring::{self, Dropped, RecordSink};
+use crate::hil::rt::plant::Plant;
 use crate::hil::rt::{self, Clock, LoopError, LoopParams, TickHook, Timing};
 
 pub use bus::{BusOpenError, open_bus_on, plant_filter};
