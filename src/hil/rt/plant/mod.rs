@@ -6,186 +6,32 @@
 //! allocation after [`Plant::new`]. The real-time loop hands it received frames
 //! and sends what [`Plant::tick`] writes.
 
+mod actuator;
+mod command;
+mod counters;
+mod frames;
+mod params;
+
+pub use counters::Counters;
+pub use frames::TickFrames;
+pub use params::{ActuatorParams, LiveParams, PlantParams, SpeedOverride, SpeedSource};
+
+use crate::can::{MODE_FORCE, MODE_PASSIVE};
 use crate::hil::fault::{
-    ActuatorFault, FaultCounters, FaultEngine, FaultError, FaultSlot, FaultSpec, FaultTimeline,
-    status_bits,
-};
-use crate::can::{
-    self, DAMPER_COMMAND, Frame, Ids, MODE_DAMPING, MODE_FORCE, MODE_PASSIVE, PLANT_FORCES,
-    PLANT_MOTION, PLANT_RAILS, PLANT_STATUS, encode_message,
+    FaultCounters, FaultEngine, FaultError, FaultSlot, FaultSpec, FaultTimeline,
 };
 use crate::model::IntegrationParameters;
-use crate::model::SpeedProfile;
-use crate::model::rail::{MAX_HEAVE, RailError, RailSetup, VehicleHeave, WindowModel};
+use crate::model::rail::{RailError, RailSetup, VehicleHeave, WindowModel};
 use crate::model::{ContactSummary, Running};
 use crate::model::{LOWER, Model, ModelParams, Outputs, StepInputs, UPPER};
 use crate::model::{MAX_SPAN_CHANGES, SpanChange};
-use crate::units::{KMH_PER_M_PER_S, MM_PER_M};
 
-/// The actuator between the damper command and the plant.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct ActuatorParams {
-    /// Force capacity, N; larger demands saturate (counted).
-    pub max_force: f64,
-    /// Force slew limit, N/s.
-    pub rate_limit: f64,
-    /// First-order lag time constant, s (0: none).
-    pub lag: f64,
-    /// Transport delay, ticks.
-    pub delay_ticks: u32,
-    /// Largest collector–brush damping coefficient, N·s/m; larger demands saturate (counted).
-    pub max_coefficient: f64,
-    /// Commands beyond this force magnitude are rejected as out of range, N.
-    pub command_force_limit: f64,
-}
-
-/// Where the vehicle speed comes from.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub enum SpeedSource {
-    /// Constant, m/s.
-    Constant(f64),
-    /// A profile over plant time.
-    Profile(SpeedProfile),
-    /// `SpeedCommand` frames; held when stale.
-    Bus,
-}
-
-/// A live override of the speed source (the control socket's `speed-source` / `set-speed`).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub enum SpeedOverride {
-    /// The configured source ([`PlantParams::speed`]).
-    #[default]
-    Config,
-    /// `SpeedCommand` frames.
-    Bus,
-    /// A constant speed, m/s.
-    Constant(f64),
-}
-
-impl SpeedOverride {
-    /// 0 config, 1 bus, 2 constant (for counters).
-    pub fn code(&self) -> u64 {
-        match self {
-            SpeedOverride::Config => 0,
-            SpeedOverride::Bus => 1,
-            SpeedOverride::Constant(_) => 2,
-        }
-    }
-}
-
-/// What the plant needs beyond the model: rate, ids, watchdog, actuator, speed.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct PlantParams {
-    /// Tick rate, Hz.
-    pub rate_hz: f64,
-    /// Frame ids.
-    pub ids: Ids,
-    /// `PlantStatus` every this many ticks.
-    pub status_every: u32,
-    /// Ticks without a valid command before falling back to passive.
-    pub watchdog_ticks: u32,
-    /// Consecutive advancing commands that restore active mode after a fallback.
-    pub resync_commands: u32,
-    /// Actuator model.
-    pub actuator: ActuatorParams,
-    /// Speed source.
-    pub speed: SpeedSource,
-}
-
-impl PlantParams {
-    /// The CAN layout (ids, rate, status interval) this plant uses, for the DBC.
-    pub fn layout(&self) -> crate::can::dbc::Layout {
-        crate::can::dbc::Layout {
-            ids: self.ids,
-            rate_hz: self.rate_hz,
-            status_every: self.status_every,
-        }
-    }
-}
-
-/// What the plant may change between ticks while running.
-#[derive(Clone, Debug, PartialEq)]
-pub struct LiveParams {
-    /// The physical model (same mode count and span as at the start).
-    pub model: ModelParams,
-    /// The actuator (same transport delay as at the start).
-    pub actuator: ActuatorParams,
-    /// Watchdog, ticks.
-    pub watchdog_ticks: u32,
-    /// Advancing commands that restore active mode after a fallback.
-    pub resync_commands: u32,
-}
-
-/// Why commands were refused, and other events the status frame and summary report.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
-pub struct Counters {
-    /// `DamperCommand` frames received.
-    pub commands_received: u64,
-    /// Rejected: length not 8.
-    pub rejected_length: u64,
-    /// Rejected: counter did not advance by one.
-    pub rejected_counter: u64,
-    /// Rejected: mode or value out of range.
-    pub rejected_range: u64,
-    /// Rejected: NaN or infinite force.
-    pub rejected_not_finite: u64,
-    /// Falls back to passive after the watchdog expired.
-    pub watchdog_fallbacks: u64,
-    /// Actuator force or coefficient saturations (ticks).
-    pub actuator_saturations: u64,
-    /// Output signals saturated by the codec's range (signals).
-    pub encode_saturations: u64,
-    /// Ticks with contact lost at either brush.
-    pub contact_lost_ticks: u64,
-    /// `SpeedCommand` frames taken.
-    pub speed_commands: u64,
-    /// `SpeedCommand` frames refused (length, range).
-    pub speed_rejected: u64,
-    /// `VehicleMotion` frames taken (window model reading heave from the bus).
-    pub vehicle_motion: u64,
-    /// `VehicleMotion` frames refused (length, range).
-    pub vehicle_motion_rejected: u64,
-    /// Times the heave from the bus went stale (no valid `VehicleMotion` for the watchdog
-    /// time): its velocity is then taken as 0 and its displacement held.
-    pub vehicle_motion_stale: u64,
-    /// Frames with ids the plant does not read.
-    pub unknown_frames: u64,
-    /// The bus is down (the loop reopens it; the plant runs passive).
-    pub bus_down: bool,
-    /// Bus outages so far (as the loop counts them).
-    pub bus_outages: u64,
-    /// OS error number of the last bus error (0: none).
-    pub last_bus_errno: i32,
-}
-
-impl Counters {
-    /// All rejected damper commands.
-    pub fn rejected_commands(&self) -> u64 {
-        self.rejected_length
-            + self.rejected_counter
-            + self.rejected_range
-            + self.rejected_not_finite
-    }
-}
-
+/// A valid damper command as the actuator takes it.
 #[derive(Clone, Copy, Debug)]
 struct Command {
     mode: u8,
     force: f64,
     coefficient: f64,
-}
-
-/// Frames one tick sends, at most four; a fixed array so the tick does not allocate.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct TickFrames {
-    frames: [Option<Frame>; 4],
-}
-
-impl TickFrames {
-    /// The frames in send order.
-    pub fn iter(&self) -> impl Iterator<Item = &Frame> {
-        self.frames.iter().flatten()
-    }
 }
 
 /// Track length a random irregularity is generated for in the plant, m; the profile
@@ -439,94 +285,6 @@ impl<const N: usize> Plant<N> {
         model.set_span_changes(&changes[..n]);
     }
 
-    /// Take one received frame.
-    pub fn on_frame(&mut self, f: &Frame) {
-        if !self.faults.admit_rx(self.tick) {
-            return;
-        }
-        let ids = self.params.ids;
-        if f.id == ids.damper_command {
-            self.on_command(f);
-        } else if f.id == ids.speed_command {
-            if f.len != 8 {
-                self.counters.speed_rejected += 1;
-                return;
-            }
-            let speed = can::decode(can::signal::SPEED_COMMAND_SPEED, &f.data) / KMH_PER_M_PER_S;
-            // The 16-bit signal tops out at 655.35 km/h, below MAX_SPEED; the check
-            // keeps the bound if the contract ever widens the signal.
-            if !(0.0..=crate::units::MAX_SPEED).contains(&speed) {
-                self.counters.speed_rejected += 1;
-                return;
-            }
-            self.counters.speed_commands += 1;
-            self.bus_speed = speed;
-        } else if f.id == ids.vehicle_motion && self.reads_vehicle_motion() {
-            let disp = can::decode(can::signal::HEAVE_DISP, &f.data) / MM_PER_M;
-            let vel = can::decode(can::signal::HEAVE_VEL, &f.data) / MM_PER_M;
-            if f.len != 8 || !(disp.abs() <= MAX_HEAVE && vel.is_finite()) {
-                self.counters.vehicle_motion_rejected += 1;
-                return;
-            }
-            self.counters.vehicle_motion += 1;
-            self.bus_heave = VehicleHeave { disp, vel };
-            self.last_heave_tick = Some(self.tick + self.skipped);
-            self.heave_stale = false;
-        } else {
-            self.counters.unknown_frames += 1;
-        }
-    }
-
-    fn on_command(&mut self, f: &Frame) {
-        self.counters.commands_received += 1;
-        if f.len != 8 {
-            self.counters.rejected_length += 1;
-            return;
-        }
-        let s = DAMPER_COMMAND.signals;
-        let mode = can::decode(&s[0], &f.data) as u8;
-        let counter = can::decode(&s[1], &f.data) as u8;
-        let coefficient = can::decode(&s[2], &f.data);
-        let force = can::decode(&s[3], &f.data);
-        if !force.is_finite() {
-            self.counters.rejected_not_finite += 1;
-            return;
-        }
-        if mode > MODE_DAMPING || force.abs() > self.params.actuator.command_force_limit {
-            self.counters.rejected_range += 1;
-            return;
-        }
-        // While active, the counter must advance by exactly one; after a fallback any
-        // counter starts a resync, and `resync_commands` in a row restore active mode.
-        match self.last_counter {
-            Some(c) if !self.stale && counter != c.wrapping_add(1) => {
-                self.counters.rejected_counter += 1;
-                return;
-            }
-            Some(c) if self.stale && self.streak > 0 && counter != c.wrapping_add(1) => {
-                self.counters.rejected_counter += 1;
-                self.streak = 0;
-                self.last_counter = Some(counter);
-                return;
-            }
-            _ => {}
-        }
-        self.last_counter = Some(counter);
-        self.last_valid_tick = Some(self.tick + self.skipped);
-        if self.stale {
-            self.streak += 1;
-            if self.streak >= self.params.resync_commands && !self.bus_down {
-                self.stale = false;
-                self.bus_recovering = false;
-            }
-        }
-        self.latest = Some(Command {
-            mode,
-            force,
-            coefficient,
-        });
-    }
-
     /// The executive reports loop overruns and whether its policy tripped.
     pub fn set_timing(&mut self, overruns: u64, fault: bool) {
         self.overruns = overruns;
@@ -572,17 +330,8 @@ impl<const N: usize> Plant<N> {
         if self.faults.begin_tick(self.tick) {
             self.refresh_track();
         }
-        // Watchdog: a valid command within the last `watchdog_ticks` periods of wall time
-        // (executed and skipped ticks) keeps active mode.
         let now = self.tick + self.skipped;
-        let fresh = self
-            .last_valid_tick
-            .is_some_and(|t| now.saturating_sub(t) <= self.params.watchdog_ticks as u64);
-        if !fresh && !self.stale {
-            self.stale = true;
-            self.streak = 0;
-            self.counters.watchdog_fallbacks += 1;
-        }
+        self.watch_commands(now);
         let command = match self.latest {
             Some(c) if !self.stale && !self.fault && !self.bus_down => c,
             _ => Command {
@@ -650,155 +399,6 @@ impl<const N: usize> Plant<N> {
     /// only `PlantStatus` with `State = Fault`; the loop stops).
     pub fn diverged_at(&self) -> Option<u64> {
         self.diverged_at
-    }
-
-    /// Command → delay → rate limit → lag → saturation, then the model's step inputs.
-    fn actuate(&mut self, c: Command) -> StepInputs {
-        let a = self.params.actuator;
-        let target = if c.mode == MODE_FORCE { c.force } else { 0.0 };
-        self.delay_line[self.delay_pos] = target;
-        self.delay_pos = (self.delay_pos + 1) % self.delay_line.len();
-        let delayed = self.delay_line[self.delay_pos];
-        let t = self.tick as f64 * self.dt;
-        // The tick's mean speed, so position advances by the distance travelled:
-        // exact for a profile (piecewise linear), the trapezoid between the last
-        // two bus samples for `SpeedCommand`. A constant speed stays bit for bit.
-        let bus_mean = 0.5 * (self.bus_speed_end + self.bus_speed);
-        self.bus_speed_end = self.bus_speed;
-        let speed = match (self.speed_override, &self.params.speed) {
-            (SpeedOverride::Constant(v), _) => v,
-            (SpeedOverride::Bus, _) => bus_mean,
-            (SpeedOverride::Config, SpeedSource::Constant(v)) => *v,
-            (SpeedOverride::Config, SpeedSource::Profile(p)) => p.mean_speed(t, t + self.dt),
-            (SpeedOverride::Config, SpeedSource::Bus) => bus_mean,
-        };
-        match self.faults.actuator() {
-            ActuatorFault::None => {}
-            // Commands keep flowing through the delay line, but the output does not move.
-            ActuatorFault::Stuck => {
-                return StepInputs {
-                    speed,
-                    damper_force: self.force,
-                    brush_damping: self.applied.brush_damping,
-                };
-            }
-            // Cut: no force; when it returns it ramps up from zero through the limits.
-            ActuatorFault::Passive => {
-                self.force = 0.0;
-                self.coefficient = 0.0;
-                return StepInputs::passive(speed);
-            }
-        }
-        let step = (delayed - self.force).clamp(-a.rate_limit * self.dt, a.rate_limit * self.dt);
-        let limited = self.force + step;
-        let alpha = if a.lag > 0.0 {
-            1.0 - (-self.dt / a.lag).exp()
-        } else {
-            1.0
-        };
-        let lagged = self.force + alpha * (limited - self.force);
-        self.force = lagged.clamp(-a.max_force, a.max_force);
-        let mut saturated = self.force != lagged;
-        let brush_damping = if c.mode == MODE_DAMPING {
-            let lagged = self.coefficient + alpha * (c.coefficient - self.coefficient);
-            self.coefficient = lagged.clamp(0.0, a.max_coefficient);
-            saturated |= self.coefficient != lagged;
-            Some(self.coefficient)
-        } else {
-            self.coefficient = 0.0;
-            None
-        };
-        self.counters.actuator_saturations += saturated as u64;
-        StepInputs {
-            speed,
-            damper_force: self.force,
-            brush_damping,
-        }
-    }
-
-    fn frames(&mut self, o: &Outputs, mode: u8) -> TickFrames {
-        let ids = self.params.ids;
-        let mut out = TickFrames::default();
-        let mut sat = 0;
-        let mut put = |k: usize, (f, s): (Frame, bool)| {
-            out.frames[k] = Some(f);
-            sat += s as u64;
-        };
-        put(
-            0,
-            encode_message(
-                &PLANT_FORCES,
-                ids.plant_forces,
-                &[
-                    o.brush_pressure[UPPER],
-                    o.brush_pressure[LOWER],
-                    (self.tick as u32) as f64,
-                ],
-            ),
-        );
-        put(
-            1,
-            encode_message(
-                &PLANT_MOTION,
-                ids.plant_motion,
-                &[
-                    o.collector_disp * MM_PER_M,
-                    o.collector_vel * MM_PER_M,
-                    o.collector_acc,
-                ],
-            ),
-        );
-        put(
-            2,
-            encode_message(
-                &PLANT_RAILS,
-                ids.plant_rails,
-                &[
-                    o.rail_under[UPPER] * MM_PER_M,
-                    o.rail_under[LOWER] * MM_PER_M,
-                    o.span_phase,
-                    o.speed * KMH_PER_M_PER_S,
-                ],
-            ),
-        );
-        if self.tick.is_multiple_of(self.params.status_every as u64) || self.diverged_at.is_some() {
-            let c = &self.counters;
-            let state = if self.fault || self.diverged_at.is_some() {
-                can::STATE_FAULT
-            } else if self.bus_down || self.bus_recovering {
-                can::STATE_BUS_DOWN
-            } else {
-                can::STATE_RUNNING
-            };
-            let lost = o.contact_lost(UPPER) || o.contact_lost(LOWER);
-            // 16-bit counters wrap (the DBC says so): a reader takes differences mod 2^16.
-            let capped = |x: u64| (x & u16::MAX as u64) as f64;
-            let [frames, signal, actuator, rail] = status_bits(self.faults.active_kinds());
-            put(
-                3,
-                encode_message(
-                    &PLANT_STATUS,
-                    ids.plant_status,
-                    &[
-                        state as f64,
-                        mode as f64,
-                        self.stale as u8 as f64,
-                        lost as u8 as f64,
-                        self.fault as u8 as f64,
-                        (c.actuator_saturations + c.encode_saturations > 0) as u8 as f64,
-                        capped(self.overruns),
-                        capped(c.rejected_commands()),
-                        capped(c.contact_lost_ticks),
-                        frames as u8 as f64,
-                        signal as u8 as f64,
-                        actuator as u8 as f64,
-                        rail as u8 as f64,
-                    ],
-                ),
-            );
-        }
-        self.counters.encode_saturations += sat;
-        out
     }
 
     /// Override the speed source from the next tick on.
