@@ -11,9 +11,10 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use super::fault_engine::FaultSlot;
 pub use super::plant::LiveParams;
 use super::plant::{Plant, SpeedOverride};
-use crate::hil::fault::{FaultSlot, FaultSpec, status_bits};
+use crate::hil::fault::{FaultSpec, status_bits};
 
 /// Requests in flight between the non-real-time side and the loop.
 pub const RING_CAPACITY: usize = 64;

@@ -18,6 +18,7 @@
 
 pub mod clock;
 mod executive;
+pub mod fault_engine;
 pub mod link;
 pub mod pacer;
 pub mod plant;

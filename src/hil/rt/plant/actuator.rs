@@ -2,7 +2,7 @@
 
 use super::{Command, Plant, SpeedOverride, SpeedSource};
 use crate::can::{MODE_DAMPING, MODE_FORCE};
-use crate::hil::fault::ActuatorFault;
+use crate::hil::rt::fault_engine::ActuatorFault;
 use crate::model::StepInputs;
 
 impl<const N: usize> Plant<N> {

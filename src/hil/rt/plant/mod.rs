@@ -16,10 +16,9 @@ pub use counters::Counters;
 pub use frames::TickFrames;
 pub use params::{ActuatorParams, LiveParams, PlantParams, SpeedOverride, SpeedSource};
 
+use super::fault_engine::{FaultCounters, FaultEngine, FaultSlot};
 use crate::can::{MODE_FORCE, MODE_PASSIVE};
-use crate::hil::fault::{
-    FaultCounters, FaultEngine, FaultError, FaultSlot, FaultSpec, FaultTimeline,
-};
+use crate::hil::fault::{FaultError, FaultSpec, FaultTimeline};
 use crate::model::IntegrationParameters;
 use crate::model::rail::{RailError, RailSetup, VehicleHeave, WindowModel};
 use crate::model::{ContactSummary, Running};
