@@ -6,7 +6,8 @@
 use collector_hil::can::{Bus, InProcessBus, VEHICLE_MOTION, encode_message};
 use collector_hil::config::Config;
 use collector_hil::controller::SkyhookController;
-use collector_hil::hil::ring::{Record, RecordSink};
+use collector_hil::hil::ring::RecordSink;
+use collector_hil::hil::rt::record::Record;
 use collector_hil::hil::rt::{SimClock, TickHook, Timing};
 use collector_hil::hil::session::Session;
 use std::path::Path;

@@ -12,8 +12,9 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use tracing::info;
 
 use crate::hil::fault::{Duration, FaultSpec, FaultTimeline, Start, TimedFault};
-use crate::hil::ring::{Record, RecordSink};
+use crate::hil::ring::RecordSink;
 use crate::hil::rt::fault_engine::FaultSlot;
+use crate::hil::rt::record::Record;
 
 /// One fault the book knows: its slot, its ticks and its text form.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]

@@ -24,9 +24,9 @@ use crate::can::{self, Frame, Ids, MESSAGES, Message};
 use crate::hil::fault::FaultTimeline;
 use crate::hil::live;
 use crate::hil::recording::{FrameRow, Recording, TickRow};
-use crate::hil::ring::Direction;
 use crate::hil::rt::link::{self, Action};
 use crate::hil::rt::plant::{Counters, LiveParams, Plant, SpeedOverride};
+use crate::hil::rt::record::Direction;
 use crate::model::stats::{ContactSummary, Running};
 
 /// Where a replay first differs from the recording.

@@ -15,8 +15,9 @@ use super::lockstep::LockStepBus;
 use crate::can::{Bus, BusError, Frame, Ids, InProcessBus};
 use crate::controller::SkyhookController;
 use crate::hil::recording::{ConfigSource, Manifest, RecordError, ScenarioSource};
-use crate::hil::ring::{Record, RecordSink, TickRecord};
+use crate::hil::ring::RecordSink;
 use crate::hil::rt::plant::Counters;
+use crate::hil::rt::record::{Record, TickRecord};
 use crate::hil::rt::{self, Clock, LoopError, MonotonicClock, SimClock, TickHook, Timing};
 use crate::hil::session::{
     BusOpenError, ClosedRecording, Ended, LiveOptions, LiveRecording, RealTime, RecordRequest,

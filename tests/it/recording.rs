@@ -15,6 +15,7 @@ use collector_hil::hil::recording::{self, ConfigSource, Recorder, RunInfo};
 use collector_hil::hil::replay;
 use collector_hil::hil::ring;
 use collector_hil::hil::rt::plant::Plant;
+use collector_hil::hil::rt::record::Direction;
 use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
 
 use super::preset;
@@ -182,16 +183,8 @@ fn a_recorded_closed_loop_replays_byte_identical() {
     let rec = recording::load_recording(dir.path()).unwrap();
     assert_eq!(rec.ticks.len(), 3000);
     // Every tick: three plant frames, a status every 10 ticks, and (from tick 2) a command.
-    let tx = rec
-        .frames
-        .iter()
-        .filter(|f| f.dir == ring::Direction::Tx)
-        .count();
-    let rx = rec
-        .frames
-        .iter()
-        .filter(|f| f.dir == ring::Direction::Rx)
-        .count();
+    let tx = rec.frames.iter().filter(|f| f.dir == Direction::Tx).count();
+    let rx = rec.frames.iter().filter(|f| f.dir == Direction::Rx).count();
     assert_eq!(tx, 3000 * 3 + 300);
     assert!(rx >= 2998, "{rx} commands recorded");
     let r = replay::replay(&rec, &cfg.setup()).unwrap();

@@ -103,7 +103,7 @@ fn run_on_vcan_recorded(
     external: bool,
     fd: bool,
     ticks: u64,
-    telemetry: Option<&mut collector_hil::hil::ring::RecordTx>,
+    telemetry: Option<&mut collector_hil::hil::rt::record::RecordTx>,
 ) -> (Plant<1>, VcanBench, Timing) {
     let cfg = preset("tacrv-1972.toml", &["run.speed=\"52.5 mph\""]);
     let h = &cfg.hil;

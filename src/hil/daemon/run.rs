@@ -8,7 +8,8 @@ use super::{
 use crate::hil::Setup;
 use crate::hil::fault::FaultTimeline;
 use crate::hil::notify::{self, NotifyState, Progress, Watchdog};
-use crate::hil::ring::{Record, RecordSink};
+use crate::hil::ring::RecordSink;
+use crate::hil::rt::record::Record;
 use crate::hil::rt::{self, MonotonicClock};
 use crate::hil::session::{ClosedRecording, LiveOptions, RealTime, Session};
 use crate::hil::signals;

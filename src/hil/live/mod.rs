@@ -127,8 +127,8 @@ pub struct Sample {
 pub struct LiveSink(pub Arc<Live>);
 
 impl crate::hil::ring::RecordSink for LiveSink {
-    fn record(&mut self, r: &crate::hil::ring::Record) -> std::io::Result<()> {
-        if let crate::hil::ring::Record::Tick(t) = r {
+    fn record(&mut self, r: &crate::hil::rt::record::Record) -> std::io::Result<()> {
+        if let crate::hil::rt::record::Record::Tick(t) = r {
             self.0.on_sample(&Sample {
                 tick: t.tick,
                 collector_disp: t.outputs.collector_disp,

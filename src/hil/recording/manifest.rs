@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::hil::ring::Dropped;
+use crate::hil::rt::record::Dropped;
 
 /// The format tag in every manifest; readers refuse other formats.
 pub const FORMAT: &str = "collector-hil-recording/1";

@@ -30,8 +30,9 @@ pub use load::{LoadError, Recording, load_recording};
 pub use manifest::{ConfigInfo, Manifest, Program, RecordCounts, ScenarioInfo, TimingInfo};
 pub use table::{FRAME_COLUMNS, FrameRow, TICK_COLUMNS, TickRow};
 
-use crate::hil::ring::{Direction, Dropped, Record, RecordSink};
+use crate::hil::ring::RecordSink;
 use crate::hil::rt::plant::Counters;
+use crate::hil::rt::record::{Direction, Dropped, Record};
 
 /// Buffered rows go to the files at least this often.
 pub const FLUSH_INTERVAL: Duration = Duration::from_millis(200);

@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::can::Frame;
-use crate::hil::ring::{Direction, FrameRecord, TickRecord};
+use crate::hil::rt::record::{Direction, FrameRecord, TickRecord};
 
 /// One row of `ticks.csv`: SI units, the unit in each column name.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

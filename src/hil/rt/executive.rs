@@ -24,7 +24,7 @@ use crate::can::{Bus, BusError, BusStats};
 
 use super::clock::{Clock, Nanos};
 use super::pacer::Pacer;
-use crate::hil::ring::{Direction, FrameRecord, Record, RecordTx, TickOutputs, TickRecord};
+use super::record::{Direction, FrameRecord, Record, RecordTx, TickOutputs, TickRecord};
 
 /// What to do when the loop misses deadlines.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]

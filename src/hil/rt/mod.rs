@@ -22,6 +22,7 @@ pub mod fault_engine;
 pub mod link;
 pub mod pacer;
 pub mod plant;
+pub mod record;
 
 pub use clock::{Clock, MonotonicClock, Nanos, SimClock};
 pub use executive::{

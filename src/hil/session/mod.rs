@@ -28,8 +28,9 @@ use crate::hil::faultlog::{FaultBook, FaultLogSink};
 use crate::hil::live::Live;
 use crate::hil::qos::{CpuDmaLatency, QosOutcome};
 use crate::hil::recording::{Manifest, RecordError, Recorder, RunInfo};
-use crate::hil::ring::{self, Dropped, RecordSink};
+use crate::hil::ring::{self, RecordSink};
 use crate::hil::rt::plant::Plant;
+use crate::hil::rt::record::Dropped;
 use crate::hil::rt::{self, Clock, LoopError, LoopParams, TickHook, Timing};
 
 pub use bus::{BusOpenError, open_bus_on, plant_filter};

@@ -7,7 +7,8 @@ use std::sync::{Arc, Mutex, MutexGuard, Weak};
 
 use crate::hil::live::{Live, RecorderControl};
 use crate::hil::recording::{ConfigSource, Recorder, RunInfo, ScenarioSource};
-use crate::hil::ring::{Record, RecordSink};
+use crate::hil::ring::RecordSink;
+use crate::hil::rt::record::Record;
 
 /// What a session is asked to record; the caller builds the config part (it owns the
 /// config layer).
