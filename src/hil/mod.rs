@@ -1,7 +1,9 @@
-//! The real-time side: the plant (model + command validation, watchdog, actuator,
-//! speed source, frames), the executive that moves frames between the bus and the
-//! plant at absolute deadlines, and the daemon around it (threads, signals,
-//! systemd, telemetry, summaries).
+//! The plant emulator around the model: the real-time path ([`rt`]: executive, plant,
+//! fault engine, the loop's ends of the live and record rings) and, everywhere else in
+//! `hil`, the non-real-time side that sets it up and listens to it: the run session,
+//! the daemon's commands, fault parsing and logging, live control and dashboard,
+//! recording and replay, systemd notification and signals. Only [`rt`] runs on the loop
+//! thread; nothing else here is bound by its no-allocation, no-lock rules.
 //!
 //! May import: `model`, `can`, `controller`, `report`, `units`. Never `config`:
 //! the values it needs arrive as [`HilParams`] and [`ModelParams`](crate::model::ModelParams).

@@ -3,7 +3,7 @@
 //! The loop only moves data between the bus and the plant. Each tick: sleep to the
 //! deadline, drain received frames (non-blocking), step the plant, send its
 //! frames, record timing, push every received and sent frame and one tick record
-//! into the wait-free ring (`hil::ring`; dropped and counted when it is full). `next += period`; a missed deadline is counted as an overrun
+//! into the wait-free ring ([`record`](super::record); dropped and counted when it is full). `next += period`; a missed deadline is counted as an overrun
 //! and the schedule re-phases to the next future tick, with no catch-up burst.
 //! Pacing is the shared [`Pacer`]; the ticks skipped by re-phasing are handed to the
 //! plant's watchdog (it measures wall time). The clock is a trait so tests run the same

@@ -107,7 +107,7 @@ impl FaultEngine {
         &self.timeline
     }
 
-    /// Start a fault at the next tick (`now` is the plant's tick count, [`crate::plant::Plant::ticks`]),
+    /// Start a fault at the next tick (`now` is the plant's tick count, [`Plant::ticks`](crate::hil::rt::plant::Plant::ticks)),
     /// for `duration_ticks` or until stopped. Call between ticks; does not allocate.
     pub fn start(
         &mut self,

@@ -11,7 +11,8 @@
 //!   else of the crate: no `config`, no `hil::live`, `hil::session` or other non-real-time
 //!   module (they import this one).
 //! - Nothing here allocates after construction: buffers, rings and histograms are sized
-//!   in the constructors; the tick moves data through fixed arrays.
+//!   before the loop starts and the tick moves data through fixed arrays (summaries,
+//!   warnings and errors are formatted outside the tick).
 //! - The tick takes no lock and makes no syscall but the bus's send/receive and the clock
 //!   (and, only while the bus is down, its reopen). `tests/tick_alloc.rs`,
 //!   `tests/fault_alloc.rs`, `tests/live_alloc.rs` and the futex test hold this.
