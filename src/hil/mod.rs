@@ -1,19 +1,18 @@
-//! The real-time side: the plant (model + command validation, watchdog, actuator,
-//! speed source, frames), the executive that moves frames between the bus and the
-//! plant at absolute deadlines, and the daemon around it (threads, signals,
-//! systemd, telemetry, summaries).
+//! The plant emulator around the model: the real-time path ([`rt`]: executive, plant,
+//! fault engine, the loop's ends of the live and record rings) and, everywhere else in
+//! `hil`, the non-real-time side that sets it up and listens to it: the run session,
+//! the daemon's commands, fault parsing and logging, live control and dashboard,
+//! recording and replay, systemd notification and signals. Only [`rt`] runs on the loop
+//! thread; nothing else here is bound by its no-allocation, no-lock rules.
 //!
 //! May import: `model`, `can`, `controller`, `report`, `units`. Never `config`:
 //! the values it needs arrive as [`HilParams`] and [`ModelParams`](crate::model::ModelParams).
 
-pub mod clock;
 pub mod daemon;
 pub mod fault;
 pub mod faultlog;
 pub mod live;
 pub mod notify;
-pub mod pacer;
-pub mod plant;
 pub mod qos;
 pub mod recording;
 pub mod replay;
@@ -25,8 +24,8 @@ pub mod signals;
 use crate::can;
 use crate::model::rail::{RailError, RailSetup};
 use crate::model::{IntegrationParameters, ModelParams};
-use plant::PlantParams;
 use rt::OverrunPolicy;
+use rt::plant::{self, PlantParams};
 
 /// Validated real-time settings: the plant, the bus and the loop.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]

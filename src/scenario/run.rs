@@ -14,9 +14,10 @@ use super::judge::{TickSample, Verdict, judge};
 use super::lockstep::LockStepBus;
 use crate::can::{Bus, BusError, Frame, Ids, InProcessBus};
 use crate::controller::SkyhookController;
-use crate::hil::plant::Counters;
 use crate::hil::recording::{ConfigSource, Manifest, RecordError, ScenarioSource};
-use crate::hil::ring::{Record, RecordSink, TickRecord};
+use crate::hil::ring::RecordSink;
+use crate::hil::rt::plant::Counters;
+use crate::hil::rt::record::{Record, TickRecord};
 use crate::hil::rt::{self, Clock, LoopError, MonotonicClock, SimClock, TickHook, Timing};
 use crate::hil::session::{
     BusOpenError, ClosedRecording, Ended, LiveOptions, LiveRecording, RealTime, RecordRequest,
@@ -415,7 +416,7 @@ fn controller_loop(
     stop: &AtomicBool,
     spin: u32,
 ) -> u64 {
-    let mut link = rt::Link::default();
+    let mut link = rt::BusLink::default();
     let mut clock = MonotonicClock;
     let mut idle = 0u32;
     while !stop.load(Ordering::Relaxed) {

@@ -14,7 +14,7 @@ use collector_hil::config::Config;
 use collector_hil::controller::SkyhookController;
 use collector_hil::hil::recording::{self, ConfigSource};
 use collector_hil::hil::replay;
-use collector_hil::hil::ring;
+use collector_hil::hil::rt::record::Direction;
 use collector_hil::hil::rt::{SimClock, TickHook, Timing};
 use collector_hil::hil::session::{RecordRequest, Session};
 
@@ -68,7 +68,7 @@ fn record_closed_loop_with(
     dir: &Path,
     compute: fn(u64) -> u64,
     silent: std::ops::Range<u64>,
-) -> (Config, Timing, collector_hil::hil::plant::Counters) {
+) -> (Config, Timing, collector_hil::hil::rt::plant::Counters) {
     let (cfg, timing, c, m) = record_raw(name, overrides, ticks, dir, compute, silent);
     assert_eq!(m.records.dropped.total(), 0, "{:?}", m.records);
     assert!(m.records.complete);
@@ -97,7 +97,7 @@ fn record_raw(
 ) -> (
     Config,
     Timing,
-    collector_hil::hil::plant::Counters,
+    collector_hil::hil::rt::plant::Counters,
     recording::Manifest,
 ) {
     let cfg = preset(name, overrides);
@@ -189,16 +189,8 @@ fn a_recorded_closed_loop_replays_byte_identical() {
     let rec = recording::load_recording(dir.path()).unwrap();
     assert_eq!(rec.ticks.len(), 3000);
     // Every tick: three plant frames, a status every 10 ticks, and (from tick 2) a command.
-    let tx = rec
-        .frames
-        .iter()
-        .filter(|f| f.dir == ring::Direction::Tx)
-        .count();
-    let rx = rec
-        .frames
-        .iter()
-        .filter(|f| f.dir == ring::Direction::Rx)
-        .count();
+    let tx = rec.frames.iter().filter(|f| f.dir == Direction::Tx).count();
+    let rx = rec.frames.iter().filter(|f| f.dir == Direction::Rx).count();
     assert_eq!(tx, 3000 * 3 + 300);
     assert!(rx >= 2998, "{rx} commands recorded");
     let r = replay::replay(&rec, &cfg.setup()).unwrap();

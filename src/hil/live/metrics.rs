@@ -18,7 +18,7 @@ use prometheus_client::registry::Registry;
 
 use super::Live;
 use super::http::{Handler, HttpLimits, HttpServer, reply};
-use super::link::{REJECT_REASONS, RX_KINDS, TX_MESSAGES};
+use crate::hil::rt::link::{REJECT_REASONS, RX_KINDS, TX_MESSAGES};
 use hyper::StatusCode;
 
 /// Histogram bucket upper bounds, seconds (1 µs … 100 ms, then +Inf).

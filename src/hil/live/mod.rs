@@ -10,7 +10,6 @@
 
 pub mod control;
 pub mod http;
-pub mod link;
 pub mod metrics;
 pub mod web;
 
@@ -24,7 +23,7 @@ use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
-pub use link::{Action, LinkClient, LiveParams, LiveStats, LoopLink, Outcome, apply, link};
+use crate::hil::rt::link::{self, Action, LinkClient, LiveParams, LiveStats, Outcome};
 
 use crate::hil::fault::{Duration as FaultDuration, FaultSpec, TimedFault};
 use crate::hil::faultlog::{BookEntry, FaultBook, text_of};
@@ -129,8 +128,8 @@ pub struct Sample {
 pub struct LiveSink(pub Arc<Live>);
 
 impl crate::hil::ring::RecordSink for LiveSink {
-    fn record(&mut self, r: &crate::hil::ring::Record) -> std::io::Result<()> {
-        if let crate::hil::ring::Record::Tick(t) = r {
+    fn record(&mut self, r: &crate::hil::rt::record::Record) -> std::io::Result<()> {
+        if let crate::hil::rt::record::Record::Tick(t) = r {
             self.0.on_sample(&Sample {
                 tick: t.tick,
                 collector_disp: t.outputs.collector_disp,

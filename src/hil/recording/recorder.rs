@@ -16,7 +16,8 @@ use super::{
     candump, files, mdf,
 };
 use crate::hil::plant::Counters;
-use crate::hil::ring::{Direction, Dropped, Record, RecordSink};
+use crate::hil::ring::RecordSink;
+use crate::hil::rt::record::{Direction, Dropped, Record};
 
 /// Bytes kept free in [`files::RESERVE`] while recording: the final manifest is a few KB.
 const RESERVE_BYTES: usize = 64 * 1024;

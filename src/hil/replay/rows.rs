@@ -4,7 +4,7 @@
 
 use crate::hil::plant::Plant;
 use crate::hil::recording::TickRow;
-use crate::hil::ring::{TickOutputs, TickRecord};
+use crate::hil::rt::record::{TickOutputs, TickRecord};
 
 /// Where a replayed tick's outputs first differ from its row in `ticks.csv`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]

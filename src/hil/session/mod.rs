@@ -26,10 +26,11 @@ use crate::hil::Setup;
 use crate::hil::fault::{FaultError, FaultTimeline};
 use crate::hil::faultlog::{FaultBook, FaultLogSink};
 use crate::hil::live::Live;
-use crate::hil::plant::Plant;
 use crate::hil::qos::{CpuDmaLatency, QosOutcome};
 use crate::hil::recording::{Manifest, RecordError, Recorder, RunInfo};
-use crate::hil::ring::{self, Dropped, RecordSink};
+use crate::hil::ring::{self, RecordSink};
+use crate::hil::rt::plant::Plant;
+use crate::hil::rt::record::Dropped;
 use crate::hil::rt::{self, Clock, LoopError, LoopParams, TickHook, Timing};
 
 pub use bus::{BusOpenError, open_bus_on, plant_filter};
@@ -151,7 +152,7 @@ pub struct Session<'s, const N: usize> {
     book: Arc<FaultBook>,
     ring_capacity: usize,
     recordings: Arc<Recordings>,
-    live: Option<(Arc<Live>, crate::hil::live::LoopLink, LiveServers)>,
+    live: Option<(Arc<Live>, crate::hil::rt::link::LoopLink, LiveServers)>,
     sinks: Vec<&'s mut dyn RecordSink>,
     realtime: Option<RealTime>,
     stop: Arc<AtomicBool>,
@@ -236,7 +237,7 @@ impl<'s, const N: usize> Session<'s, N> {
         bus: String,
     ) -> Result<(Self, Arc<Live>), SessionError> {
         let h = &self.setup.hil;
-        let (end, client, stats) = crate::hil::live::link(&h.plant.ids);
+        let (end, client, stats) = crate::hil::rt::link::link(&h.plant.ids);
         let mut hub = Live::new(
             client,
             stats,
