@@ -163,6 +163,17 @@ impl Command {
     }
 }
 
+impl Command {
+    /// The command ends cleanly on SIGINT, SIGTERM and SIGHUP (its loop stops, its files
+    /// are closed complete, its summary printed); the others keep the default action.
+    fn stops_on_signal(&self) -> bool {
+        matches!(
+            self,
+            Command::Run(_) | Command::Controller(_) | Command::ReplayProfile(_) | Command::Test(_)
+        )
+    }
+}
+
 fn run(cli: Cli) -> Result<()> {
     if cli.command.prints_only() {
         die_on_closed_stdout();
@@ -188,9 +199,17 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// Parse arguments, install logging, run the command; errors exit 2, failed criteria 1.
+/// Parse arguments, install logging, run the command; errors exit 2, verdicts by outcome
+/// (`test`: 1 fail, 3 inconclusive, 4 aborted, 5 lock-step miss).
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Before anything else: a signal during start-up must still end the run cleanly.
+    if cli.command.stops_on_signal()
+        && let Err(e) = collector_hil::hil::signals::stop_flag()
+    {
+        eprintln!("error: installing the SIGINT/SIGTERM/SIGHUP handler: {e}");
+        return ExitCode::from(2);
+    }
     if let Err(e) = init_logging(cli.log_format) {
         eprintln!("error: {e:#}");
         return ExitCode::from(2);
@@ -204,7 +223,10 @@ pub fn main() -> ExitCode {
         }
         Err(e) if e.downcast_ref::<scenario::CriteriaFailed>().is_some() => {
             eprintln!("{e}");
-            ExitCode::from(1)
+            ExitCode::from(
+                e.downcast_ref::<scenario::CriteriaFailed>()
+                    .map_or(1, |c| c.code),
+            )
         }
         Err(e) => {
             eprintln!("error: {e:#}");

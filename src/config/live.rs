@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use super::{Config, ConfigError};
 use crate::hil::live::{ParamValidator, SetRefused};
-use crate::hil::plant::LiveParams;
+use crate::hil::rt::plant::LiveParams;
 use crate::model::ModelParams;
 
 /// Config keys that may change while running (prefixes end in `.`). Everything else (rate,

@@ -8,6 +8,7 @@
 
 mod ctx;
 mod error;
+pub mod inputs;
 pub mod live;
 mod overrides;
 pub mod presets;

@@ -3,7 +3,7 @@
 //! and the command watchdog's exact expiry tick.
 
 use collector_hil::can::{MODE_DAMPING, MODE_FORCE, damper_command};
-use collector_hil::hil::plant::{ActuatorParams, Plant, PlantParams};
+use collector_hil::hil::rt::plant::{ActuatorParams, Plant, PlantParams};
 
 use super::preset;
 

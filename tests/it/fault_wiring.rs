@@ -14,11 +14,11 @@ use collector_hil::can::{Bus, InProcessBus};
 use collector_hil::controller::SkyhookController;
 use collector_hil::hil::fault::TimedFault;
 use collector_hil::hil::faultlog::text_of;
-use collector_hil::hil::live::{self, Action, LinkClient, Outcome};
-use collector_hil::hil::plant::Plant;
 use collector_hil::hil::recording::{self, ConfigSource, EventRow, Recorder, RunInfo};
 use collector_hil::hil::replay;
 use collector_hil::hil::ring;
+use collector_hil::hil::rt::link::{self, Action, LinkClient, Outcome};
+use collector_hil::hil::rt::plant::Plant;
 use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
 use collector_hil::scenario::Scenario;
 use collector_hil::scenario::run::{Controller, TestOptions, run_scenario};
@@ -54,9 +54,11 @@ fn the_shipped_actuator_cut_scenario_cuts_the_actuator_and_the_reference_recover
         interface: Some("inprocess".into()),
         controller: Controller::Reference { gain: 2000.0 },
         lockstep: true,
-        lockstep_timeout: Duration::from_millis(500),
+        // Far above any scheduling delay: a miss must not depend on host speed.
+        lockstep_timeout: Duration::from_secs(10),
         record_dir: Some(folder.path().to_path_buf()),
         live: None,
+        stop: None,
     };
     let out = run_scenario(&sc, &opts, None).unwrap();
     println!("{}", out.verdict.table());
@@ -241,7 +243,7 @@ fn a_scenario_fault_timeline_and_a_live_fault_record_and_replay_byte_identical()
     let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
     plant.set_faults(sc.faults.clone()).unwrap();
     let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
-    let (mut loop_end, client, _stats) = live::link(&h.plant.ids);
+    let (mut loop_end, client, _stats) = link::link(&h.plant.ids);
     let (events_tx, events_rx) = crossbeam_channel::unbounded();
     let mut bench = Bench {
         bus: bench_bus,
@@ -271,6 +273,7 @@ fn a_scenario_fault_timeline_and_a_live_fault_record_and_replay_byte_identical()
                 text: std::fs::read_to_string(&cfg.source).unwrap(),
                 overrides: sc.overrides.clone(),
                 resolved: serde_json::to_value(cfg).unwrap(),
+                inputs: Vec::new(),
             },
             scenario: None,
             ring_capacity: tx.capacity(),

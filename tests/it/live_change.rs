@@ -9,8 +9,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use collector_hil::hil::live::{Live, Request, RunInfo, control, link};
-use collector_hil::hil::plant::{Plant, SpeedOverride};
+use collector_hil::hil::live::{Live, Request, RunInfo, control};
+use collector_hil::hil::rt::link;
+use collector_hil::hil::rt::plant::{Plant, SpeedOverride};
 use collector_hil::hil::rt::{LoopParams, SimClock, run_loop};
 use collector_hil::model::{Model, StepInputs};
 
@@ -72,7 +73,7 @@ fn a_live_set_through_the_hub_holds_over_many_spans() {
         Plant::<1>::new(c.model.clone(), c.hil.integration, c.hil.plant.clone())
     };
     let mut plant = new_plant(&cfg);
-    let (mut end, client, stats) = link(&h.plant.ids);
+    let (mut end, client, stats) = link::link(&h.plant.ids);
     let live = Arc::new(
         Live::new(
             client,

@@ -6,7 +6,7 @@ use std::process::Command;
 use collector_hil::can::{self, Frame, VEHICLE_MOTION, encode_message};
 use collector_hil::config::Config;
 use collector_hil::hil::fault::{FaultTimeline, TimedFault};
-use collector_hil::hil::plant::Plant;
+use collector_hil::hil::rt::plant::Plant;
 use collector_hil::model::{LOWER, UPPER};
 
 use super::preset;
@@ -352,6 +352,9 @@ fn a_scenario_runs_on_the_window_model_and_its_folder_replays_identical() {
             "--controller",
             "reference",
             "--lockstep",
+            // Far above any scheduling delay: a miss must not depend on host speed.
+            "--lockstep-timeout",
+            "10 s",
         ])
         .arg(&window)
         .arg(&report)

@@ -5,17 +5,18 @@
 
 use std::path::Path;
 use std::process::Command;
+use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use collector_hil::can::{Bus, InProcessBus};
 use collector_hil::config::Config;
 use collector_hil::controller::SkyhookController;
-use collector_hil::hil::plant::Plant;
-use collector_hil::hil::recording::{self, ConfigSource, Recorder, RunInfo};
+use collector_hil::hil::recording::{self, ConfigSource};
 use collector_hil::hil::replay;
-use collector_hil::hil::ring;
-use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
+use collector_hil::hil::rt::record::Direction;
+use collector_hil::hil::rt::{SimClock, TickHook, Timing};
+use collector_hil::hil::session::{RecordRequest, Session};
 
 use super::preset;
 
@@ -40,16 +41,19 @@ impl TickHook for Skyhook {
 }
 
 fn config_source(cfg: &Config, overrides: &[&str]) -> ConfigSource {
+    let text = std::fs::read_to_string(&cfg.source).unwrap();
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     ConfigSource {
         source: cfg.source.clone(),
-        text: std::fs::read_to_string(&cfg.source).unwrap(),
-        overrides: overrides.iter().map(|s| s.to_string()).collect(),
+        inputs: collector_hil::config::inputs::read_inputs(&text, &cfg.source, &overrides),
+        text,
+        overrides,
         resolved: serde_json::to_value(cfg).unwrap(),
     }
 }
 
 /// Record `ticks` of the closed loop (skyhook over the in-process bus, simulated clock) into `dir`.
-fn record_closed_loop(name: &str, overrides: &[&str], ticks: u64, dir: &Path) -> Config {
+pub(super) fn record_closed_loop(name: &str, overrides: &[&str], ticks: u64, dir: &Path) -> Config {
     let (cfg, _, counters) = record_closed_loop_with(name, overrides, ticks, dir, |_| 20_000, 0..0);
     assert!(counters.commands_received >= ticks - 1);
     cfg
@@ -64,10 +68,41 @@ fn record_closed_loop_with(
     dir: &Path,
     compute: fn(u64) -> u64,
     silent: std::ops::Range<u64>,
-) -> (Config, Timing, collector_hil::hil::plant::Counters) {
+) -> (Config, Timing, collector_hil::hil::rt::plant::Counters) {
+    let (cfg, timing, c, m) = record_raw(name, overrides, ticks, dir, compute, silent);
+    assert_eq!(m.records.dropped.total(), 0, "{:?}", m.records);
+    assert!(m.records.complete);
+    assert_eq!(m.records.ticks_written, ticks);
+    (cfg, timing, c)
+}
+
+/// [`record_closed_loop`] without its checks: the closed manifest as it came back.
+pub(super) fn record_closed_loop_manifest(
+    name: &str,
+    overrides: &[&str],
+    ticks: u64,
+    dir: &Path,
+) -> (Config, recording::Manifest) {
+    let (cfg, _, _, m) = record_raw(name, overrides, ticks, dir, |_| 20_000, 0..0);
+    (cfg, m)
+}
+
+fn record_raw(
+    name: &str,
+    overrides: &[&str],
+    ticks: u64,
+    dir: &Path,
+    compute: fn(u64) -> u64,
+    silent: std::ops::Range<u64>,
+) -> (
+    Config,
+    Timing,
+    collector_hil::hil::rt::plant::Counters,
+    recording::Manifest,
+) {
     let cfg = preset(name, overrides);
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let setup = cfg.setup();
     let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
     let mut bench = Skyhook {
         bus: bench_bus,
@@ -77,58 +112,30 @@ fn record_closed_loop_with(
     };
     // Big enough that nothing is dropped while the writer catches up (a simulated clock
     // runs the loop far faster than real time).
-    let (mut tx, rx) = ring::ring(64 * ticks as usize / 10 + 1024);
-    let recorder = Recorder::create(
-        dir,
-        RunInfo {
+    let out = Session::<1>::new(&setup, Default::default(), Arc::new(AtomicBool::new(false)))
+        .unwrap()
+        .ring_capacity(64 * ticks as usize / 10 + 1024)
+        .record(RecordRequest {
+            dir: dir.to_path_buf(),
             command: "test".into(),
-            interface: "inprocess".into(),
-            can_fd: false,
-            rate_hz: h.plant.rate_hz,
-            period_ns: period_ns(h.plant.rate_hz),
-            clock_origin_ns: 0,
-            start_unix_ns: 1_765_000_000_000_000_000,
             config: config_source(&cfg, overrides),
             scenario: None,
-            ring_capacity: tx.capacity(),
-        },
-    )
-    .unwrap();
-    let writer = recording::spawn(rx, recorder).unwrap();
-    let params = LoopParams {
-        period_ns: period_ns(h.plant.rate_hz),
-        overrun: h.overrun,
-        max_ticks: Some(ticks),
-    };
-    let timing = run_loop(
-        &mut plant,
-        &mut plant_bus,
-        &mut SimClock::new(compute),
-        params,
-        &AtomicBool::new(false),
-        Some(&mut tx),
-        &mut bench,
-        None,
-    )
-    .unwrap();
-    let dropped = tx.dropped();
-    drop(tx);
-    let (n, recorder) = writer.join().unwrap();
-    n.unwrap();
-    let m = recorder
-        .close(
-            "ticks",
-            Some(&timing),
-            plant.counters(),
-            dropped,
-            plant.ticks(),
+            replace: true,
+            simulated_clock: true,
+        })
+        .unwrap()
+        .run(
+            &mut plant_bus,
+            &mut SimClock::new(compute),
+            Some(ticks),
+            &mut bench,
         )
         .unwrap();
-    assert_eq!(m.records.dropped.total(), 0, "{:?}", m.records);
-    assert!(m.records.complete);
-    assert_eq!(m.records.ticks_written, ticks);
-    let c = *plant.counters();
-    (cfg, timing, c)
+    assert!(out.sink_error.is_none(), "{:?}", out.sink_error);
+    let m = out.recording.expect("recorded").manifest.unwrap();
+    assert_eq!(m.exit_reason, "ticks");
+    let c = *out.plant.counters();
+    (cfg, out.timing.unwrap(), c, m)
 }
 
 /// A stall of the loop (overrun, skipped deadlines) while the controller is silent trips
@@ -182,16 +189,8 @@ fn a_recorded_closed_loop_replays_byte_identical() {
     let rec = recording::load_recording(dir.path()).unwrap();
     assert_eq!(rec.ticks.len(), 3000);
     // Every tick: three plant frames, a status every 10 ticks, and (from tick 2) a command.
-    let tx = rec
-        .frames
-        .iter()
-        .filter(|f| f.dir == ring::Direction::Tx)
-        .count();
-    let rx = rec
-        .frames
-        .iter()
-        .filter(|f| f.dir == ring::Direction::Rx)
-        .count();
+    let tx = rec.frames.iter().filter(|f| f.dir == Direction::Tx).count();
+    let rx = rec.frames.iter().filter(|f| f.dir == Direction::Rx).count();
     assert_eq!(tx, 3000 * 3 + 300);
     assert!(rx >= 2998, "{rx} commands recorded");
     let r = replay::replay(&rec, &cfg.setup()).unwrap();
@@ -356,7 +355,10 @@ fn a_run_killed_with_sigkill_leaves_files_readable_up_to_the_last_flush() {
         let text = std::fs::read_to_string(rec_dir.join(f)).unwrap();
         assert!(text.ends_with('\n'), "{f} ends in a torn line");
     }
-    let rec = recording::load_recording(&rec_dir).unwrap();
+    // Never closed: no hashes, so it does not verify; read unverified by choice.
+    let refused = recording::load_recording(&rec_dir).unwrap_err().to_string();
+    assert!(refused.contains("never closed"), "{refused}");
+    let rec = recording::load_unverified(&rec_dir).unwrap();
     assert_eq!(rec.manifest.exit_reason, "running");
     assert!(!rec.is_complete());
     assert!(rec.ticks.len() > 300, "{} rows", rec.ticks.len());
@@ -371,6 +373,36 @@ fn a_run_killed_with_sigkill_leaves_files_readable_up_to_the_last_flush() {
             .any(|w| w.contains("did not stop cleanly")),
         "{:?}",
         r.warnings
+    );
+    // The command line refuses it unless told, and then says it is unverified.
+    let bin = env!("CARGO_BIN_EXE_collector-hil");
+    let out = Command::new(bin)
+        .current_dir(dir.path())
+        .arg("replay")
+        .arg(&rec_dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("never closed") && err.contains("--no-verify"),
+        "{err}"
+    );
+    let out = Command::new(bin)
+        .current_dir(dir.path())
+        .args(["replay", "--no-verify"])
+        .arg(&rec_dir)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("UNVERIFIED") && text.contains("identical:"),
+        "{text}"
     );
 }
 

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use collector_hil::can::{Bus, Frame, SocketCanBus};
 use collector_hil::controller::SkyhookController;
-use collector_hil::hil::plant::Plant;
+use collector_hil::hil::rt::plant::Plant;
 use collector_hil::hil::rt::{LoopParams, SimClock, TickHook, Timing, period_ns, run_loop};
 
 use super::preset;
@@ -103,7 +103,7 @@ fn run_on_vcan_recorded(
     external: bool,
     fd: bool,
     ticks: u64,
-    telemetry: Option<&mut collector_hil::hil::ring::RecordTx>,
+    telemetry: Option<&mut collector_hil::hil::rt::record::RecordTx>,
 ) -> (Plant<1>, VcanBench, Timing) {
     let cfg = preset("tacrv-1972.toml", &["run.speed=\"52.5 mph\""]);
     let h = &cfg.hil;
@@ -227,6 +227,7 @@ fn vcan_python_controller_run_recorded_replays_byte_identical() {
                 text: std::fs::read_to_string(&cfg.source).unwrap(),
                 overrides: vec!["run.speed=\"52.5 mph\"".into()],
                 resolved: serde_json::to_value(&cfg).unwrap(),
+                inputs: Vec::new(),
             },
             scenario: None,
             ring_capacity: tx.capacity(),
@@ -424,6 +425,7 @@ fn lockstep_on_vcan(
         lockstep_timeout: Duration::from_secs(5),
         record_dir: None,
         live: None,
+        stop: None,
     };
     let run = run_scenario(&sc, &opts, None).unwrap();
     println!(

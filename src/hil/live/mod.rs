@@ -9,7 +9,7 @@
 //! metrics endpoint ([`metrics`]) all call [`Live::handle`] / read [`Live`]: one path.
 
 pub mod control;
-pub mod link;
+pub mod http;
 pub mod metrics;
 pub mod web;
 
@@ -23,11 +23,11 @@ use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
-pub use link::{Action, LinkClient, LiveParams, LiveStats, LoopLink, Outcome, apply, link};
+use crate::hil::rt::link::{self, Action, LinkClient, LiveParams, LiveStats, Outcome};
 
 use crate::hil::fault::{Duration as FaultDuration, FaultError, FaultSpec, TimedFault};
 use crate::hil::faultlog::{BookEntry, FaultBook, text_of};
-use crate::hil::plant::SpeedOverride;
+use crate::hil::rt::plant::SpeedOverride;
 use crate::units::{Quantity, parse_quantity};
 
 /// How long a request waits for the loop to take it.
@@ -81,8 +81,8 @@ pub struct Sample {
 pub struct LiveSink(pub Arc<Live>);
 
 impl crate::hil::ring::RecordSink for LiveSink {
-    fn record(&mut self, r: &crate::hil::ring::Record) -> std::io::Result<()> {
-        if let crate::hil::ring::Record::Tick(t) = r {
+    fn record(&mut self, r: &crate::hil::rt::record::Record) -> std::io::Result<()> {
+        if let crate::hil::rt::record::Record::Tick(t) = r {
             self.0.on_sample(&Sample {
                 tick: t.tick,
                 collector_disp: t.outputs.collector_disp,
@@ -371,6 +371,12 @@ impl Live {
     /// Recording start/stop go to `r`.
     pub fn set_recorder(&self, r: Arc<dyn RecorderControl>) {
         *lock(&self.recorder) = Some(r);
+    }
+
+    /// Say that a recording started outside `record-start` (`run --record`) writes into
+    /// `dir`, for the status.
+    pub fn note_recording(&self, dir: Option<PathBuf>) {
+        *lock(&self.recording) = dir;
     }
 
     /// The counters the loop publishes.

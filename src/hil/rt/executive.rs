@@ -3,7 +3,7 @@
 //! The loop only moves data between the bus and the plant. Each tick: sleep to the
 //! deadline, drain received frames (non-blocking), step the plant, send its
 //! frames, record timing, push every received and sent frame and one tick record
-//! into the wait-free ring (`hil::ring`; dropped and counted when it is full). `next += period`; a missed deadline is counted as an overrun
+//! into the wait-free ring ([`record`](super::record); dropped and counted when it is full). `next += period`; a missed deadline is counted as an overrun
 //! and the schedule re-phases to the next future tick, with no catch-up burst.
 //! Pacing is the shared [`Pacer`]; the ticks skipped by re-phasing are handed to the
 //! plant's watchdog (it measures wall time). The clock is a trait so tests run the same
@@ -14,17 +14,17 @@
 //! (100 ms doubling to 2 s) until it works; then I/O resumes. Only in that state does
 //! the loop make calls other than the bus's send/receive and the clock (the reopen).
 
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use hdrhistogram::Histogram;
 
+use super::plant::Plant;
 use crate::can::{Bus, BusError, BusStats};
-use crate::hil::plant::Plant;
 
-pub use super::pacer::{Pacer, Wake};
-use crate::hil::ring::{Direction, FrameRecord, Record, RecordTx, TickOutputs, TickRecord};
+use super::clock::{Clock, Nanos};
+use super::pacer::Pacer;
+use super::record::{Direction, FrameRecord, Record, RecordTx, TickOutputs, TickRecord};
 
 /// What to do when the loop misses deadlines.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -39,9 +39,7 @@ pub enum OverrunPolicy {
         window_ticks: u64,
     },
 }
-use crate::hil::live::LoopLink;
-
-pub use super::clock::{Clock, MonotonicClock, Nanos, SimClock};
+use super::link::LoopLink;
 
 /// Timing statistics of a run.
 #[derive(Clone, Debug)]
@@ -211,7 +209,7 @@ const STATS_EVERY_TICKS: u64 = 256;
 /// outages, reconnects and failed reopens. Shared by the plant's loop, the reference
 /// controller and the profile replayer.
 #[derive(Clone, Debug)]
-pub struct Link {
+pub struct BusLink {
     down: bool,
     retry_at: Nanos,
     backoff: Nanos,
@@ -225,9 +223,9 @@ pub struct Link {
     pub last_errno: i32,
 }
 
-impl Default for Link {
-    fn default() -> Link {
-        Link {
+impl Default for BusLink {
+    fn default() -> BusLink {
+        BusLink {
             down: false,
             retry_at: 0,
             backoff: REOPEN_FIRST_NS,
@@ -239,7 +237,7 @@ impl Default for Link {
     }
 }
 
-impl Link {
+impl BusLink {
     /// Whether the bus is down.
     pub fn is_down(&self) -> bool {
         self.down
@@ -304,7 +302,7 @@ pub fn run_loop<const N: usize>(
             OverrunPolicy::Continue => 0,
         });
     let mut fault = false;
-    let mut link = Link::default();
+    let mut bus_link = BusLink::default();
     while !stop.load(Ordering::Relaxed) && params.max_ticks.is_none_or(|m| plant.ticks() < m) {
         let wake = pacer.wait(clock);
         // Live requests take effect at the tick boundary.
@@ -312,7 +310,7 @@ pub fn run_loop<const N: usize>(
             l.poll(plant);
         }
         // read (a failed bus is first reopened, with backoff)
-        if link.revive(bus, wake.at) {
+        if bus_link.revive(bus, wake.at) {
             loop {
                 match bus.try_recv() {
                     Ok(Some(f)) => {
@@ -333,18 +331,18 @@ pub fn run_loop<const N: usize>(
                     }
                     Ok(None) => break,
                     Err(e) => {
-                        link.fail(&e, wake.at);
+                        bus_link.fail(&e, wake.at);
                         break;
                     }
                 }
             }
         }
         // update
-        plant.set_bus_state(link.is_down(), link.outages, link.last_errno);
+        plant.set_bus_state(bus_link.is_down(), bus_link.outages, bus_link.last_errno);
         let frames = plant.tick();
         // write
         let mut sent = [false; 4];
-        if link.is_down() {
+        if bus_link.is_down() {
             timing.bus_down_ticks += 1;
             timing.tx_bus_down += frames.iter().count() as u64;
         } else {
@@ -353,7 +351,7 @@ pub fn run_loop<const N: usize>(
                     Ok(true) => *ok = true,
                     Ok(false) => timing.tx_dropped += 1,
                     Err(e) => {
-                        link.fail(&e, wake.at);
+                        bus_link.fail(&e, wake.at);
                         break;
                     }
                 }
@@ -362,7 +360,7 @@ pub fn run_loop<const N: usize>(
                 }
             }
         }
-        link.copy_to(&mut timing);
+        bus_link.copy_to(&mut timing);
         if plant.ticks().is_multiple_of(STATS_EVERY_TICKS) {
             bus.refresh_stats();
         }
@@ -430,19 +428,11 @@ pub fn run_loop<const N: usize>(
     }
     bus.refresh_stats();
     timing.bus = bus.stats();
-    link.copy_to(&mut timing);
+    bus_link.copy_to(&mut timing);
     if let Some(l) = live {
         l.finish();
     }
     Ok(timing)
-}
-
-/// A stop flag set by SIGINT/SIGTERM.
-pub fn stop_on_signal() -> Result<Arc<AtomicBool>, ctrlc::Error> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let s = stop.clone();
-    ctrlc::set_handler(move || s.store(true, Ordering::Relaxed))?;
-    Ok(stop)
 }
 
 /// Ask for SCHED_FIFO, mlockall and CPU affinity for the calling thread; returns one
