@@ -198,13 +198,19 @@ pub fn test(a: TestArgs) -> Result<()> {
             live,
             ..opts.clone()
         };
-        let outcome = run_scenario(sc, &opts, Some(progress))
+        let mut outcome = run_scenario(sc, &opts, Some(progress))
             .with_context(|| format!("running {}", sc.source.display()))?;
         if on_terminal {
             eprintln!();
         }
-        write_outputs(&dir, sc, &outcome.verdict, &outcome.info, &outcome.samples)
-            .with_context(|| format!("writing {}", dir.display()))?;
+        // A full disk must not lose the verdict: it is printed whatever the files do.
+        let written = write_outputs(&dir, sc, &outcome.verdict, &outcome.info, &outcome.samples);
+        if let Err(e) = &written {
+            outcome.verdict.set_evidence_incomplete(format!(
+                "the verdict files could not be written into {} ({e})",
+                dir.display()
+            ));
+        }
         let v = &outcome.verdict;
         println!(
             "\n== {} — {} ({} ticks, {:.1} s plant time in {:.1} s wall, real-time factor {:.2}{})",
@@ -221,6 +227,12 @@ pub fn test(a: TestArgs) -> Result<()> {
             }
         );
         print!("{}", v.table());
+        if let Err(e) = &written {
+            println!(
+                "warning: junit.xml, summary.json or report.html NOT WRITTEN into {}: {e}; the verdict above stands",
+                dir.display()
+            );
+        }
         println!(
             "report: {}  (recording in the same folder: collector-hil replay {})",
             dir.join("report.html").display(),

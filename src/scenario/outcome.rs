@@ -268,7 +268,12 @@ impl super::Verdict {
 
     /// The recording is not the whole run (e.g. a write failed): INCONCLUSIVE.
     pub fn set_evidence_incomplete(&mut self, reason: impl Into<String>) {
-        self.evidence_incomplete = Some(reason.into());
+        let reason = reason.into();
+        // A second reason (the verdict files after the recording) adds to the first.
+        self.evidence_incomplete = Some(match self.evidence_incomplete.take() {
+            Some(first) => format!("{first}; {reason}"),
+            None => reason,
+        });
         self.conclude();
     }
 

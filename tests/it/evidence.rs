@@ -513,6 +513,12 @@ impl Tmpfs {
             .status()
             .ok()?
             .success();
+        if !ok && std::env::var("COLLECTOR_HIL_REQUIRE_ROOT").as_deref() == Ok("1") {
+            panic!(
+                "cannot mount a tmpfs at {} (COLLECTOR_HIL_REQUIRE_ROOT=1)",
+                at.display()
+            );
+        }
         ok.then(|| Tmpfs(at.to_path_buf()))
     }
 }

@@ -179,3 +179,84 @@ fn a_signal_before_the_handlers_would_be_installed_still_ends_run_cleanly() {
     );
     assert!(csv.exists(), "no telemetry file");
 }
+
+/// A 2 MB tmpfs (root only); `None` where it cannot be mounted, which fails the test when
+/// `COLLECTOR_HIL_REQUIRE_ROOT=1` (as `.ci/run` sets it).
+struct Tmpfs(std::path::PathBuf);
+
+impl Tmpfs {
+    fn mount(at: &Path) -> Option<Tmpfs> {
+        std::fs::create_dir_all(at).ok()?;
+        let ok = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", "size=2m", "tmpfs"])
+            .arg(at)
+            .status()
+            .ok()?
+            .success();
+        if !ok && std::env::var("COLLECTOR_HIL_REQUIRE_ROOT").as_deref() == Ok("1") {
+            panic!(
+                "cannot mount a tmpfs at {} (COLLECTOR_HIL_REQUIRE_ROOT=1)",
+                at.display()
+            );
+        }
+        ok.then(|| Tmpfs(at.to_path_buf()))
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn a_full_disk_during_test_still_prints_the_verdict_inconclusive_with_its_reason() {
+    let tmp = tempfile::tempdir().unwrap();
+    let Some(fs) = Tmpfs::mount(&tmp.path().join("small")) else {
+        eprintln!("skipped: cannot mount a tmpfs (needs root)");
+        return;
+    };
+    let out = bin()
+        .args([
+            "test",
+            "hil-config/scenarios/resonance-crossing.toml",
+            "--interface",
+            "inprocess",
+            "--controller",
+            "reference",
+            "--lockstep",
+            "--lockstep-timeout",
+            "10 s",
+            "-o",
+        ])
+        .arg(&fs.0)
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    let ctx = format!("{}\n{stdout}\n{stderr}", out.status);
+    // Not an error exit with nothing said: the verdict, INCONCLUSIVE, exit 3.
+    assert_eq!(out.status.code(), Some(3), "{ctx}");
+    assert!(
+        stdout.contains("resonance-crossing — INCONCLUSIVE"),
+        "{ctx}"
+    );
+    assert!(
+        ctx.contains("the evidence is incomplete"),
+        "the reason is not named:\n{ctx}"
+    );
+    assert!(
+        stderr.contains("No space left") && stderr.contains("tick"),
+        "no warning at the first failed write:\n{stderr}"
+    );
+    // The recording ends at a whole row and says it is incomplete.
+    let dir = fs.0.join("resonance-crossing");
+    let csv = std::fs::read(dir.join("ticks.csv")).unwrap();
+    assert_eq!(csv.last(), Some(&b'\n'), "torn last row");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["complete"], false, "{m}");
+    assert_eq!(m["exit_reason"], "ticks", "{m}");
+}

@@ -2,150 +2,36 @@
 //! built-in reference controller as the device under test, per-tick samples out of
 //! the loop through the telemetry channel, then the verdict.
 
+mod controller;
+mod options;
+mod samples;
+
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use serde::Serialize;
 
 use super::Scenario;
 use super::judge::{TickSample, Verdict, judge};
 use super::lockstep::LockStepBus;
-use crate::can::{Bus, BusError, Frame, Ids, InProcessBus};
+use crate::can::{Bus, Frame, InProcessBus};
 use crate::controller::SkyhookController;
 use crate::hil::recording::{ConfigSource, Manifest, RecordError, ScenarioSource};
-use crate::hil::ring::RecordSink;
 use crate::hil::rt::plant::Counters;
-use crate::hil::rt::record::{Record, TickRecord};
-use crate::hil::rt::{self, Clock, LoopError, MonotonicClock, SimClock, TickHook, Timing};
+use crate::hil::rt::{LoopError, MonotonicClock, SimClock, Timing};
 use crate::hil::session::{
     BusOpenError, ClosedRecording, Ended, LiveOptions, LiveRecording, RealTime, RecordRequest,
     Session, SessionError, open_bus_on,
 };
-use crate::units::{Quantity as Kind, parse_quantity};
+use controller::controller_loop;
+pub use options::{Controller, DEFAULT_REFERENCE_GAIN, LiveServe, TestOptions};
+use samples::{Backpressure, SampleSink};
+pub use samples::{Progress, ProgressFn, replay_frames, sample_of};
 
-/// The device under test that `test` starts itself, if any.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Controller {
-    /// Whatever is on the bus (nothing, with `inprocess`: the plant runs passive).
-    External,
-    /// The built-in skyhook reference controller, gain N·s/m.
-    Reference {
-        /// Skyhook coefficient, N·s/m.
-        gain: f64,
-    },
-}
-
-/// Skyhook gain of `--controller reference` without `:GAIN`, N·s/m (the demo's).
-pub const DEFAULT_REFERENCE_GAIN: f64 = 2000.0;
-
-impl Controller {
-    /// `reference`, `reference:3000` (N·s/m) or `reference:3 kN*s/m`; `none`/`external`.
-    pub fn parse(s: &str) -> Result<Controller, String> {
-        match s.split_once(':') {
-            None if s == "reference" => Ok(Controller::Reference {
-                gain: DEFAULT_REFERENCE_GAIN,
-            }),
-            None if s == "none" || s == "external" => Ok(Controller::External),
-            Some(("reference", g)) => {
-                let g = g.trim();
-                let gain = match g.parse::<f64>() {
-                    Ok(x) => x,
-                    Err(_) => parse_quantity(g, Kind::DampingCoefficient)
-                        .map_err(|e| format!("--controller reference:{g}: {e}"))?,
-                };
-                if !(gain.is_finite() && gain >= 0.0) {
-                    return Err(format!(
-                        "--controller reference:{g}: the gain must be a non-negative N*s/m"
-                    ));
-                }
-                Ok(Controller::Reference { gain })
-            }
-            _ => Err(format!(
-                "--controller {s}: expected `reference`, `reference:GAIN` (N*s/m) or `none`"
-            )),
-        }
-    }
-
-    /// For reports.
-    pub fn describe(&self) -> String {
-        match self {
-            Controller::External => "external (whatever is on the bus)".into(),
-            Controller::Reference { gain } => {
-                format!("built-in reference skyhook, {gain} N*s/m")
-            }
-        }
-    }
-}
-
-/// How `test` runs scenarios.
-#[derive(Clone, Debug)]
-pub struct TestOptions {
-    /// `vcan0`, `can0`, … or `inprocess`; `None`: the plant config's `hil.interface`.
-    pub interface: Option<String>,
-    /// Device under test.
-    pub controller: Controller,
-    /// Lock-step on a simulated clock instead of real time.
-    pub lockstep: bool,
-    /// Lock-step: how long a tick waits for its command before counting a miss.
-    pub lockstep_timeout: Duration,
-    /// Record the run (every frame, every tick, manifest) into this folder.
-    pub record_dir: Option<PathBuf>,
-    /// Serve live operation (control socket, dashboard, metrics) while the scenario runs.
-    pub live: Option<LiveServe>,
-    /// Stops the scenario when set (the process's signal flag); `None`: never.
-    pub stop: Option<Arc<AtomicBool>>,
-}
-
-/// Where `test` serves live operation (each off when `None`), as `run` does.
-#[derive(Clone, Debug, Default)]
-pub struct LiveServe {
-    /// Control socket path.
-    pub control_socket: Option<PathBuf>,
-    /// Dashboard address.
-    pub http: Option<std::net::SocketAddr>,
-    /// Prometheus metrics address.
-    pub metrics: Option<std::net::SocketAddr>,
-    /// Serve non-loopback addresses (`hil.http_allow_remote`).
-    pub allow_remote: bool,
-}
-
-impl Default for TestOptions {
-    fn default() -> TestOptions {
-        TestOptions {
-            interface: None,
-            controller: Controller::External,
-            lockstep: false,
-            lockstep_timeout: Duration::from_millis(200),
-            record_dir: None,
-            live: None,
-            stop: None,
-        }
-    }
-}
-
-/// A live progress report, a few times per second from the telemetry thread.
-#[derive(Clone, Debug)]
-pub struct Progress {
-    /// Scenario name.
-    pub scenario: String,
-    /// Plant time, s.
-    pub time_s: f64,
-    /// Scenario duration, s.
-    pub duration_s: f64,
-    /// Current speed, m/s.
-    pub speed_m_per_s: f64,
-    /// Largest |collector displacement| so far, m.
-    pub max_disp_m: f64,
-    /// The plant runs passive on stale commands now.
-    pub stale: bool,
-    /// Wall time since the start, s.
-    pub wall_s: f64,
-}
-
-/// A progress callback (called from the consumer thread).
-pub type ProgressFn<'a> = Box<dyn FnMut(&Progress) + Send + 'a>;
+/// Records in the ring between the loop and the judge's consumer.
+const RING_CAPACITY: usize = 1 << 16;
 
 /// How a run went, beyond the samples.
 #[derive(Clone, Debug, Serialize)]
@@ -235,90 +121,6 @@ pub enum RunError {
     Panicked(&'static str),
 }
 
-/// The judge's sample of one tick record from the loop.
-pub fn sample_of(r: &TickRecord, rate_hz: f64) -> TickSample {
-    TickSample {
-        tick: r.tick,
-        // As the recording's ticks.csv has it (plant time = ticks × period), so a re-read
-        // recording gives these samples bit for bit.
-        time_s: r.tick as f64 * (rt::period_ns(rate_hz) as f64 * 1e-9),
-        speed_m_per_s: r.applied.speed,
-        collector_disp_m: r.outputs.collector_disp,
-        brush_upper_n: r.outputs.brush_pressure[0],
-        brush_lower_n: r.outputs.brush_pressure[1],
-        commanded_force_n: r.commanded_force,
-        applied_force_n: r.applied.damper_force,
-        command_stale: r.command_stale,
-        rejected_commands: r.counters.rejected_commands(),
-        watchdog_fallbacks: r.counters.watchdog_fallbacks,
-        overruns: r.overruns,
-        latency_ns: r.latency_ns,
-        compute_ns: r.compute_ns,
-    }
-}
-
-/// Records in the ring between the loop and the judge's consumer.
-const RING_CAPACITY: usize = 1 << 16;
-/// Lock-step: ticks the loop may run ahead of the consumer before it waits (a slot of the
-/// ring per frame and per tick, about 6 per tick, so this keeps the ring under half full).
-const LOCKSTEP_AHEAD: u64 = 4096;
-
-/// Lock-step back-pressure: on simulated time the loop may wait for the consumer, so no
-/// record is dropped however slowly the consumer thread is scheduled.
-struct Backpressure<'a> {
-    consumed: &'a AtomicU64,
-}
-
-impl TickHook for Backpressure<'_> {
-    fn after_tick(&mut self, tick: u64, _: &Timing) {
-        while tick.saturating_sub(self.consumed.load(Ordering::Acquire)) > LOCKSTEP_AHEAD {
-            std::thread::sleep(Duration::from_micros(100));
-        }
-    }
-}
-
-/// The judge's side of the ring: one sample per tick record, the progress reports, and
-/// the last tick consumed (lock-step back-pressure).
-struct SampleSink<'a> {
-    rate: f64,
-    ticks: u64,
-    name: String,
-    duration: f64,
-    started: Instant,
-    out: Vec<TickSample>,
-    max_disp: f64,
-    last_report: Instant,
-    progress: Option<ProgressFn<'a>>,
-    consumed: &'a AtomicU64,
-}
-
-impl RecordSink for SampleSink<'_> {
-    fn record(&mut self, r: &Record) -> std::io::Result<()> {
-        let Record::Tick(r) = r else {
-            return Ok(());
-        };
-        self.consumed.store(r.tick, Ordering::Release);
-        let smp = sample_of(r, self.rate);
-        self.max_disp = self.max_disp.max(smp.collector_disp_m.abs());
-        self.out.push(smp);
-        if let Some(p) = self.progress.as_mut()
-            && (self.last_report.elapsed() >= Duration::from_millis(250) || smp.tick == self.ticks)
-        {
-            self.last_report = Instant::now();
-            p(&Progress {
-                scenario: self.name.clone(),
-                time_s: smp.time_s,
-                duration_s: self.duration,
-                speed_m_per_s: smp.speed_m_per_s,
-                max_disp_m: self.max_disp,
-                stale: smp.command_stale,
-                wall_s: self.started.elapsed().as_secs_f64(),
-            });
-        }
-        Ok(())
-    }
-}
-
 /// What `sc` records in `dir`: copies of its plant config (with the scenario's
 /// overrides, so `replay DIR` rebuilds the same plant) and of the scenario itself.
 fn scenario_record_request(
@@ -403,54 +205,6 @@ pub fn run_scenario(
     progress: Option<ProgressFn<'_>>,
 ) -> Result<RunOutcome, RunError> {
     crate::dispatch_modes!(sc.config.model.modes, run_n(sc, opts, progress))
-}
-
-/// The reference controller (or a silent listener) on its end of the bus: one command
-/// per `PlantMotion` frame, so it answers every tick in real time and in lock-step alike.
-/// A failed bus (a link down) is reopened with the loop's backoff, as the plant's is;
-/// returns the outages it saw.
-fn controller_loop(
-    bus: &mut dyn Bus,
-    ids: Ids,
-    mut ctl: Option<SkyhookController>,
-    stop: &AtomicBool,
-    spin: u32,
-) -> u64 {
-    let mut link = rt::BusLink::default();
-    let mut clock = MonotonicClock;
-    let mut idle = 0u32;
-    while !stop.load(Ordering::Relaxed) {
-        if !link.revive(bus, clock.now()) {
-            std::thread::sleep(Duration::from_millis(1));
-            continue;
-        }
-        match bus.try_recv() {
-            Ok(Some(f)) => {
-                idle = 0;
-                if let Some(c) = ctl.as_mut() {
-                    c.on_frame(&ids, &f);
-                    if f.id == ids.plant_motion {
-                        match bus.send(&c.command(&ids)) {
-                            Ok(_) => {}
-                            Err(BusError::Disconnected) => break,
-                            Err(e) => link.fail(&e, clock.now()),
-                        }
-                    }
-                }
-            }
-            Ok(None) => {
-                idle = idle.saturating_add(1);
-                if idle < spin {
-                    std::thread::yield_now();
-                } else {
-                    std::thread::sleep(Duration::from_micros(20));
-                }
-            }
-            Err(BusError::Disconnected) => break,
-            Err(e) => link.fail(&e, clock.now()),
-        }
-    }
-    link.outages
 }
 
 fn run_n<const N: usize>(
@@ -585,14 +339,13 @@ fn run_n<const N: usize>(
     let mut recording_problem = out
         .sink_error
         .as_ref()
-        .map(|e| format!("a write to the recording failed ({e}): the evidence is incomplete"));
+        .map(|e| format!("a write to the recording failed ({e})"));
     let manifest = match out.recording {
         Some(ClosedRecording { manifest, .. }) => match manifest {
             Ok(m) => Some(m),
             Err(e) => {
-                recording_problem.get_or_insert(format!(
-                    "the recording could not be closed complete ({e}): the evidence is incomplete"
-                ));
+                recording_problem
+                    .get_or_insert(format!("the recording could not be closed complete ({e})"));
                 None
             }
         },
@@ -646,7 +399,7 @@ fn run_n<const N: usize>(
     }
     if let Some(f) = manifest.as_ref().and_then(|m| m.write_failure.as_ref()) {
         recording_problem.get_or_insert(format!(
-            "evidence incomplete: {f}; the recording ends at the last whole row before it"
+            "{f}; the recording ends at the last whole row before it"
         ));
     }
     if let Some(p) = &recording_problem {
@@ -688,50 +441,4 @@ fn run_n<const N: usize>(
         recording_problem,
         timing,
     })
-}
-
-/// Re-run the plant offline on recorded received frames (`rx_log` as a lock-step run
-/// gives it) for `ticks` ticks: the samples a loop with no timing effects produces.
-pub fn replay_frames(sc: &Scenario, rx_log: &[(u64, Frame)], ticks: u64) -> Vec<TickSample> {
-    crate::dispatch_modes!(sc.config.model.modes, replay_n(sc, rx_log, ticks))
-}
-
-fn replay_n<const N: usize>(sc: &Scenario, rx_log: &[(u64, Frame)], ticks: u64) -> Vec<TickSample> {
-    let h = &sc.config.hil;
-    // Built and checked when the scenario ran, so it fits this plant.
-    let Ok(mut plant) = sc.config.setup().plant::<N>() else {
-        return Vec::new();
-    };
-    if plant.set_faults(sc.faults.clone()).is_err() {
-        return Vec::new();
-    }
-    let mut out = Vec::with_capacity(ticks as usize);
-    let mut k = 0;
-    for t in 0..ticks {
-        while k < rx_log.len() && rx_log[k].0 <= t {
-            plant.on_frame(&rx_log[k].1);
-            k += 1;
-        }
-        plant.tick();
-        let o = plant.outputs();
-        let c = plant.counters();
-        let tick = plant.ticks();
-        out.push(TickSample {
-            tick,
-            time_s: tick as f64 * (rt::period_ns(h.plant.rate_hz) as f64 * 1e-9),
-            speed_m_per_s: plant.applied().speed,
-            collector_disp_m: o.collector_disp,
-            brush_upper_n: o.brush_pressure[0],
-            brush_lower_n: o.brush_pressure[1],
-            commanded_force_n: plant.commanded_force(),
-            applied_force_n: plant.applied().damper_force,
-            command_stale: plant.command_stale(),
-            rejected_commands: c.rejected_commands(),
-            watchdog_fallbacks: c.watchdog_fallbacks,
-            overruns: 0,
-            latency_ns: 0,
-            compute_ns: 0,
-        });
-    }
-    out
 }
