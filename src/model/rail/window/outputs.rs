@@ -1,0 +1,51 @@
+//! What the window model hands out: collector outputs, the heave input, shift checks.
+
+use crate::model::Outputs;
+
+/// The vehicle-side attachment of the collectors, positive downward.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct VehicleHeave {
+    /// Displacement from the static attachment point, m.
+    pub disp: f64,
+    /// Velocity, m/s.
+    pub vel: f64,
+}
+
+/// One collector's outputs after a step, SI.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CollectorOutputs {
+    /// Position along the track, m.
+    pub position: f64,
+    /// Collector displacement, m.
+    pub disp: f64,
+    /// Collector velocity, m/s.
+    pub vel: f64,
+    /// Collector acceleration, m/s².
+    pub acc: f64,
+    /// Rail surface under the brush (deflection plus irregularity), m.
+    pub rail_under: [f64; 2],
+    /// Brush contact pressure, N; positive while pressing.
+    pub brush_pressure: [f64; 2],
+}
+
+/// Everything the window model reports after a step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WindowOutputs {
+    /// The first collector in the report model's terms (so offline and plant code reuse it).
+    pub lead: Outputs,
+    /// The second collector, when there is one.
+    pub trailing: Option<CollectorOutputs>,
+}
+
+/// What a window shift changed (see [`WindowModel::reprojection_check`]), m.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ReprojectionCheck {
+    /// Largest change of deflection over the spans that stay in the window.
+    pub surviving_change: f64,
+    /// Largest deflection there before the shift.
+    pub surviving_max: f64,
+    /// Largest difference between the entering span and its static deflection.
+    pub entering_change: f64,
+    /// Largest static deflection in the entering span.
+    pub entering_max: f64,
+}
