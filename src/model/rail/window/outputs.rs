@@ -37,7 +37,7 @@ pub struct WindowOutputs {
     pub trailing: Option<CollectorOutputs>,
 }
 
-/// What a window shift changed (see [`WindowModel::reprojection_check`]), m.
+/// What a window shift changed (see [`WindowModel::reprojection_check`](super::WindowModel::reprojection_check)), m.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ReprojectionCheck {
     /// Largest change of deflection over the spans that stay in the window.
