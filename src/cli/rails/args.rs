@@ -1,0 +1,223 @@
+//! The flags of `compare-rails` and `monte-carlo` and their value parsers.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+
+use collector_hil::model::rail::irregularity::Psd;
+use collector_hil::units::{Duration, Length, Sign, Speed};
+
+use crate::cli::args::{ConfigArgs, duration, positive_speed};
+
+/// A case of the comparison, as named on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum CaseArg {
+    /// The report model (one simply supported span, reset on entry).
+    Report,
+    /// Simply supported spans over the window, state kept (one collector).
+    Simple,
+    /// Continuous (welded) rail over the window (one collector).
+    Continuous,
+    /// Simply supported spans, two collectors.
+    #[value(name = "simple-2c")]
+    Simple2c,
+    /// Continuous rail, two collectors.
+    #[value(name = "continuous-2c")]
+    Continuous2c,
+}
+
+impl CaseArg {
+    pub(super) fn name(self) -> &'static str {
+        match self {
+            CaseArg::Report => "report",
+            CaseArg::Simple => "simple",
+            CaseArg::Continuous => "continuous",
+            CaseArg::Simple2c => "simple-2c",
+            CaseArg::Continuous2c => "continuous-2c",
+        }
+    }
+}
+
+/// A length on the command line: greater than zero.
+fn positive_length(s: &str) -> Result<Length, String> {
+    Length::parse_signed(s, Sign::Positive).map_err(|e| e.to_string())
+}
+
+/// A length on the command line: zero or more.
+fn length(s: &str) -> Result<Length, String> {
+    Length::parse_signed(s, Sign::NonNegative).map_err(|e| e.to_string())
+}
+
+/// `--psd`: `fra-1` … `fra-6`, or `power-law:LEVEL,OMEGA0,EXPONENT` (m²/(rad/m), rad/m, –).
+fn psd(s: &str) -> Result<Psd, String> {
+    let p = if let Some(c) = s.strip_prefix("fra-") {
+        match c.parse::<u8>() {
+            Ok(c) => Psd::FraClass(c),
+            Err(_) => return Err(format!("`{s}`: FRA class must be fra-1 … fra-6")),
+        }
+    } else if let Some(rest) = s.strip_prefix("power-law:") {
+        let v: Vec<f64> = rest
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| {
+                format!("`{s}`: expected power-law:LEVEL,OMEGA0,EXPONENT (three numbers)")
+            })?;
+        if v.len() != 3 {
+            return Err(format!(
+                "`{s}`: expected power-law:LEVEL,OMEGA0,EXPONENT (three numbers)"
+            ));
+        }
+        Psd::PowerLaw {
+            a: v[0],
+            omega0: v[1],
+            exponent: v[2],
+        }
+    } else {
+        return Err(format!(
+            "`{s}`: expected fra-1 … fra-6 or power-law:LEVEL_m2_per_rad_per_m,OMEGA0_rad_per_m,EXPONENT"
+        ));
+    };
+    p.validate().map_err(|e| e.to_string())?;
+    Ok(p)
+}
+
+/// `--correlation`: a coefficient within 0..=1, refused by name otherwise.
+fn correlation(s: &str) -> Result<f64, String> {
+    let r: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: expected a number within 0..=1"))?;
+    if (0.0..=1.0).contains(&r) {
+        Ok(r)
+    } else {
+        Err(format!(
+            "{r}: must be within 0..=1 (0: independent rails, 1: identical)"
+        ))
+    }
+}
+
+/// The window shared by both commands.
+#[derive(Args)]
+pub struct WindowArgs {
+    /// Spans kept behind the collector's span (default: the config's [rail_model], else 3).
+    #[arg(long)]
+    pub behind: Option<usize>,
+    /// Spans kept ahead of the collector's span (default: the config's [rail_model], else 4).
+    #[arg(long)]
+    pub ahead: Option<usize>,
+    /// Continuous rail: beam elements per span (default: the config's, else 8).
+    #[arg(long)]
+    pub elements_per_span: Option<usize>,
+    /// Continuous rail: a rail joint every K supports (default: the config's, else welded).
+    #[arg(long, value_name = "K")]
+    pub joint_every: Option<usize>,
+    /// Two-collector cases: the second collector's distance behind the first, with unit
+    /// (default: the config's, else spans behind − ½ spans: 2.5 spans for 3 behind).
+    #[arg(long, value_parser = positive_length)]
+    pub spacing: Option<Length>,
+}
+
+/// The speed grid shared by both commands.
+#[derive(Args)]
+pub struct RailGridArgs {
+    /// Lowest speed, with unit.
+    #[arg(long, default_value = "5 mph", value_parser = positive_speed)]
+    pub from: Speed,
+    /// Highest speed, with unit.
+    #[arg(long, default_value = "300 mph", value_parser = positive_speed)]
+    pub to: Speed,
+    /// Speed increment, with unit [default: 2.5 mph for compare-rails, 10 mph for monte-carlo].
+    #[arg(long, value_parser = positive_speed)]
+    pub step: Option<Speed>,
+    /// Simulated time per run, with unit.
+    #[arg(long, default_value = "10 s", value_parser = duration)]
+    pub duration: Duration,
+    /// Final window the statistics are taken over, with unit.
+    #[arg(long, default_value = "2 s", value_parser = duration)]
+    pub window: Duration,
+}
+
+impl RailGridArgs {
+    pub(super) fn speeds(&self, default_step_mph: f64) -> Result<Vec<f64>> {
+        let (from, to) = (self.from.si(), self.to.si());
+        let step = self
+            .step
+            .map_or(default_step_mph * collector_hil::units::MPH, Speed::si);
+        if to < from {
+            bail!("--to: must not be below --from");
+        }
+        let n = ((to - from) / step + 1e-9).floor() + 1.0;
+        if n > 10_000.0 {
+            bail!(
+                "--step: gives {n:.0} speeds from --from to --to; at most 10000: use a larger step"
+            );
+        }
+        if self.window.si() > self.duration.si() {
+            bail!("--window: must be at most --duration");
+        }
+        Ok((0..n as usize).map(|k| from + k as f64 * step).collect())
+    }
+}
+
+/// Arguments of `compare-rails`.
+#[derive(Args)]
+pub struct CompareRailsArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    #[command(flatten)]
+    pub grid: RailGridArgs,
+    #[command(flatten)]
+    pub window: WindowArgs,
+    /// Cases to compare, comma-separated (default all five).
+    #[arg(long, value_enum, value_delimiter = ',',
+          default_values_t = [CaseArg::Report, CaseArg::Simple, CaseArg::Continuous, CaseArg::Simple2c, CaseArg::Continuous2c])]
+    pub cases: Vec<CaseArg>,
+    /// Output folder: compare.csv, compare.svg, summary.txt.
+    #[arg(long, short, default_value = "out/compare-rails")]
+    pub output: PathBuf,
+}
+
+/// Arguments of `monte-carlo`.
+#[derive(Args)]
+pub struct MonteCarloArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    #[command(flatten)]
+    pub grid: RailGridArgs,
+    #[command(flatten)]
+    pub window: WindowArgs,
+    /// Cases, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',',
+          default_values_t = [CaseArg::Simple, CaseArg::Continuous])]
+    pub cases: Vec<CaseArg>,
+    /// Random irregularities (seeds) per speed and case.
+    #[arg(long, default_value_t = 8)]
+    pub seeds: usize,
+    /// First seed; run k uses seed + k (the same seeds at every speed and case).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Spectrum: fra-1 … fra-6 (FRA track classes, vertical profile) or
+    /// power-law:LEVEL,OMEGA0,EXPONENT (m²/(rad/m), rad/m, –).
+    #[arg(long, default_value = "fra-6", value_parser = psd)]
+    pub psd: Psd,
+    /// Shortest wavelength of the generated profile, with unit.
+    #[arg(long, default_value = "1 m", value_parser = positive_length)]
+    pub min_wavelength: Length,
+    /// Longest wavelength, with unit.
+    #[arg(long, default_value = "100 m", value_parser = positive_length)]
+    pub max_wavelength: Length,
+    /// Profile sample spacing, with unit.
+    #[arg(long, default_value = "0.1 m", value_parser = positive_length)]
+    pub dx: Length,
+    /// Support-height scatter σ, with unit.
+    #[arg(long, default_value = "0 mm", value_parser = length)]
+    pub support_sigma: Length,
+    /// Correlation coefficient between the two rails' profiles, 0..=1 (0: independent).
+    #[arg(long, default_value_t = 0.0, value_parser = correlation)]
+    pub correlation: f64,
+    /// Output folder: monte-carlo.csv, monte-carlo.svg, summary.txt.
+    #[arg(long, short, default_value = "out/monte-carlo")]
+    pub output: PathBuf,
+}

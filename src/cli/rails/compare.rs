@@ -1,0 +1,90 @@
+//! `compare-rails`: every case over the speed grid, side by side.
+
+use std::time::Instant;
+
+use anyhow::{Result, bail};
+
+use collector_hil::offline::rails::{compare, compare_summary, write_compare_csv};
+use collector_hil::report::plot::panels;
+use collector_hil::units::to_mph;
+
+use super::args::CompareRailsArgs;
+use super::charts::{band_shading, compare_charts};
+use super::common::{bar, cases, describe, write_csv_file};
+use crate::cli::args::{check_out_dir, write_text};
+
+/// `compare-rails`.
+pub fn compare_rails(args: CompareRailsArgs) -> Result<()> {
+    let cfg = args.config.load()?;
+    let speeds = args.grid.speeds(2.5)?;
+    let cases = cases(&cfg, &args.window, &args.cases)?;
+    check_out_dir(&args.output)?;
+    let runs = cases.len() * speeds.len();
+    let pb = bar(runs, "compare-rails");
+    let started = Instant::now();
+    let points = compare(
+        &cfg.model,
+        cfg.integration,
+        &cases,
+        &speeds,
+        args.grid.duration.si(),
+        args.grid.window.si(),
+        &|| pb.inc(1),
+    )?;
+    pb.finish_and_clear();
+    let secs = started.elapsed().as_secs_f64();
+    if let Some(p) = points
+        .iter()
+        .find(|p| !(p.rail_midspan_osc.is_finite() && p.collector_osc.is_finite()))
+    {
+        bail!(
+            "case {} went non-finite at {:.1} mph: the inputs are outside the model's range; nothing written",
+            p.case,
+            to_mph(p.speed)
+        );
+    }
+    let names: Vec<String> = cases.iter().map(|c| c.name.clone()).collect();
+    let (shade, rail_band) = band_shading(&cfg, args.grid.to.si());
+    let out = &args.output;
+    write_csv_file(&out.join("compare.csv"), |w| write_compare_csv(w, &points))?;
+    let title = format!(
+        "Rail comparison, {} ({}), {:.0}–{:.0} mph, {} s per run",
+        cfg.source.display(),
+        describe(&cases),
+        to_mph(speeds[0]),
+        to_mph(speeds[speeds.len() - 1]),
+        args.grid.duration.si()
+    );
+    write_text(
+        &out.join("compare.svg"),
+        &panels(&title, &compare_charts(&points, &names, &shade), 2),
+    )?;
+    let band = if rail_band.0.is_finite() {
+        (
+            rail_band.0 * collector_hil::units::MPH,
+            rail_band.1 * collector_hil::units::MPH,
+        )
+    } else {
+        (speeds[0], speeds[speeds.len() - 1])
+    };
+    let mut summary = format!(
+        "{title}\nrail band (eq 28b) {:.1}–{:.1} mph; ×: in-band rail amplitude over the report model's\n\n",
+        to_mph(band.0),
+        to_mph(band.1)
+    );
+    summary += &compare_summary(&points, band);
+    write_text(&out.join("summary.txt"), &summary)?;
+    print!("{summary}");
+    eprintln!(
+        "compare-rails: {} cases × {} speeds × {} s in {:.1} s wall",
+        cases.len(),
+        speeds.len(),
+        args.grid.duration.si(),
+        secs
+    );
+    println!(
+        "wrote {}/compare.csv, compare.svg, summary.txt",
+        out.display()
+    );
+    Ok(())
+}

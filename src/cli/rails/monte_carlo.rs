@@ -1,0 +1,133 @@
+//! `monte-carlo`: the cases over seeded random track, percentiles per speed.
+
+use std::time::Instant;
+
+use anyhow::{Result, bail};
+
+use collector_hil::model::rail::IrregularitySpec;
+use collector_hil::model::rail::irregularity::{Band, Psd};
+use collector_hil::offline::rails::{MonteCarloPoint, monte_carlo, write_monte_carlo_csv};
+use collector_hil::report::plot::panels;
+use collector_hil::units::to_mph;
+
+use super::args::MonteCarloArgs;
+use super::charts::{band_shading, mc_charts};
+use super::common::{bar, cases, describe, write_csv_file};
+use crate::cli::args::{check_out_dir, write_text};
+
+/// `monte-carlo`.
+pub fn monte_carlo_cmd(args: MonteCarloArgs) -> Result<()> {
+    let cfg = args.config.load()?;
+    let speeds = args.grid.speeds(10.0)?;
+    let cases = cases(&cfg, &args.window, &args.cases)?;
+    if !(1..=10_000).contains(&args.seeds) {
+        bail!("--seeds {}: must be within 1..=10000", args.seeds);
+    }
+    let spec = IrregularitySpec {
+        psd: args.psd,
+        band: Band {
+            min_wavelength: args.min_wavelength.si(),
+            max_wavelength: args.max_wavelength.si(),
+        },
+        dx: args.dx.si(),
+        support_sigma: args.support_sigma.si(),
+        correlation: args.correlation,
+    };
+    // Check the spectrum, band and spacing before the long work (a two-sample profile).
+    spec.profiles(cfg.model.span, 2.0 * spec.dx, args.seed)
+        .map_err(|e| {
+            anyhow::anyhow!(
+                "--psd/--min-wavelength/--max-wavelength/--dx/--support-sigma/--correlation: {e}"
+            )
+        })?;
+    check_out_dir(&args.output)?;
+    let runs = cases.len() * speeds.len() * args.seeds;
+    let pb = bar(runs, "monte-carlo");
+    let started = Instant::now();
+    let points = monte_carlo(
+        &cfg.model,
+        cfg.integration,
+        &cases,
+        &spec,
+        &speeds,
+        args.seeds,
+        args.seed,
+        args.grid.duration.si(),
+        args.grid.window.si(),
+        &|| pb.inc(1),
+    )?;
+    pb.finish_and_clear();
+    let secs = started.elapsed().as_secs_f64();
+    let names: Vec<String> = cases.iter().map(|c| c.name.clone()).collect();
+    let (shade, _) = band_shading(&cfg, args.grid.to.si());
+    let out = &args.output;
+    write_csv_file(&out.join("monte-carlo.csv"), |w| {
+        write_monte_carlo_csv(w, &points)
+    })?;
+    let psd_name = match args.psd {
+        Psd::FraClass(c) => format!("FRA class {c}"),
+        Psd::PowerLaw {
+            a,
+            omega0,
+            exponent,
+        } => format!("power law {a:e}·(Ω/{omega0})^−{exponent}"),
+    };
+    let title = format!(
+        "Monte Carlo, {}: {} seeds per speed, {psd_name} {:.1}–{:.0} m{}, {}",
+        cfg.source.display(),
+        args.seeds,
+        spec.band.min_wavelength,
+        spec.band.max_wavelength,
+        if spec.support_sigma > 0.0 {
+            format!(", support σ {:.1} mm", spec.support_sigma * 1e3)
+        } else {
+            String::new()
+        } + &if spec.correlation > 0.0 {
+            format!(", rails correlated ρ = {}", spec.correlation)
+        } else {
+            String::new()
+        },
+        describe(&cases)
+    );
+    write_text(
+        &out.join("monte-carlo.svg"),
+        &panels(&title, &mc_charts(&points, &names, &shade), 1),
+    )?;
+    let mut summary = format!(
+        "{title}\n\n{:<15} {:>28} {:>28} {:>16}\n",
+        "case", "largest median σ (N) @ mph", "largest p90 σ (N) @ mph", "max contact lost"
+    );
+    for n in &names {
+        let of: Vec<&MonteCarloPoint> = points.iter().filter(|p| &p.case == n).collect();
+        let peak = |f: &dyn Fn(&MonteCarloPoint) -> f64| {
+            of.iter()
+                .map(|p| (f(p), to_mph(p.speed)))
+                .fold(
+                    (f64::NEG_INFINITY, 0.0),
+                    |a, b| if b.0 > a.0 { b } else { a },
+                )
+        };
+        let med = peak(&|p| p.std_n.median);
+        let p90 = peak(&|p| p.std_n.p90);
+        let lost = peak(&|p| p.contact_lost_percent.max);
+        summary += &format!(
+            "{:<15} {:>18.2} @{:>6.1} {:>18.2} @{:>6.1} {:>8.3} % @{:>5.1}\n",
+            n, med.0, med.1, p90.0, p90.1, lost.0, lost.1
+        );
+    }
+    write_text(&out.join("summary.txt"), &summary)?;
+    print!("{summary}");
+    eprintln!(
+        "monte-carlo: {} cases × {} speeds × {} seeds × {} s in {:.1} s wall",
+        cases.len(),
+        speeds.len(),
+        args.seeds,
+        args.grid.duration.si(),
+        secs
+    );
+    println!(
+        "wrote {}/monte-carlo.csv, monte-carlo.svg, summary.txt",
+        out.display()
+    );
+    Ok(())
+}
