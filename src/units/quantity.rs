@@ -1,55 +1,6 @@
-//! Physical quantities written as `"NUMBER UNIT"` strings, converted to SI.
-//!
-//! A unit expression is a product/quotient of named units with optional integer
-//! powers: `lbf/in`, `lbf*s^2/in^2`, `lb-sec^2/inch^2`, `N*s/m`, `km/h`, `rad/s`.
-//! Each named unit carries an SI scale and a dimension vector (mass, length,
-//! time, angle), so any spelling of a dimension converts and a wrong dimension
-//! is caught. `lb` means pound-force, as in the 1972 report.
-//!
-//! A rate (`Hz`, `kHz`, `1/s`: events per second) and an angular frequency
-//! (`rad/s`, `rev/s`) are different dimensions. Where an angular frequency is
-//! expected, a value in Hz is read as cycles per second (× 2π) here, at the one
-//! place a unit is read; nothing downstream converts between the two.
-//!
-//! Every kind has a plausible magnitude ([`Quantity::max_magnitude`]); larger values
-//! (and values that overflow on conversion) are refused, so no caller receives
-//! a value that makes a step loop or a matrix decomposition run away.
+//! The kinds of quantity a key expects, their bounds, and reading `"NUMBER UNIT"` text.
 
-use std::fmt;
-
-/// Standard gravity, m/s² (the report's 386.09 in/s² agrees to 5 digits).
-pub const G: f64 = 9.80665;
-/// One inch in metres.
-pub const INCH: f64 = 0.0254;
-/// One pound-force in newtons.
-pub const LBF: f64 = 4.448_221_615_260_5;
-/// One mile per hour in m/s.
-pub const MPH: f64 = 0.447_04;
-/// Millimetres per metre (the CAN contract carries displacements in mm).
-pub const MM_PER_M: f64 = 1000.0;
-/// km/h per m/s (the CAN contract carries speeds in km/h).
-pub const KMH_PER_M_PER_S: f64 = 3.6;
-
-/// Exponents of mass, length, time and angle.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Dim(pub [i8; 4]);
-
-/// Largest unit power accepted in one factor (`s^12`); far above any real unit.
-pub const MAX_POWER: i8 = 12;
-
-impl Dim {
-    const fn new(m: i8, l: i8, t: i8, a: i8) -> Dim {
-        Dim([m, l, t, a])
-    }
-    /// `self · other^power` with checked exponent arithmetic (`None` on overflow).
-    fn mul(self, other: Dim, power: i8) -> Option<Dim> {
-        let mut d = self.0;
-        for (x, y) in d.iter_mut().zip(other.0) {
-            *x = x.checked_add(y.checked_mul(power)?)?;
-        }
-        Some(Dim(d))
-    }
-}
+use super::table::{Dim, MAX_POWER, parse_unit};
 
 /// A kind of quantity a configuration key expects.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -233,94 +184,6 @@ pub enum UnitError {
     Negative,
 }
 
-fn named_unit(name: &str) -> Option<(f64, Dim)> {
-    let len = Dim::new(0, 1, 0, 0);
-    let force = Dim::new(1, 1, -2, 0);
-    let mass = Dim::new(1, 0, 0, 0);
-    let time = Dim::new(0, 0, 1, 0);
-    let angle = Dim::new(0, 0, 0, 1);
-    let speed = Dim::new(0, 1, -1, 0);
-    let rate = Dim::new(0, 0, -1, 0);
-    Some(match name {
-        "m" => (1.0, len),
-        "mm" => (1e-3, len),
-        "cm" => (1e-2, len),
-        "km" => (1e3, len),
-        "in" | "inch" | "inches" => (INCH, len),
-        "ft" | "foot" | "feet" => (12.0 * INCH, len),
-        "mi" | "mile" => (63360.0 * INCH, len),
-        "N" => (1.0, force),
-        "kN" => (1e3, force),
-        "lbf" | "lb" | "lbs" => (LBF, force),
-        "kg" => (1.0, mass),
-        "g" => (1e-3, mass),
-        "t" => (1e3, mass),
-        "slug" => (LBF / (12.0 * INCH), mass),
-        "s" | "sec" => (1.0, time),
-        "ms" => (1e-3, time),
-        "us" | "µs" => (1e-6, time),
-        "ns" => (1e-9, time),
-        "min" => (60.0, time),
-        "h" | "hr" => (3600.0, time),
-        "rad" => (1.0, angle),
-        "rev" | "cycle" => (std::f64::consts::TAU, angle),
-        "Hz" => (1.0, rate),
-        "kHz" => (1e3, rate),
-        "MHz" => (1e6, rate),
-        "mph" => (MPH, speed),
-        "kph" => (1.0 / 3.6, speed),
-        _ => return None,
-    })
-}
-
-/// Parse a unit expression into (SI scale, dimension).
-fn parse_unit(expr: &str) -> Result<(f64, Dim), UnitError> {
-    let mut scale = 1.0;
-    let mut dim = Dim::new(0, 0, 0, 0);
-    let mut sign: i8 = 1;
-    let mut token = String::new();
-    let flush = |token: &mut String, sign: i8, scale: &mut f64, dim: &mut Dim| {
-        if token.is_empty() {
-            return Ok(());
-        }
-        let (name, power) = match token.split_once('^') {
-            Some((n, p)) => (
-                n,
-                p.parse::<i8>()
-                    .map_err(|_| UnitError::BadPower(token.clone()))?,
-            ),
-            None => (token.as_str(), 1),
-        };
-        if !(-MAX_POWER..=MAX_POWER).contains(&power) {
-            return Err(UnitError::PowerOutOfRange(token.clone()));
-        }
-        let (s, d) = named_unit(name).ok_or_else(|| UnitError::UnknownUnit(name.to_string()))?;
-        let p = power * sign;
-        *scale *= s.powi(p as i32);
-        *dim = dim
-            .mul(d, p)
-            .ok_or_else(|| UnitError::PowerOutOfRange(token.clone()))?;
-        token.clear();
-        Ok(())
-    };
-    let chars: Vec<char> = expr.chars().collect();
-    for (i, &ch) in chars.iter().enumerate() {
-        match ch {
-            '*' | '·' | ' ' => flush(&mut token, sign, &mut scale, &mut dim)?,
-            // A hyphen between names multiplies (`lb-sec`); after `^` it is a sign.
-            '-' if !token.ends_with('^') && i > 0 => flush(&mut token, sign, &mut scale, &mut dim)?,
-            '/' => {
-                flush(&mut token, sign, &mut scale, &mut dim)?;
-                sign = -1;
-            }
-            '²' => token.push_str("^2"),
-            c => token.push(c),
-        }
-    }
-    flush(&mut token, sign, &mut scale, &mut dim)?;
-    Ok((scale, dim))
-}
-
 /// Read `"NUMBER UNIT"` as a quantity of `kind`, returning its SI value.
 pub fn parse_quantity(text: &str, kind: Quantity) -> Result<f64, UnitError> {
     let text = text.trim();
@@ -376,65 +239,6 @@ pub fn parse_signed(text: &str, kind: Quantity, sign: Sign) -> Result<f64, UnitE
     kind.check(parse_quantity(text, kind)?, sign)
 }
 
-/// Typed quantities for the command line (`FromStr`, so clap parses them).
-macro_rules! quantity_type {
-    ($(#[$doc:meta])* $name:ident, $kind:expr) => {
-        $(#[$doc])*
-        #[derive(Clone, Copy, Debug, PartialEq, PartialOrd)]
-        pub struct $name(f64);
-
-        impl $name {
-            /// The kind of quantity.
-            pub const KIND: Quantity = $kind;
-            /// The value in SI units.
-            pub fn si(self) -> f64 {
-                self.0
-            }
-            /// From an SI value, checked like a parsed one.
-            pub fn from_si(si: f64) -> Result<$name, UnitError> {
-                Ok($name(Self::KIND.check(si, Sign::Any)?))
-            }
-            /// Parse text and check its sign ([`parse_signed`]).
-            pub fn parse_signed(text: &str, sign: Sign) -> Result<$name, UnitError> {
-                parse_signed(text, $kind, sign).map($name)
-            }
-        }
-
-        impl std::str::FromStr for $name {
-            type Err = UnitError;
-            fn from_str(s: &str) -> Result<$name, UnitError> {
-                parse_quantity(s, $kind).map($name)
-            }
-        }
-    };
-}
-
-quantity_type!(
-    /// A speed, m/s.
-    Speed,
-    Quantity::Speed
-);
-quantity_type!(
-    /// A time span, s.
-    Duration,
-    Quantity::Time
-);
-quantity_type!(
-    /// A rate of events (ticks, frames), Hz.
-    Rate,
-    Quantity::Rate
-);
-quantity_type!(
-    /// A damping coefficient, N·s/m.
-    Damping,
-    Quantity::DampingCoefficient
-);
-quantity_type!(
-    /// A length, m.
-    Length,
-    Quantity::Length
-);
-
 fn example_unit(kind: Quantity) -> &'static str {
     match kind {
         Quantity::Length => "m",
@@ -451,28 +255,9 @@ fn example_unit(kind: Quantity) -> &'static str {
     }
 }
 
-/// A speed in m/s shown in mph, for the report's tables.
-pub fn to_mph(speed: f64) -> f64 {
-    speed / MPH
-}
-
-/// A length in m shown in inches.
-pub fn to_inch(length: f64) -> f64 {
-    length / INCH
-}
-
-/// Wrapper to print a value with a fixed number of decimals and its unit.
-pub struct Shown(pub f64, pub usize, pub &'static str);
-
-impl fmt::Display for Shown {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{:.*} {}", self.1, self.0, self.2)
-    }
-}
-
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use crate::units::*;
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() <= 1e-9 * b.abs().max(1.0)
