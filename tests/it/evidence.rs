@@ -424,7 +424,8 @@ fn the_mdf_channels_carry_their_units_as_asammdf_reads_them() {
         ("collector_acc_m_per_s2", "m/s^2"),
         ("brush_damping_n_s_per_m", "N*s/m"),
         ("latency_ns", "ns"),
-        ("watchdog_fallbacks", ""),
+        ("watchdog_fallbacks", "events"),
+        ("bus_down", ""),
     ] {
         assert_eq!(u[name], unit, "{name}: {u}");
     }

@@ -17,13 +17,14 @@ use std::path::Path;
 use mf4_rs::blocks::common::DataType;
 use mf4_rs::writer::MdfWriter;
 
-use super::table::{TICK_COLUMNS, TickRow};
+use super::table::{FIXED_TICK_COLUMNS, TICK_COLUMNS, TickRow};
+use crate::hil::rt::plant::COUNTERS;
 
 /// Columns that go into the MDF besides the master (`time_s`): every column but
-/// `tick` and `time_s` themselves. Booleans are 0/1, an empty brush damping is NaN.
-fn values(r: &TickRow) -> [f64; TICK_COLUMNS.len() - 1] {
+/// `time_s` itself, the counters' last. Booleans are 0/1, an empty brush damping is NaN.
+fn values(r: &TickRow) -> impl Iterator<Item = f64> {
     let b = |x: bool| x as u8 as f64;
-    [
+    let fixed: [f64; FIXED_TICK_COLUMNS - 1] = [
         r.tick as f64,
         r.wall_ns as f64,
         r.latency_ns as f64,
@@ -47,26 +48,23 @@ fn values(r: &TickRow) -> [f64; TICK_COLUMNS.len() - 1] {
         b(r.contact_lost),
         r.faults as f64,
         r.rejected_commands as f64,
-        r.commands_received as f64,
-        r.rejected_length as f64,
-        r.rejected_counter as f64,
-        r.rejected_range as f64,
-        r.rejected_not_finite as f64,
-        r.watchdog_fallbacks as f64,
-        r.actuator_saturations as f64,
-        r.encode_saturations as f64,
-        r.contact_lost_ticks as f64,
-        r.speed_rejected as f64,
-        r.unknown_frames as f64,
-        b(r.bus_down),
-        r.bus_outages as f64,
-        r.last_bus_errno as f64,
-    ]
+    ];
+    let counters = r.counters().values().map(|(c, v)| c.as_f64(v));
+    fixed.into_iter().chain(counters)
 }
 
 /// The channel names in the order of [`values`].
 fn names() -> impl Iterator<Item = &'static str> {
     TICK_COLUMNS.iter().copied().filter(|c| *c != "time_s")
+}
+
+/// The MDF unit of a `ticks.csv` column: a counter's declared unit, else from the
+/// column name's suffix (`""`: a flag, a count, a fraction).
+pub fn channel_unit(column: &str) -> &'static str {
+    match COUNTERS.iter().find(|c| c.name == column) {
+        Some(c) => c.unit,
+        None => unit(column),
+    }
 }
 
 /// The unit of a `ticks.csv` column, from its name's suffix (`""`: a flag, a count, a
@@ -151,7 +149,7 @@ fn write_rows(
     };
     // The unit: a text block linked from the channel block (link 7, at byte 72).
     let with_unit = |w: &mut MdfWriter, cn: &str, name: &str| {
-        let u = unit(name);
+        let u = channel_unit(name);
         if u.is_empty() {
             return Ok(());
         }

@@ -6,133 +6,99 @@
 use serde::{Deserialize, Serialize};
 
 use crate::can::Frame;
+use crate::hil::rt::plant::{COUNTER_COUNT, Counters, with_counters};
 use crate::hil::rt::record::{Direction, FrameRecord, TickRecord};
 
-/// One row of `ticks.csv`: SI units, the unit in each column name.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TickRow {
-    /// Plant tick after the step (1 for the first tick).
-    pub tick: u64,
-    /// Plant time at the end of the tick, s (= tick × period).
-    pub time_s: f64,
-    /// Loop clock at the wake-up since the recording started, ns.
-    pub wall_ns: u64,
-    /// Wake-up latency, ns.
-    pub latency_ns: u64,
-    /// Compute time (read + step + write), ns.
-    pub compute_ns: u64,
-    /// Overruns so far.
-    pub overruns: u64,
-    /// Overrun policy tripped (plant passive, `State = Fault`).
-    pub fault: bool,
-    /// Commands stale: the watchdog holds the damper passive.
-    pub command_stale: bool,
-    /// Applied vehicle speed, m/s (an input of the tick; replay feeds it back).
-    pub speed_m_per_s: f64,
-    /// Force of the command in effect, N (0 when passive, stale or in damping mode).
-    pub commanded_force_n: f64,
-    /// Applied collector–vehicle damper force (actuator output), N.
-    pub applied_force_n: f64,
-    /// Applied collector–brush damping coefficient, N·s/m (empty: passive).
-    pub brush_damping_n_s_per_m: Option<f64>,
-    /// Collector displacement, m (positive down).
-    pub collector_disp_m: f64,
-    /// Collector velocity, m/s.
-    pub collector_vel_m_per_s: f64,
-    /// Collector acceleration, m/s².
-    pub collector_acc_m_per_s2: f64,
-    /// Upper brush contact pressure, N.
-    pub brush_upper_n: f64,
-    /// Lower brush contact pressure, N.
-    pub brush_lower_n: f64,
-    /// Upper rail displacement under the collector, m.
-    pub rail_upper_m: f64,
-    /// Lower rail displacement under the collector, m.
-    pub rail_lower_m: f64,
-    /// Position within the span, 0..1.
-    pub span_phase: f64,
-    /// Vehicle position, m.
-    pub position_m: f64,
-    /// Contact lost at either brush in this tick.
-    pub contact_lost: bool,
-    /// Active fault slots (bit mask).
-    pub faults: u32,
-    /// Damper commands rejected so far (all reasons).
-    pub rejected_commands: u64,
-    /// `DamperCommand` frames received so far.
-    pub commands_received: u64,
-    /// Rejected so far: wrong length.
-    pub rejected_length: u64,
-    /// Rejected so far: counter did not advance.
-    pub rejected_counter: u64,
-    /// Rejected so far: mode or value out of range.
-    pub rejected_range: u64,
-    /// Rejected so far: NaN or infinite force.
-    pub rejected_not_finite: u64,
-    /// Watchdog fallbacks so far.
-    pub watchdog_fallbacks: u64,
-    /// Actuator saturations so far (ticks).
-    pub actuator_saturations: u64,
-    /// Output signals saturated by the codec so far.
-    pub encode_saturations: u64,
-    /// Ticks with contact lost so far.
-    pub contact_lost_ticks: u64,
-    /// `SpeedCommand` frames refused so far.
-    pub speed_rejected: u64,
-    /// Frames with ids the plant does not read, so far.
-    pub unknown_frames: u64,
-    /// The bus was down in this tick (the plant ran passive); replay feeds it back.
-    #[serde(default)]
-    pub bus_down: bool,
-    /// Bus outages so far.
-    #[serde(default)]
-    pub bus_outages: u64,
-    /// OS error number of the last bus error (0: none).
-    #[serde(default)]
-    pub last_bus_errno: i32,
+/// Makes [`TickRow`] and [`TICK_COLUMNS`] from the fixed columns given here and the
+/// counter columns of [`with_counters!`], which come last, in their declared order.
+macro_rules! tick_row {
+    (
+        $( $(#[$m:meta])* $f:ident : $t:ty ),* $(,)? ;
+        $( $c:ident : $ct:ty { help: $help:literal, $($rest:tt)* } ),* $(,)?
+    ) => {
+        /// One row of `ticks.csv`: SI units, the unit in each column name; then every plant
+        /// counter so far (a column missing in an older recording reads as 0).
+        #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+        pub struct TickRow {
+            $( $(#[$m])* pub $f: $t, )*
+            $(
+                #[doc = concat!($help, ", so far.")]
+                #[serde(default)]
+                pub $c: $ct,
+            )*
+        }
+
+        /// The column names of `ticks.csv`, in order.
+        pub const TICK_COLUMNS: [&str; [$(stringify!($f)),* , $(stringify!($c)),*].len()] =
+            [$(stringify!($f)),* , $(stringify!($c)),*];
+
+        impl TickRow {
+            /// The plant's counters of this row.
+            pub fn counters(&self) -> Counters {
+                Counters { $($c: self.$c),* }
+            }
+
+            /// The row with `c` in its counter columns.
+            fn with_counters(self, c: &Counters) -> TickRow {
+                TickRow { $($c: c.$c,)* ..self }
+            }
+        }
+    };
 }
 
-/// The column names of `ticks.csv`, in order.
-pub const TICK_COLUMNS: [&str; 38] = [
-    "tick",
-    "time_s",
-    "wall_ns",
-    "latency_ns",
-    "compute_ns",
-    "overruns",
-    "fault",
-    "command_stale",
-    "speed_m_per_s",
-    "commanded_force_n",
-    "applied_force_n",
-    "brush_damping_n_s_per_m",
-    "collector_disp_m",
-    "collector_vel_m_per_s",
-    "collector_acc_m_per_s2",
-    "brush_upper_n",
-    "brush_lower_n",
-    "rail_upper_m",
-    "rail_lower_m",
-    "span_phase",
-    "position_m",
-    "contact_lost",
-    "faults",
-    "rejected_commands",
-    "commands_received",
-    "rejected_length",
-    "rejected_counter",
-    "rejected_range",
-    "rejected_not_finite",
-    "watchdog_fallbacks",
-    "actuator_saturations",
-    "encode_saturations",
-    "contact_lost_ticks",
-    "speed_rejected",
-    "unknown_frames",
-    "bus_down",
-    "bus_outages",
-    "last_bus_errno",
-];
+with_counters!(tick_row! {
+    /// Plant tick after the step (1 for the first tick).
+    tick: u64,
+    /// Plant time at the end of the tick, s (= tick × period).
+    time_s: f64,
+    /// Loop clock at the wake-up since the recording started, ns.
+    wall_ns: u64,
+    /// Wake-up latency, ns.
+    latency_ns: u64,
+    /// Compute time (read + step + write), ns.
+    compute_ns: u64,
+    /// Overruns so far.
+    overruns: u64,
+    /// Overrun policy tripped (plant passive, `State = Fault`).
+    fault: bool,
+    /// Commands stale: the watchdog holds the damper passive.
+    command_stale: bool,
+    /// Applied vehicle speed, m/s (an input of the tick; replay feeds it back).
+    speed_m_per_s: f64,
+    /// Force of the command in effect, N (0 when passive, stale or in damping mode).
+    commanded_force_n: f64,
+    /// Applied collector–vehicle damper force (actuator output), N.
+    applied_force_n: f64,
+    /// Applied collector–brush damping coefficient, N·s/m (empty: passive).
+    brush_damping_n_s_per_m: Option<f64>,
+    /// Collector displacement, m (positive down).
+    collector_disp_m: f64,
+    /// Collector velocity, m/s.
+    collector_vel_m_per_s: f64,
+    /// Collector acceleration, m/s².
+    collector_acc_m_per_s2: f64,
+    /// Upper brush contact pressure, N.
+    brush_upper_n: f64,
+    /// Lower brush contact pressure, N.
+    brush_lower_n: f64,
+    /// Upper rail displacement under the collector, m.
+    rail_upper_m: f64,
+    /// Lower rail displacement under the collector, m.
+    rail_lower_m: f64,
+    /// Position within the span, 0..1.
+    span_phase: f64,
+    /// Vehicle position, m.
+    position_m: f64,
+    /// Contact lost at either brush in this tick.
+    contact_lost: bool,
+    /// Active fault slots (bit mask).
+    faults: u32,
+    /// Damper commands rejected so far (all reasons).
+    rejected_commands: u64,
+});
+
+/// The columns before the counters' (timing, inputs, outputs, `rejected_commands`).
+pub const FIXED_TICK_COLUMNS: usize = TICK_COLUMNS.len() - COUNTER_COUNT;
 
 impl TickRow {
     /// The row for a tick record; `period_s` gives plant time, `origin_ns` the loop
@@ -165,21 +131,9 @@ impl TickRow {
             contact_lost: o.brush_pressure[0] <= 0.0 || o.brush_pressure[1] <= 0.0,
             faults: r.faults,
             rejected_commands: c.rejected_commands(),
-            commands_received: c.commands_received,
-            rejected_length: c.rejected_length,
-            rejected_counter: c.rejected_counter,
-            rejected_range: c.rejected_range,
-            rejected_not_finite: c.rejected_not_finite,
-            watchdog_fallbacks: c.watchdog_fallbacks,
-            actuator_saturations: c.actuator_saturations,
-            encode_saturations: c.encode_saturations,
-            contact_lost_ticks: c.contact_lost_ticks,
-            speed_rejected: c.speed_rejected,
-            unknown_frames: c.unknown_frames,
-            bus_down: c.bus_down,
-            bus_outages: c.bus_outages,
-            last_bus_errno: c.last_bus_errno,
+            ..TickRow::default()
         }
+        .with_counters(c)
     }
 }
 

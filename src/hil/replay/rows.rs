@@ -69,22 +69,28 @@ macro_rules! plain_cell {
         }
     )*};
 }
-plain_cell!(u64, u32, i32, bool);
+plain_cell!(u64, u32, bool);
 
 macro_rules! columns {
     ($($f:ident),* $(,)?) => {
-        /// The columns compared, in `ticks.csv` order.
+        /// The columns compared before the counters', in `ticks.csv` order.
         #[cfg(test)]
-        const COLUMNS: &[&str] = &[$(stringify!($f)),*];
+        const FIXED: &[&str] = &[$(stringify!($f)),*];
 
-        /// The first column in which `b` differs from `a`: name, `a`'s value, `b`'s.
+        /// The first column in which `b` differs from `a`: name, `a`'s value, `b`'s. The
+        /// counter columns, last in `ticks.csv`, are compared by iterating the counters.
         fn first_column(a: &TickRow, b: &TickRow) -> Option<(&'static str, String, String)> {
             $(
                 if !a.$f.same(&b.$f) {
                     return Some((stringify!($f), a.$f.show(), b.$f.show()));
                 }
             )*
-            None
+            let (ca, cb) = (a.counters(), b.counters());
+            ca.values()
+                .into_iter()
+                .zip(cb.values())
+                .find(|((_, x), (_, y))| x != y)
+                .map(|((c, x), (_, y))| (c.name, c.show(x), c.show(y)))
         }
     };
 }
@@ -114,20 +120,6 @@ columns!(
     contact_lost,
     faults,
     rejected_commands,
-    commands_received,
-    rejected_length,
-    rejected_counter,
-    rejected_range,
-    rejected_not_finite,
-    watchdog_fallbacks,
-    actuator_saturations,
-    encode_saturations,
-    contact_lost_ticks,
-    speed_rejected,
-    unknown_frames,
-    bus_down,
-    bus_outages,
-    last_bus_errno,
 );
 
 /// The row the loop would have written for the plant's last tick: timing columns (inputs
@@ -170,6 +162,8 @@ mod tests {
 
     #[test]
     fn every_column_of_ticks_csv_is_compared_in_order() {
-        assert_eq!(COLUMNS, &crate::hil::recording::TICK_COLUMNS[..]);
+        let counters = crate::hil::rt::plant::COUNTERS.map(|c| c.name);
+        let all: Vec<&str> = FIXED.iter().chain(&counters).copied().collect();
+        assert_eq!(all, &crate::hil::recording::TICK_COLUMNS[..]);
     }
 }

@@ -12,7 +12,8 @@ mod counters;
 mod frames;
 mod params;
 
-pub use counters::Counters;
+pub(crate) use counters::with_counters;
+pub use counters::{COUNTER_COUNT, COUNTERS, CounterInfo, CounterValue, Counters, Metric, ValueKind};
 pub use frames::TickFrames;
 pub use params::{ActuatorParams, LiveParams, PlantParams, SpeedOverride, SpeedSource};
 
