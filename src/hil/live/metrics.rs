@@ -18,7 +18,8 @@ use prometheus_client::registry::Registry;
 
 use super::Live;
 use super::http::{Handler, HttpLimits, HttpServer, reply};
-use crate::hil::rt::link::{REJECT_REASONS, RX_KINDS, TX_MESSAGES};
+use crate::hil::rt::link::{RX_KINDS, TX_MESSAGES};
+use crate::hil::rt::plant::{CounterInfo, Counters, Metric};
 use hyper::StatusCode;
 
 /// Histogram bucket upper bounds, seconds (1 µs … 100 ms, then +Inf).
@@ -60,6 +61,67 @@ fn labelled(
         ConstCounter::new(v.load(Ordering::Relaxed)).encode(fam.encode_family(&labels)?)?;
     }
     Ok(())
+}
+
+/// Every plant counter as its declaration says ([`Metric`]); a labelled family is
+/// written once, at its first member, with all its series.
+fn plant_counters(e: &mut DescriptorEncoder, c: &Counters, rate_hz: f64) -> std::fmt::Result {
+    let values = c.values();
+    for (k, &(info, v)) in values.iter().enumerate() {
+        match info.metric {
+            Metric::Counter(name) => counter(e, name, info.help, v)?,
+            Metric::Gauge(name) => gauge(e, name, info.help, info.as_f64(v))?,
+            Metric::TickSeconds(name) => {
+                gauge(e, name, &format!("{}, s", info.help), v as f64 / rate_hz)?
+            }
+            Metric::Labelled {
+                family,
+                help,
+                label,
+                ..
+            } => {
+                let in_family = |i: &(&CounterInfo, u64)| i.0.metric.name() == family;
+                if values[..k].iter().any(in_family) {
+                    continue;
+                }
+                let mut fam = e.encode_descriptor(family, help, None, MetricType::Counter)?;
+                for &(i, v) in values[k..].iter().filter(|i| in_family(i)) {
+                    if let Metric::Labelled { value, .. } = i.metric {
+                        let labels = [(label, value)];
+                        ConstCounter::new(v).encode(fam.encode_family(&labels)?)?;
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The counters for the `stats` reply: every counter under its name, each labelled
+/// family as an object by label value (`commands_rejected: {length, …}`), and the
+/// tick counts shown as seconds also as `<name without _ticks>_s`.
+pub fn stats_counters(c: &Counters, rate_hz: f64) -> serde_json::Map<String, serde_json::Value> {
+    use serde_json::{Value, json};
+    let mut m = match serde_json::to_value(c) {
+        Ok(Value::Object(m)) => m,
+        _ => serde_json::Map::new(),
+    };
+    for (info, v) in c.values() {
+        match info.metric {
+            Metric::Labelled { family, value, .. } => {
+                let fam = m.entry(family).or_insert_with(|| json!({}));
+                if let Some(fam) = fam.as_object_mut() {
+                    fam.insert(value.into(), json!(v));
+                }
+            }
+            Metric::TickSeconds(_) => {
+                let name = info.name.strip_suffix("_ticks").unwrap_or(info.name);
+                m.insert(format!("{name}_s"), json!(v as f64 / rate_hz));
+            }
+            Metric::Counter(_) | Metric::Gauge(_) => {}
+        }
+    }
+    m
 }
 
 fn histogram(
@@ -129,57 +191,7 @@ impl Collector for LiveCollector {
             &RX_KINDS,
             &s.rx,
         )?;
-        counter(
-            &mut e,
-            "commands_received",
-            "DamperCommand frames received",
-            s.commands_received.load(r),
-        )?;
-        labelled(
-            &mut e,
-            "commands_rejected",
-            "DamperCommand frames rejected, per reason",
-            "reason",
-            &REJECT_REASONS,
-            &s.rejected,
-        )?;
-        counter(
-            &mut e,
-            "watchdog_fallbacks",
-            "Falls back to passive after the command watchdog expired",
-            s.watchdog_fallbacks.load(r),
-        )?;
-        counter(
-            &mut e,
-            "actuator_saturations",
-            "Ticks with actuator force or coefficient saturated",
-            s.actuator_saturations.load(r),
-        )?;
-        counter(
-            &mut e,
-            "encode_saturations",
-            "Output signals saturated by the codec",
-            s.encode_saturations.load(r),
-        )?;
-        counter(
-            &mut e,
-            "speed_commands_rejected",
-            "SpeedCommand frames refused",
-            s.speed_rejected.load(r),
-        )?;
-        counter(
-            &mut e,
-            "vehicle_motion_rejected",
-            "VehicleMotion frames refused",
-            s.vehicle_motion_rejected.load(r),
-        )?;
-        let rate = live.info().rate_hz;
-        gauge(
-            &mut e,
-            "contact_lost_seconds",
-            "Plant time with contact lost at either brush, s",
-            s.contact_lost_ticks.load(r) as f64 / rate,
-        )?;
+        plant_counters(&mut e, &s.counters(), live.info().rate_hz)?;
         gauge(
             &mut e,
             "speed_meters_per_second",

@@ -735,28 +735,23 @@ impl Live {
             let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
             json!({"p50_us": us(0.5), "p99_us": us(0.99), "p999_us": us(0.999), "max_us": h.max() as f64 / 1e3, "count": h.len()})
         };
-        json!({
+        let mut v = json!({
             "tick": s.ticks.load(r),
             "overruns": s.overruns.load(r),
             "skipped_ticks": s.skipped_ticks.load(r),
             "frames_sent": per(&link::TX_MESSAGES, &s.tx),
             "frames_dropped": per(&link::TX_MESSAGES, &s.tx_dropped),
             "frames_received": per(&link::RX_KINDS, &s.rx),
-            "commands_received": s.commands_received.load(r),
-            "commands_rejected": per(&link::REJECT_REASONS, &s.rejected),
-            "watchdog_fallbacks": s.watchdog_fallbacks.load(r),
-            "actuator_saturations": s.actuator_saturations.load(r),
-            "encode_saturations": s.encode_saturations.load(r),
-            "speed_rejected": s.speed_rejected.load(r),
-            "vehicle_motion_rejected": s.vehicle_motion_rejected.load(r),
             "fault_frames_dropped": s.fault_tx_dropped.load(r),
             "fault_frames_discarded": s.fault_rx_dropped.load(r),
             "fault_starts": s.fault_starts.load(r),
-            "contact_lost_ticks": s.contact_lost_ticks.load(r),
-            "contact_lost_s": s.contact_lost_ticks.load(r) as f64 / self.info.rate_hz,
             "latency": pct(&h.latency),
             "compute": pct(&h.compute),
             "telemetry_samples": h.seen,
-        })
+        });
+        if let Some(m) = v.as_object_mut() {
+            m.extend(metrics::stats_counters(&s.counters(), self.info.rate_hz));
+        }
+        v
     }
 }

@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::fault_engine::FaultSlot;
 pub use super::plant::LiveParams;
-use super::plant::{Plant, SpeedOverride};
+use super::plant::{COUNTER_COUNT, Counters, Plant, SpeedOverride};
 use crate::hil::fault::{FaultSpec, status_bits};
 
 /// Requests in flight between the non-real-time side and the loop.
@@ -140,22 +140,8 @@ pub struct LiveStats {
     pub tx_dropped: [AtomicU64; 4],
     /// Frames received per kind ([`RX_KINDS`]).
     pub rx: [AtomicU64; 4],
-    /// `DamperCommand` frames received.
-    pub commands_received: AtomicU64,
-    /// Rejected commands: length, counter, range, not finite.
-    pub rejected: [AtomicU64; 4],
-    /// Watchdog fallbacks to passive.
-    pub watchdog_fallbacks: AtomicU64,
-    /// Actuator saturations (ticks).
-    pub actuator_saturations: AtomicU64,
-    /// Output signals saturated by the codec.
-    pub encode_saturations: AtomicU64,
-    /// Ticks with contact lost at either brush.
-    pub contact_lost_ticks: AtomicU64,
-    /// `SpeedCommand` frames refused.
-    pub speed_rejected: AtomicU64,
-    /// `VehicleMotion` frames refused.
-    pub vehicle_motion_rejected: AtomicU64,
+    /// Every plant counter, in [`super::plant::COUNTERS`] order (as [`Counters::values`] carries them).
+    pub counters: [AtomicU64; COUNTER_COUNT],
     /// Commands stale: 1 while the plant runs passive for want of commands.
     pub command_stale: AtomicU64,
     /// Overrun policy tripped: 1 in the fault state.
@@ -178,13 +164,15 @@ pub struct LiveStats {
     pub fault_starts: AtomicU64,
 }
 
-/// Reasons a command is rejected, in the order of [`LiveStats::rejected`].
-pub const REJECT_REASONS: [&str; 4] = ["length", "counter", "range", "not_finite"];
-
 impl LiveStats {
     /// Last published speed, m/s.
     pub fn speed(&self) -> f64 {
         f64::from_bits(self.speed_bits.load(Ordering::Relaxed))
+    }
+
+    /// The last published plant counters.
+    pub fn counters(&self) -> Counters {
+        Counters::from_values(&self.counters.each_ref().map(|a| a.load(Ordering::Relaxed)))
     }
 }
 
@@ -317,18 +305,9 @@ impl LoopLink {
         for k in 0..4 {
             s.rx[k].store(self.rx[k], r);
         }
-        s.commands_received.store(c.commands_received, r);
-        s.rejected[0].store(c.rejected_length, r);
-        s.rejected[1].store(c.rejected_counter, r);
-        s.rejected[2].store(c.rejected_range, r);
-        s.rejected[3].store(c.rejected_not_finite, r);
-        s.watchdog_fallbacks.store(c.watchdog_fallbacks, r);
-        s.actuator_saturations.store(c.actuator_saturations, r);
-        s.encode_saturations.store(c.encode_saturations, r);
-        s.contact_lost_ticks.store(c.contact_lost_ticks, r);
-        s.speed_rejected.store(c.speed_rejected, r);
-        s.vehicle_motion_rejected
-            .store(c.vehicle_motion_rejected, r);
+        for (a, (_, v)) in s.counters.iter().zip(c.values()) {
+            a.store(v, r);
+        }
         s.command_stale.store(plant.command_stale() as u64, r);
         s.overrun_fault.store(overrun_fault as u64, r);
         s.speed_bits.store(plant.applied().speed.to_bits(), r);
