@@ -383,7 +383,7 @@ fn vcan_stalled_controller_falls_back_then_recovers_on_sigcont() {
     assert!(stale(false), "no recovery after SIGCONT");
     let (code, out, err) = run.stop();
     assert_eq!(code, Some(0), "{out}\n{err}");
-    assert!(out.contains("watchdog fallbacks"), "{out}");
+    assert!(out.contains("watchdog_fallbacks "), "{out}");
     drop(ctl);
 }
 

@@ -122,6 +122,17 @@ pub fn frames_summary(c: &Counters, t: &Timing) -> String {
     )
 }
 
+/// Every plant counter with its value, in declaration order, on one line
+/// (`counters: commands_received 10, …`).
+pub fn counters_summary(c: &Counters) -> String {
+    let parts: Vec<String> = c
+        .values()
+        .iter()
+        .map(|(i, v)| format!("{} {}", i.name, i.show(*v)))
+        .collect();
+    format!("counters: {}", parts.join(", "))
+}
+
 /// "plant time = ticks × period" with the wall time beside it.
 pub fn plant_time(ticks: u64, period_ns: u64, wall_s: f64) -> String {
     format!(
@@ -183,6 +194,25 @@ mod tests {
         ] {
             assert!(s.contains(part), "{part} not in {s}");
         }
+    }
+
+    #[test]
+    fn the_counters_line_names_every_counter_with_its_value() {
+        let c = Counters {
+            watchdog_fallbacks: 7,
+            bus_down: true,
+            last_bus_errno: 19,
+            ..Counters::default()
+        };
+        let s = counters_summary(&c);
+        assert!(s.starts_with("counters: commands_received 0, "), "{s}");
+        for part in ["watchdog_fallbacks 7", "bus_down true", "last_bus_errno 19"] {
+            assert!(s.contains(part), "{part} not in {s}");
+        }
+        assert_eq!(
+            s.matches(", ").count() + 1,
+            crate::hil::rt::plant::COUNTER_COUNT
+        );
     }
 
     #[test]

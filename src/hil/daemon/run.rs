@@ -2,8 +2,8 @@
 //! and the end-of-run summary.
 
 use super::{
-    DaemonError, ProgressHook, RecordRequest, Result, frames_summary, io, open_bus, plant_filter,
-    plant_time,
+    DaemonError, ProgressHook, RecordRequest, Result, counters_summary, frames_summary, io,
+    open_bus, plant_filter, plant_time,
 };
 use crate::hil::Setup;
 use crate::hil::fault::FaultTimeline;
@@ -227,10 +227,7 @@ pub(super) fn run_n<const N: usize>(
         println!("real-time: {qos}");
     }
     println!("{}", frames_summary(c, &timing));
-    println!(
-        "commands: {} watchdog fallbacks, {} actuator saturations, {} output saturations",
-        c.watchdog_fallbacks, c.actuator_saturations, c.encode_saturations
-    );
+    println!("{}", counters_summary(c));
     if plant.reads_vehicle_motion() {
         println!(
             "heave: {} VehicleMotion frames taken, {} times stale (velocity set to 0, displacement held)",

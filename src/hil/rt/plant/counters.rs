@@ -315,7 +315,12 @@ mod tests {
         let back: Vec<u64> = c.values().iter().map(|(_, x)| *x).collect();
         assert_eq!(back, v);
         let json = serde_json::to_value(c).unwrap();
-        let keys: Vec<&str> = json.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+        let keys: Vec<&str> = json
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(|k| k.as_str())
+            .collect();
         let mut names: Vec<&str> = COUNTERS.iter().map(|c| c.name).collect();
         names.sort_unstable();
         let mut keys = keys;

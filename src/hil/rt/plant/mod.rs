@@ -13,7 +13,9 @@ mod frames;
 mod params;
 
 pub(crate) use counters::with_counters;
-pub use counters::{COUNTER_COUNT, COUNTERS, CounterInfo, CounterValue, Counters, Metric, ValueKind};
+pub use counters::{
+    COUNTER_COUNT, COUNTERS, CounterInfo, CounterValue, Counters, Metric, ValueKind,
+};
 pub use frames::TickFrames;
 pub use params::{ActuatorParams, LiveParams, PlantParams, SpeedOverride, SpeedSource};
 
