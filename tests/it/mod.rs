@@ -1,6 +1,7 @@
 mod actuator;
 mod bad_config;
 mod cli;
+mod counters;
 mod dbc_contract;
 mod determinism;
 mod evidence;

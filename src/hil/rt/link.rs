@@ -170,6 +170,13 @@ impl LiveStats {
         f64::from_bits(self.speed_bits.load(Ordering::Relaxed))
     }
 
+    /// Store every plant counter (Relaxed, no lock, no allocation).
+    pub fn store_counters(&self, c: &Counters) {
+        for (a, (_, v)) in self.counters.iter().zip(c.values()) {
+            a.store(v, Ordering::Relaxed);
+        }
+    }
+
     /// The last published plant counters.
     pub fn counters(&self) -> Counters {
         Counters::from_values(&self.counters.each_ref().map(|a| a.load(Ordering::Relaxed)))
@@ -305,9 +312,7 @@ impl LoopLink {
         for k in 0..4 {
             s.rx[k].store(self.rx[k], r);
         }
-        for (a, (_, v)) in s.counters.iter().zip(c.values()) {
-            a.store(v, r);
-        }
+        s.store_counters(c);
         s.command_stale.store(plant.command_stale() as u64, r);
         s.overrun_fault.store(overrun_fault as u64, r);
         s.speed_bits.store(plant.applied().speed.to_bits(), r);
