@@ -29,9 +29,18 @@ fn distinct() -> Counters {
 /// named as its counter, but for these pinned few.
 fn series(name: &str, metric: Metric) -> String {
     let pinned = [
-        ("rejected_length", "commands_rejected_total{reason=\"length\"}"),
-        ("rejected_counter", "commands_rejected_total{reason=\"counter\"}"),
-        ("rejected_range", "commands_rejected_total{reason=\"range\"}"),
+        (
+            "rejected_length",
+            "commands_rejected_total{reason=\"length\"}",
+        ),
+        (
+            "rejected_counter",
+            "commands_rejected_total{reason=\"counter\"}",
+        ),
+        (
+            "rejected_range",
+            "commands_rejected_total{reason=\"range\"}",
+        ),
         (
             "rejected_not_finite",
             "commands_rejected_total{reason=\"not_finite\"}",
@@ -109,9 +118,7 @@ fn every_counter_reaches_metrics_stats_ticks_csv_mdf_manifest_and_summary_with_i
         counters: c,
     }))
     .unwrap();
-    let manifest = rec
-        .close("test", None, &c, Dropped::default(), 1)
-        .unwrap();
+    let manifest = rec.close("test", None, &c, Dropped::default(), 1).unwrap();
     let mut csv = csv::Reader::from_path(dir.join(recording::files::TICKS)).unwrap();
     let header = csv.headers().unwrap().clone();
     let row = csv.records().next().unwrap().unwrap();
@@ -143,7 +150,11 @@ fn every_counter_reaches_metrics_stats_ticks_csv_mdf_manifest_and_summary_with_i
             Metric::TickSeconds(_) => number / RATE_HZ,
             _ => number,
         };
-        assert_eq!(scraped.get(s.as_str()), Some(&want), "{name}: {s} in\n{text}");
+        assert_eq!(
+            scraped.get(s.as_str()),
+            Some(&want),
+            "{name}: {s} in\n{text}"
+        );
         seen_series.push(s);
 
         assert_eq!(statistics[name], json_value, "{name} in stats {statistics}");
@@ -157,12 +168,19 @@ fn every_counter_reaches_metrics_stats_ticks_csv_mdf_manifest_and_summary_with_i
         assert_eq!(ch.values_as_f64().unwrap(), [number], "{name} in ticks.mf4");
         assert_eq!(ch.unit().unwrap().unwrap_or_default(), info.unit, "{name}");
 
-        assert_eq!(manifest.counters[name], json_value, "{name} in the manifest");
+        assert_eq!(
+            manifest.counters[name], json_value,
+            "{name} in the manifest"
+        );
         assert_eq!(summary.get(name), Some(&info.show(v).as_str()), "{name}");
     }
     seen_series.sort();
     seen_series.dedup();
-    assert_eq!(seen_series.len(), COUNTER_COUNT, "two counters share a series");
+    assert_eq!(
+        seen_series.len(),
+        COUNTER_COUNT,
+        "two counters share a series"
+    );
     // summary.json's `run.counters` is this same serialisation.
     assert_eq!(loaded.manifest.counters, serde_json::to_value(c).unwrap());
 }
