@@ -91,7 +91,18 @@ fn vcan_window_model_takes_heave_from_vehicle_motion_frames_and_replays_identica
     assert!(count_before(&text, "VehicleMotion +") > 50, "{text}");
     assert_eq!(count_before(&text, "rejected VehicleMotion"), 0, "{text}");
     assert_eq!(count_before(&text, "unknown id"), 0, "{text}");
-    let replay = bin().arg("replay").arg(&rec).output().unwrap();
+    // The comparison goes to a folder of the test's own (the VM sees the tree read-only).
+    let replay = bin()
+        .arg("replay")
+        .arg(&rec)
+        .arg("-o")
+        .arg(rec.with_extension("replayed"))
+        .output()
+        .unwrap();
     let r = String::from_utf8_lossy(&replay.stdout);
-    assert!(r.contains("identical: 400 ticks"), "{r}");
+    assert!(
+        r.contains("identical: 400 ticks"),
+        "{r}\n{}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
 }
