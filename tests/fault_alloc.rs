@@ -19,7 +19,7 @@ fn ticks_with_faults_and_live_start_stop_do_not_allocate() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let cfg = Config::load(&root.join("hil-config/closed-loop-demo.toml")).unwrap();
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     let timeline: Vec<TimedFault> = [
         "noise signal=CollectorVel sigma=20 seed=1 at_tick=0",
         "freeze signal=CollectorDisp at_tick=10 for_ticks=300",

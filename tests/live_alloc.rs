@@ -23,7 +23,7 @@ fn poll_tick_publish_do_not_allocate() {
     )
     .unwrap();
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     let (mut end, mut client, _stats) = link(&h.plant.ids);
     // The client side allocates (the boxed parameters): outside the watch.
     let params = Box::new(LiveParams {

@@ -90,7 +90,7 @@ fn ticks_allocate_nothing(overrides: &[&str]) {
     let setup = cfg.setup();
     let ticks = 5000u64;
     let mut count = Count(0);
-    let session = Session::<1>::new(&setup, Default::default(), Arc::new(AtomicBool::new(false)))
+    let session = Session::new(&setup, Default::default(), Arc::new(AtomicBool::new(false)))
         .unwrap()
         .ring_capacity(1 << 16)
         .sink(&mut count);

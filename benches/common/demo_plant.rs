@@ -28,7 +28,7 @@ pub const TICKS_PER_PLANT: u64 = 150;
 /// A maker of plants of the closed-loop demo (1 kHz, 10 RK4 substeps of 0.1 ms, 1 rail
 /// mode) at a constant 52.5 mph, with these faults (the `--fault` text form) from tick 0.
 /// The config is read and the faults parsed once; each call builds a fresh plant at tick 0.
-pub fn demo_plant(faults: &[&str]) -> impl Fn() -> Plant<1> {
+pub fn demo_plant(faults: &[&str]) -> impl Fn() -> Plant {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/closed-loop-demo.toml");
     let mut cfg = Config::load(&path).expect("demo config loads");
     cfg.hil.plant.speed = SpeedSource::Constant(52.5 * MPH);
@@ -38,7 +38,7 @@ pub fn demo_plant(faults: &[&str]) -> impl Fn() -> Plant<1> {
         .collect();
     let timeline = FaultTimeline::new(entries, cfg.hil.plant.rate_hz).expect("timeline");
     move || {
-        let mut p = Plant::<1>::new(
+        let mut p = Plant::new(
             cfg.model.clone(),
             cfg.hil.integration,
             cfg.hil.plant.clone(),

@@ -90,7 +90,7 @@ pub struct Setup {
 
 impl Setup {
     /// The plant this setup describes, at tick 0: the report model, or the window model.
-    pub fn plant<const N: usize>(&self) -> Result<plant::Plant<N>, RailError> {
+    pub fn plant(&self) -> Result<plant::Plant, RailError> {
         let (m, h) = (self.model.clone(), &self.hil);
         match &self.rail {
             None => Ok(plant::Plant::new(m, h.integration, h.plant.clone())),

@@ -54,14 +54,6 @@ pub fn replay_with(
     setup: &crate::hil::Setup,
     validate: Option<SetValidator<'_>>,
 ) -> Result<ReplayResult, ReplayError> {
-    crate::dispatch_modes!(setup.model.modes, replay_n(rec, setup, validate))
-}
-
-fn replay_n<const N: usize>(
-    rec: &Recording,
-    setup: &crate::hil::Setup,
-    validate: Option<SetValidator<'_>>,
-) -> Result<ReplayResult, ReplayError> {
     let params = setup.hil.plant.clone();
     let frames_file = rec.dir.join(crate::hil::recording::files::FRAMES);
     let Some(last) = rec.ticks.last().map(|r| r.tick) else {
@@ -87,7 +79,7 @@ fn replay_n<const N: usize>(
     // The speed source a live `speed` row set: the speed of a tick without a row in
     // ticks.csv (a tick with one gets its recorded speed, bit for bit).
     let mut speed_source = SpeedOverride::Config;
-    let mut plant: Plant<N> = setup.plant()?;
+    let mut plant: Plant = setup.plant()?;
     if !timeline.is_empty() {
         plant.set_faults(timeline).map_err(|e| ReplayError::Fault {
             file: rec

@@ -20,7 +20,7 @@ fn step_response(actuator: impl FnOnce(&mut ActuatorParams), force: f64, ticks: 
     params.actuator.delay_ticks = 0;
     actuator(&mut params.actuator);
     let id = params.ids.damper_command;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, params);
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, params);
     (0..ticks)
         .map(|k| {
             plant.on_frame(&damper_command(id, MODE_FORCE, k as u8, force, 0.0));
@@ -74,7 +74,7 @@ fn lag_is_first_order_with_its_time_constant() {
 }
 
 /// A plant at 1 kHz with every actuator stage off, one command restoring active mode.
-fn bare_plant(overrides: &[&str], set: impl FnOnce(&mut PlantParams)) -> (Plant<1>, u16) {
+fn bare_plant(overrides: &[&str], set: impl FnOnce(&mut PlantParams)) -> (Plant, u16) {
     let mut o = vec!["hil.rate=\"1 kHz\""];
     o.extend_from_slice(overrides);
     let cfg = preset("tacrv-1972.toml", &o);
@@ -87,10 +87,7 @@ fn bare_plant(overrides: &[&str], set: impl FnOnce(&mut PlantParams)) -> (Plant<
     params.actuator.delay_ticks = 0;
     set(&mut params);
     let id = params.ids.damper_command;
-    (
-        Plant::<1>::new(cfg.model.clone(), h.integration, params),
-        id,
-    )
+    (Plant::new(cfg.model.clone(), h.integration, params), id)
 }
 
 #[test]

@@ -133,7 +133,7 @@ fn the_plants_frames_decode_to_its_outputs() {
     let cfg = super::preset("tacrv-1972.toml", &[]);
     let h = &cfg.hil;
     let ids = h.plant.ids;
-    let mut plant = collector_hil::hil::rt::plant::Plant::<1>::new(
+    let mut plant = collector_hil::hil::rt::plant::Plant::new(
         cfg.model.clone(),
         h.integration,
         h.plant.clone(),

@@ -240,7 +240,7 @@ fn a_scenario_fault_timeline_and_a_live_fault_record_and_replay_byte_identical()
     let h = &cfg.hil;
     let ticks = 12_000;
     let dir = tempfile::tempdir().unwrap();
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     plant.set_faults(sc.faults.clone()).unwrap();
     let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
     let (mut loop_end, client, _stats) = link::link(&h.plant.ids);

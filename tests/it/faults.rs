@@ -42,7 +42,7 @@ impl TickHook for Bench {
 }
 
 struct Run {
-    plant: Plant<1>,
+    plant: Plant,
     seen: Vec<(u64, Frame)>,
     /// What the actuator applied in tick `k` (index `k`), the brush pressures and rail midspans after it.
     applied: Vec<StepInputs>,
@@ -61,7 +61,7 @@ fn timeline(cfg: &Config, faults: &[&str]) -> FaultTimeline {
 /// The real loop, one tick per call so the plant's state can be read between ticks.
 fn run(cfg: &Config, faults: &[&str], ticks: u64, controlled: bool) -> Run {
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     plant.set_faults(timeline(cfg, faults)).unwrap();
     let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
     let mut bench = Bench {
@@ -580,12 +580,12 @@ fn the_same_timeline_twice_gives_byte_identical_frames() {
 fn live_start_and_stop_between_ticks() {
     let cfg = cfg();
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     let spec = TimedFault::parse("offset signal=CollectorDisp value=10")
         .unwrap()
         .spec;
     let motion = h.plant.ids.plant_motion;
-    let disp = |p: &mut Plant<1>| {
+    let disp = |p: &mut Plant| {
         let frames = p.tick();
         let f = *frames.iter().find(|f| f.id == motion).unwrap();
         (

@@ -632,7 +632,7 @@ fn random_frames_never_panic_the_plant_and_each_lands_in_one_category() {
     let fed = Cell::new(0u64);
     let histories = prop::collection::vec(op(ids.damper_command, ids.speed_command), 1..64);
     fuzz("plant frames", 10_000, histories, |ops| {
-        let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+        let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
         let mut stats = BusStats::default();
         let (mut frames, mut counter) = (0u64, 0u8);
         for op in &ops {

@@ -45,9 +45,9 @@ fn run<F: FnMut(u64, &mut SkyhookController) -> Option<Frame>>(
     ticks: u64,
     decide: F,
     compute_ns: impl FnMut(u64) -> u64 + Send + 'static,
-) -> (Plant<1>, Bench<F>, Timing) {
+) -> (Plant, Bench<F>, Timing) {
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
     let mut bench = Bench {
         bus: bench_bus,
@@ -151,12 +151,12 @@ fn watchdog_falls_back_to_passive_and_recovers() {
 fn bad_commands_are_rejected_counted_and_never_applied() {
     let cfg = resonant();
     let id = cfg.hil.plant.ids.damper_command;
-    let mut plant = Plant::<1>::new(
+    let mut plant = Plant::new(
         cfg.model.clone(),
         cfg.hil.integration,
         cfg.hil.plant.clone(),
     );
-    let force = |p: &Plant<1>| p.applied().damper_force;
+    let force = |p: &Plant| p.applied().damper_force;
     // Two good commands restore active mode (resync), the force is applied.
     plant.on_frame(&damper_command(id, 1, 7, 100.0, 0.0));
     plant.on_frame(&damper_command(id, 1, 8, 100.0, 0.0));
@@ -197,7 +197,7 @@ fn bad_commands_are_rejected_counted_and_never_applied() {
 fn actuator_saturates_and_counts() {
     let cfg = preset("tacrv-1972.toml", &["hil.actuator.max_force=\"50 N\""]);
     let id = cfg.hil.plant.ids.damper_command;
-    let mut plant = Plant::<1>::new(
+    let mut plant = Plant::new(
         cfg.model.clone(),
         cfg.hil.integration,
         cfg.hil.plant.clone(),
@@ -300,7 +300,7 @@ fn damping_mode_sets_the_brush_damping_and_passive_mode_clears_it() {
         &["hil.actuator.max_coefficient=\"3000 N*s/m\""],
     );
     let id = cfg.hil.plant.ids.damper_command;
-    let mut plant = Plant::<1>::new(
+    let mut plant = Plant::new(
         cfg.model.clone(),
         cfg.hil.integration,
         cfg.hil.plant.clone(),
@@ -407,7 +407,7 @@ fn skipped_ticks_alone_expire_the_watchdog_of_the_plant() {
     p.resync_commands = 1;
     let w = p.watchdog_ticks as u64;
     let id = p.ids.damper_command;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, p);
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, p);
     plant.on_frame(&damper_command(
         id,
         collector_hil::can::MODE_FORCE,
@@ -433,7 +433,7 @@ fn status_counters_wrap_mod_65536() {
     let cfg = resonant();
     let h = &cfg.hil;
     let ids = h.plant.ids;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     let short = Frame::received(ids.damper_command as u32, &[0; 4]);
     for _ in 0..70_000 {
         plant.on_frame(&short);
@@ -495,7 +495,7 @@ fn a_bus_outage_keeps_the_plant_running_passive_and_io_resumes() {
     let cfg = resonant();
     let h = &cfg.hil;
     let ids = h.plant.ids;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     let (a, b) = InProcessBus::pair(1 << 16);
     let down = std::sync::Arc::new(AtomicBool::new(false));
     let mut bus = FlakyBus {
@@ -597,13 +597,13 @@ fn with_the_bus_down_the_plant_is_passive_and_says_bus_down_until_resync() {
     p.status_every = 1;
     let id = p.ids.damper_command;
     let status_id = p.ids.plant_status;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, p);
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, p);
     let state = |frames: collector_hil::hil::rt::plant::TickFrames| {
         let f = frames.iter().find(|f| f.id == status_id).copied().unwrap();
         decode(signal::STATUS_STATE, &f.data)
     };
     let mut k = 0u8;
-    let mut cmd = |plant: &mut Plant<1>| {
+    let mut cmd = |plant: &mut Plant| {
         plant.on_frame(&damper_command(id, MODE_FORCE, k, 500.0, 0.0));
         k = k.wrapping_add(1);
     };
@@ -643,7 +643,7 @@ fn a_diverging_plant_sends_state_fault_and_stops_the_loop() {
     let mut cfg = preset("tacrv-1972.toml", &[]);
     cfg.model.collector_mass *= 1e-8;
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     let (mut plant_bus, mut listener) = InProcessBus::pair(1 << 16);
     let mut clock = SimClock::new(|_| 0);
     let params = LoopParams {

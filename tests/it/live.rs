@@ -525,7 +525,7 @@ fn live_params(cfg: &collector_hil::config::Config) -> LiveParams {
 fn amplitude_after(switch: Option<f64>, from: u64, to: u64) -> f64 {
     let cfg = super::preset("closed-loop-demo.toml", &[]);
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     // 52.5 mph: the resonance the demo profile crosses.
     link::apply(
         &mut plant,
@@ -572,7 +572,7 @@ fn requests_reach_a_running_loop_through_the_rings() {
     use std::sync::atomic::{AtomicBool, Ordering};
     let cfg = super::preset("closed-loop-demo.toml", &[]);
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     let (mut end, client, stats) = link(&h.plant.ids);
     let live = Arc::new(Live::new(
         client,

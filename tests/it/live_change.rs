@@ -50,7 +50,7 @@ fn a_swapped_parameter_holds_across_many_spans() {
 
 /// Largest |rail deflection under the upper brush| over the last 5000 of 20000 ticks at
 /// 100 km/h (about 100 spans after the change).
-fn late_rail_peak(plant: &mut Plant<1>) -> f64 {
+fn late_rail_peak(plant: &mut Plant) -> f64 {
     link::apply(
         plant,
         link::Action::Speed(SpeedOverride::Constant(100.0 / 3.6)),
@@ -70,7 +70,7 @@ fn a_live_set_through_the_hub_holds_over_many_spans() {
     let cfg = super::preset("closed-loop-demo.toml", &[]);
     let h = &cfg.hil;
     let new_plant = |c: &collector_hil::config::Config| {
-        Plant::<1>::new(c.model.clone(), c.hil.integration, c.hil.plant.clone())
+        Plant::new(c.model.clone(), c.hil.integration, c.hil.plant.clone())
     };
     let mut plant = new_plant(&cfg);
     let (mut end, client, stats) = link::link(&h.plant.ids);

@@ -89,7 +89,7 @@ fn a_recorded_bus_outage_replays_identical() {
     };
     let text = std::fs::read_to_string(&cfg.source).unwrap();
     let overrides = vec!["run.speed=\"52.5 mph\"".to_string()];
-    let out = Session::<1>::new(&setup, Default::default(), Arc::new(AtomicBool::new(false)))
+    let out = Session::new(&setup, Default::default(), Arc::new(AtomicBool::new(false)))
         .unwrap()
         .ring_capacity(1 << 16)
         .record(RecordRequest {

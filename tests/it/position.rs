@@ -62,7 +62,7 @@ fn bus_position(rate: f64, seconds: f64, v: impl Fn(f64) -> f64) -> f64 {
     );
     let h = &cfg.hil;
     assert_eq!(h.plant.speed, SpeedSource::Bus);
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     let ticks = (seconds * rate).round() as u64;
     for k in 1..=ticks {
         // The sample at the end of tick k arrives before it is stepped.

@@ -57,8 +57,8 @@ fn one_simply_supported_span_in_the_plant_sends_the_report_plants_frames() {
     let report = cfg(&[]);
     let window = window_cfg(&[]);
     assert!(report.rail_model.is_none() && window.rail_model.is_some());
-    let mut a: Plant<1> = report.setup().plant().unwrap();
-    let mut b: Plant<1> = window.setup().plant().unwrap();
+    let mut a: Plant = report.setup().plant().unwrap();
+    let mut b: Plant = window.setup().plant().unwrap();
     assert!(!a.is_window_model() && b.is_window_model());
     let ids = report.hil.plant.ids;
     let (mut frames, mut worst, mut scale) = (0, 0.0f64, 0.0f64);
@@ -104,8 +104,8 @@ fn continuous_rail_in_the_plant_differs_from_the_report_and_stays_finite() {
         "rail_model.spans_behind=3",
         "rail_model.spans_ahead=4",
     ]);
-    let mut a: Plant<1> = report.setup().plant().unwrap();
-    let mut b: Plant<1> = window.setup().plant().unwrap();
+    let mut a: Plant = report.setup().plant().unwrap();
+    let mut b: Plant = window.setup().plant().unwrap();
     let mut differs = 0.0f64;
     for _ in 0..2000 {
         a.tick();
@@ -153,9 +153,9 @@ fn heave_from_vehicle_motion_frames_equals_the_same_heave_from_a_profile() {
     let from_bus = load("heave_from_bus = true\n");
     let none = load("");
     let ids = from_bus.hil.plant.ids;
-    let mut p: Plant<1> = from_profile.setup().plant().unwrap();
-    let mut b: Plant<1> = from_bus.setup().plant().unwrap();
-    let mut n: Plant<1> = none.setup().plant().unwrap();
+    let mut p: Plant = from_profile.setup().plant().unwrap();
+    let mut b: Plant = from_bus.setup().plant().unwrap();
+    let mut n: Plant = none.setup().plant().unwrap();
     assert!(b.reads_vehicle_motion() && !p.reads_vehicle_motion());
     let mut shift = 0.0;
     for t in 0..2000u64 {
@@ -190,8 +190,8 @@ fn a_rail_defect_fault_acts_on_the_window_and_sag_faults_are_refused_by_name() {
         |spec: &str| FaultTimeline::new(vec![TimedFault::parse(spec).unwrap()], rate).unwrap();
     // The first tick whose upper brush force the fault changes, on `c`'s plant.
     let first_change = |c: &Config| {
-        let mut clean: Plant<1> = c.setup().plant().unwrap();
-        let mut faulted: Plant<1> = c.setup().plant().unwrap();
+        let mut clean: Plant = c.setup().plant().unwrap();
+        let mut faulted: Plant = c.setup().plant().unwrap();
         faulted
             .set_faults(timeline(
                 "rail-defect span=1 position=1m shape=step height=5mm",
@@ -222,7 +222,7 @@ fn a_rail_defect_fault_acts_on_the_window_and_sag_faults_are_refused_by_name() {
     );
     assert!((203..=206).contains(&w_first), "{w_first}");
     assert!(w_largest > 10.0, "{w_largest}");
-    let mut p: Plant<1> = window.setup().plant().unwrap();
+    let mut p: Plant = window.setup().plant().unwrap();
     let e = p
         .set_faults(timeline("rail-sag from_span=0 to_span=3 factor=1.5"))
         .unwrap_err()
@@ -404,7 +404,7 @@ fn heave_velocity_from_the_bus_enters_the_vehicle_damper_and_goes_to_zero_when_s
     ]);
     let ids = c.hil.plant.ids;
     let rail = c.rail_model.clone().unwrap();
-    let mut plant: Plant<1> = c.setup().plant().unwrap();
+    let mut plant: Plant = c.setup().plant().unwrap();
     let mut model = WindowModel::new(
         c.model.clone(),
         rail.window,
@@ -442,7 +442,7 @@ fn heave_velocity_from_the_bus_enters_the_vehicle_damper_and_goes_to_zero_when_s
         [None, None],
     )
     .unwrap();
-    let mut fresh: Plant<1> = c.setup().plant().unwrap();
+    let mut fresh: Plant = c.setup().plant().unwrap();
     for _ in 0..sent {
         fresh.tick();
         still.step(
@@ -453,7 +453,7 @@ fn heave_velocity_from_the_bus_enters_the_vehicle_damper_and_goes_to_zero_when_s
             },
         );
     }
-    let mut again: Plant<1> = c.setup().plant().unwrap();
+    let mut again: Plant = c.setup().plant().unwrap();
     for t in 0..sent {
         again.on_frame(&vehicle_motion(ids.vehicle_motion, 0.002, 0.05, t as u8));
         again.tick();

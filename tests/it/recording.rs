@@ -112,7 +112,7 @@ fn record_raw(
     };
     // Big enough that nothing is dropped while the writer catches up (a simulated clock
     // runs the loop far faster than real time).
-    let out = Session::<1>::new(&setup, Default::default(), Arc::new(AtomicBool::new(false)))
+    let out = Session::new(&setup, Default::default(), Arc::new(AtomicBool::new(false)))
         .unwrap()
         .ring_capacity(64 * ticks as usize / 10 + 1024)
         .record(RecordRequest {

@@ -83,7 +83,7 @@ impl TickHook for VcanBench {
     }
 }
 
-fn run_on_vcan(active: fn(u64) -> bool, ticks: u64) -> (Plant<1>, VcanBench) {
+fn run_on_vcan(active: fn(u64) -> bool, ticks: u64) -> (Plant, VcanBench) {
     run_on_vcan_with(active, false, false, ticks)
 }
 
@@ -92,7 +92,7 @@ fn run_on_vcan_with(
     external: bool,
     fd: bool,
     ticks: u64,
-) -> (Plant<1>, VcanBench) {
+) -> (Plant, VcanBench) {
     let (plant, bench, _) = run_on_vcan_recorded(active, external, fd, ticks, None);
     (plant, bench)
 }
@@ -104,10 +104,10 @@ fn run_on_vcan_recorded(
     fd: bool,
     ticks: u64,
     telemetry: Option<&mut collector_hil::hil::rt::record::RecordTx>,
-) -> (Plant<1>, VcanBench, Timing) {
+) -> (Plant, VcanBench, Timing) {
     let cfg = preset("tacrv-1972.toml", &["run.speed=\"52.5 mph\""]);
     let h = &cfg.hil;
-    let mut plant = Plant::<1>::new(cfg.model.clone(), h.integration, h.plant.clone());
+    let mut plant = Plant::new(cfg.model.clone(), h.integration, h.plant.clone());
     let open = || SocketCanBus::open_with(IFACE, fd).expect("vcan0 exists (scripts/vcan-test)");
     let mut plant_bus = open();
     let mut bench = VcanBench {
@@ -354,7 +354,7 @@ fn vcan_candump_and_cansend_round_trip_through_the_dbc_layout() {
         .spawn()
         .expect("candump");
     std::thread::sleep(Duration::from_millis(300));
-    let mut plant = Plant::<1>::new(
+    let mut plant = Plant::new(
         cfg.model.clone(),
         cfg.hil.integration,
         cfg.hil.plant.clone(),

@@ -22,15 +22,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 pub fn bench_loop(
     cfg: &Setup,
     ticks: u64,
-    live: bool,
-    faults: crate::hil::fault::FaultTimeline,
-) -> Result<String> {
-    crate::dispatch_modes!(cfg.model.modes, bench_loop_n(cfg, ticks, live, faults))
-}
-
-pub(super) fn bench_loop_n<const N: usize>(
-    cfg: &Setup,
-    ticks: u64,
     with_live: bool,
     faults: crate::hil::fault::FaultTimeline,
 ) -> Result<String> {
@@ -43,7 +34,7 @@ pub(super) fn bench_loop_n<const N: usize>(
         .collect();
     let rt_opts = RealTime::of(cfg);
     let never = Arc::new(AtomicBool::new(false));
-    let mut session = Session::<N>::new(cfg, faults, never)?.realtime(rt_opts);
+    let mut session = Session::new(cfg, faults, never)?.realtime(rt_opts);
     let done = Arc::new(AtomicBool::new(false));
     let mut driver = None;
     if with_live {
@@ -132,7 +123,7 @@ pub(super) fn bench_loop_n<const N: usize>(
         plant.ticks(),
         h.plant.rate_hz,
         h.integration.substeps,
-        N,
+        cfg.model.modes,
         match requests {
             Some(n) => format!(", live link on ({n} requests applied, telemetry, metrics scrapes)"),
             None => String::new(),

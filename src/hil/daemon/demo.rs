@@ -20,7 +20,7 @@ pub(super) struct DemoRun {
     timing: Timing,
 }
 
-pub(super) fn demo_run<const N: usize>(
+pub(super) fn demo_run(
     cfg: &Setup,
     plant_bus: Box<dyn Bus>,
     controller_bus: Option<Box<dyn Bus>>,
@@ -51,7 +51,7 @@ pub(super) fn demo_run<const N: usize>(
     // The demo runs to its end: a signal takes the default action.
     let never = Arc::new(AtomicBool::new(false));
     let mut bus = plant_bus;
-    let out = Session::<N>::new(cfg, FaultTimeline::default(), never)?
+    let out = Session::new(cfg, FaultTimeline::default(), never)?
         .sink(&mut trace)
         .run(bus.as_mut(), &mut MonotonicClock, Some(ticks), &mut ())?;
     stop.store(true, Ordering::Relaxed);
@@ -71,14 +71,6 @@ pub(super) fn demo_run<const N: usize>(
 /// The closed-loop demo: plant and reference controller at the configured rate through the
 /// config's speed profile, passive then controlled; plot and statistics to `out`.
 pub fn demo(cfg: &Setup, out: &std::path::Path, seconds: f64) -> Result<()> {
-    crate::dispatch_modes!(cfg.model.modes, demo_n(cfg, out, seconds))
-}
-
-pub(super) fn demo_n<const N: usize>(
-    cfg: &Setup,
-    out: &std::path::Path,
-    seconds: f64,
-) -> Result<()> {
     let ticks = (seconds * cfg.hil.plant.rate_hz).round() as u64;
     let vcan = SocketCanBus::open(&cfg.hil.interface).is_ok();
     println!(
@@ -102,10 +94,10 @@ pub(super) fn demo_n<const N: usize>(
     };
     // The passive run keeps the controller's end open but silent.
     let (p, silent) = buses()?;
-    let passive_run = demo_run::<N>(cfg, p, None, ticks)?;
+    let passive_run = demo_run(cfg, p, None, ticks)?;
     drop(silent);
     let (p, c) = buses()?;
-    let active_run = demo_run::<N>(cfg, p, Some(c), ticks)?;
+    let active_run = demo_run(cfg, p, Some(c), ticks)?;
     let (passive, active) = (&passive_run.trace, &active_run.trace);
     let inch = crate::units::INCH;
     let series = |name: &str, t: &[(f64, f64)]| crate::report::plot::Series {

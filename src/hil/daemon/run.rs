@@ -142,20 +142,6 @@ pub fn run(
     opts: LiveOptions,
     faults: FaultTimeline,
 ) -> Result<()> {
-    crate::dispatch_modes!(
-        cfg.model.modes,
-        run_n(cfg, telemetry_csv, max_ticks, record, opts, faults)
-    )
-}
-
-pub(super) fn run_n<const N: usize>(
-    cfg: &Setup,
-    telemetry_csv: Option<&std::path::Path>,
-    max_ticks: Option<u64>,
-    record: Option<RecordRequest>,
-    opts: LiveOptions,
-    faults: FaultTimeline,
-) -> Result<()> {
     let h = &cfg.hil;
     let stop = signals::stop_flag()?;
     let mut bus = open_bus(h)?;
@@ -168,7 +154,7 @@ pub(super) fn run_n<const N: usize>(
             .map(|p| p.display().to_string())
             .unwrap_or_default()
     )))?;
-    let (session, _hub) = Session::<N>::new(cfg, faults, stop)?
+    let (session, _hub) = Session::new(cfg, faults, stop)?
         .realtime(RealTime::of(cfg))
         .serve_live(opts, bus.describe())?;
     let session = match record {

@@ -132,11 +132,7 @@ columns!(
 
 /// The row the loop would have written for the plant's last tick: timing columns (inputs
 /// of the replay) from `recorded`, every output from the plant.
-pub(super) fn replayed_row<const N: usize>(
-    plant: &Plant<N>,
-    recorded: &TickRow,
-    period_s: f64,
-) -> TickRow {
+pub(super) fn replayed_row(plant: &Plant, recorded: &TickRow, period_s: f64) -> TickRow {
     let r = TickRecord {
         tick: plant.ticks(),
         wake_ns: recorded.wall_ns,

@@ -283,8 +283,8 @@ impl BusLink {
 /// Run the loop until `stop` is set or `max_ticks` ticks are done.
 // The loop's collaborators are passed one by one so each stays optional and visible at the call.
 #[allow(clippy::too_many_arguments)]
-pub fn run_loop<const N: usize>(
-    plant: &mut Plant<N>,
+pub fn run_loop(
+    plant: &mut Plant,
     bus: &mut dyn Bus,
     clock: &mut dyn Clock,
     params: LoopParams,

@@ -87,7 +87,7 @@ impl Outcome {
 
 /// Apply one action to the plant (the loop calls it at a tick boundary; a replay calls it
 /// before the recorded tick). No allocation: the old parameters move into the outcome.
-pub fn apply<const N: usize>(plant: &mut Plant<N>, action: Action) -> Outcome {
+pub fn apply(plant: &mut Plant, action: Action) -> Outcome {
     let tick = plant.ticks();
     match action {
         Action::Ping => Outcome::Applied { tick },
@@ -254,7 +254,7 @@ pub fn link(ids: &crate::can::Ids) -> (LoopLink, LinkClient, Arc<LiveStats>) {
 
 impl LoopLink {
     /// At the tick boundary: apply up to [`ACTIONS_PER_TICK`] queued actions. Never blocks.
-    pub fn poll<const N: usize>(&mut self, plant: &mut Plant<N>) {
+    pub fn poll(&mut self, plant: &mut Plant) {
         for _ in 0..ACTIONS_PER_TICK {
             // Take an action only when its answer has a slot (see the module docs).
             if self.outcomes.slots() == 0 {
@@ -297,9 +297,9 @@ impl LoopLink {
     }
 
     /// After the tick: store the counters (Relaxed atomics, no lock).
-    pub fn publish<const N: usize>(
+    pub fn publish(
         &mut self,
-        plant: &Plant<N>,
+        plant: &Plant,
         overruns: u64,
         skipped_ticks: u64,
         overrun_fault: bool,

@@ -124,9 +124,9 @@ pub struct ClosedRecording {
 }
 
 /// Everything a session hands back.
-pub struct SessionOutcome<const N: usize> {
+pub struct SessionOutcome {
     /// The plant as the loop left it (counters, contact summary, ticks).
-    pub plant: Plant<N>,
+    pub plant: Plant,
     /// The loop's timing, or why it stopped.
     pub timing: Result<Timing, LoopError>,
     /// How it ended.
@@ -146,9 +146,9 @@ pub struct SessionOutcome<const N: usize> {
 }
 
 /// One run of the plant (see the module docs).
-pub struct Session<'s, const N: usize> {
+pub struct Session<'s> {
     setup: &'s Setup,
-    plant: Plant<N>,
+    plant: Plant,
     book: Arc<FaultBook>,
     ring_capacity: usize,
     recordings: Arc<Recordings>,
@@ -158,14 +158,14 @@ pub struct Session<'s, const N: usize> {
     stop: Arc<AtomicBool>,
 }
 
-impl<'s, const N: usize> Session<'s, N> {
+impl<'s> Session<'s> {
     /// The plant of `setup` with `faults`; stops when `stop` is set.
     pub fn new(
         setup: &'s Setup,
         faults: FaultTimeline,
         stop: Arc<AtomicBool>,
-    ) -> Result<Session<'s, N>, SessionError> {
-        let mut plant = setup.plant::<N>()?;
+    ) -> Result<Session<'s>, SessionError> {
+        let mut plant = setup.plant()?;
         let book = Arc::new(FaultBook::from_timeline(&faults));
         plant.set_faults(faults)?;
         let texts = book.entries().into_iter().map(|e| e.text).collect();
@@ -206,7 +206,7 @@ impl<'s, const N: usize> Session<'s, N> {
     }
 
     /// The plant, before the run (e.g. what it reads).
-    pub fn plant(&self) -> &Plant<N> {
+    pub fn plant(&self) -> &Plant {
         &self.plant
     }
 
@@ -312,7 +312,7 @@ impl<'s, const N: usize> Session<'s, N> {
         clock: &mut (dyn Clock + Send),
         max_ticks: Option<u64>,
         hook: &mut (dyn TickHook + Send),
-    ) -> Result<SessionOutcome<N>, SessionError> {
+    ) -> Result<SessionOutcome, SessionError> {
         let Session {
             setup,
             mut plant,

@@ -204,14 +204,6 @@ pub fn run_scenario(
     opts: &TestOptions,
     progress: Option<ProgressFn<'_>>,
 ) -> Result<RunOutcome, RunError> {
-    crate::dispatch_modes!(sc.config.model.modes, run_n(sc, opts, progress))
-}
-
-fn run_n<const N: usize>(
-    sc: &Scenario,
-    opts: &TestOptions,
-    progress: Option<ProgressFn<'_>>,
-) -> Result<RunOutcome, RunError> {
     let cfg = &sc.config;
     let h = &cfg.hil;
     let rate = h.plant.rate_hz;
@@ -259,8 +251,7 @@ fn run_n<const N: usize>(
         progress,
         consumed: &consumed,
     };
-    let mut session =
-        Session::<N>::new(&setup, sc.faults.clone(), stop)?.ring_capacity(RING_CAPACITY);
+    let mut session = Session::new(&setup, sc.faults.clone(), stop)?.ring_capacity(RING_CAPACITY);
     if !lockstep {
         session = session.realtime(RealTime::of(&setup));
     }

@@ -118,13 +118,9 @@ impl RecordSink for SampleSink<'_> {
 /// Re-run the plant offline on recorded received frames (`rx_log` as a lock-step run
 /// gives it) for `ticks` ticks: the samples a loop with no timing effects produces.
 pub fn replay_frames(sc: &Scenario, rx_log: &[(u64, Frame)], ticks: u64) -> Vec<TickSample> {
-    crate::dispatch_modes!(sc.config.model.modes, replay_n(sc, rx_log, ticks))
-}
-
-fn replay_n<const N: usize>(sc: &Scenario, rx_log: &[(u64, Frame)], ticks: u64) -> Vec<TickSample> {
     let h = &sc.config.hil;
     // Built and checked when the scenario ran, so it fits this plant.
-    let Ok(mut plant) = sc.config.setup().plant::<N>() else {
+    let Ok(mut plant) = sc.config.setup().plant() else {
         return Vec::new();
     };
     if plant.set_faults(sc.faults.clone()).is_err() {

@@ -5,7 +5,7 @@ use crate::can::{MODE_DAMPING, MODE_FORCE};
 use crate::hil::rt::fault_engine::ActuatorFault;
 use crate::model::StepInputs;
 
-impl<const N: usize> Plant<N> {
+impl Plant {
     /// Command → delay → rate limit → lag → saturation, then the model's step inputs.
     pub(super) fn actuate(&mut self, c: Command) -> StepInputs {
         let a = self.params.actuator;

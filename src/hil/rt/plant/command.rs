@@ -6,7 +6,7 @@ use crate::can::{self, DAMPER_COMMAND, Frame, MODE_DAMPING};
 use crate::model::rail::{MAX_HEAVE, VehicleHeave};
 use crate::units::{KMH_PER_M_PER_S, MM_PER_M};
 
-impl<const N: usize> Plant<N> {
+impl Plant {
     /// Take one received frame.
     pub fn on_frame(&mut self, f: &Frame) {
         if !self.faults.admit_rx(self.tick) {

@@ -21,7 +21,7 @@ impl TickFrames {
     }
 }
 
-impl<const N: usize> Plant<N> {
+impl Plant {
     /// Encode this tick's frames (`PlantStatus` every `status_every` ticks, or when diverged).
     pub(super) fn frames(&mut self, o: &Outputs, mode: u8) -> TickFrames {
         let ids = self.params.ids;

@@ -11,6 +11,7 @@ mod command;
 mod counters;
 mod frames;
 mod params;
+mod report;
 
 pub use counters::Counters;
 pub use frames::TickFrames;
@@ -22,8 +23,9 @@ use crate::hil::fault::{FaultError, FaultSpec, FaultTimeline};
 use crate::model::IntegrationParameters;
 use crate::model::rail::{RailError, RailSetup, VehicleHeave, WindowModel};
 use crate::model::{ContactSummary, Running};
-use crate::model::{LOWER, Model, ModelParams, Outputs, StepInputs, UPPER};
+use crate::model::{LOWER, ModelParams, Outputs, StepInputs, UPPER};
 use crate::model::{MAX_SPAN_CHANGES, SpanChange};
+use report::ReportModel;
 
 /// A valid damper command as the actuator takes it.
 #[derive(Clone, Copy, Debug)]
@@ -40,9 +42,9 @@ pub const PLANT_TRACK_LENGTH: f64 = 20_000.0;
 /// The rail model a plant integrates.
 // The report model stays inline (its tick chases no pointer); there is one plant per run.
 #[allow(clippy::large_enum_variant)]
-enum RailModel<const N: usize> {
+enum RailModel {
     /// The report's: one span, the rail modes reset on entering the next.
-    Report(Model<N>),
+    Report(ReportModel),
     /// The window of spans (persistent rail modes, continuous rail, second
     /// collector, irregularity, heave).
     Window {
@@ -53,7 +55,7 @@ enum RailModel<const N: usize> {
     },
 }
 
-impl<const N: usize> RailModel<N> {
+impl RailModel {
     fn params(&self) -> &ModelParams {
         match self {
             RailModel::Report(m) => m.params(),
@@ -74,9 +76,9 @@ impl<const N: usize> RailModel<N> {
     }
 }
 
-/// The plant emulator for `N` rail modes.
-pub struct Plant<const N: usize> {
-    model: RailModel<N>,
+/// The plant emulator, for any rail-mode count (the model's, `ModelParams::modes`).
+pub struct Plant {
+    model: RailModel,
     params: PlantParams,
     tick: u64,
     dt: f64,
@@ -123,17 +125,17 @@ pub struct Plant<const N: usize> {
     heave_stale: bool,
 }
 
-impl<const N: usize> Plant<N> {
+impl Plant {
     /// A plant at tick 0. `integration.dt` must equal `1 / rate_hz` (config validation ensures it).
     pub fn new(
         model: ModelParams,
         integration: IntegrationParameters,
         params: PlantParams,
-    ) -> Plant<N> {
+    ) -> Plant {
         let delay_line = vec![0.0; params.actuator.delay_ticks as usize + 1];
         let faults = FaultEngine::new(params.ids);
         Plant {
-            model: RailModel::Report(Model::new(model, integration)),
+            model: RailModel::Report(ReportModel::new(model, integration)),
             dt: integration.dt,
             params,
             tick: 0,
@@ -174,7 +176,7 @@ impl<const N: usize> Plant<N> {
         integration: IntegrationParameters,
         params: PlantParams,
         rail: &RailSetup,
-    ) -> Result<Plant<N>, RailError> {
+    ) -> Result<Plant, RailError> {
         let profiles = rail
             .irregularity
             .profiles(model.span, PLANT_TRACK_LENGTH)
