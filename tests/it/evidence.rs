@@ -503,10 +503,10 @@ fn recording_files_are_never_opened_through_a_fifo_or_a_link() {
 }
 
 /// A 2 MB tmpfs (root only); `None` where it cannot be mounted.
-struct Tmpfs(PathBuf);
+pub(super) struct Tmpfs(pub(super) PathBuf);
 
 impl Tmpfs {
-    fn mount(at: &Path) -> Option<Tmpfs> {
+    pub(super) fn mount(at: &Path) -> Option<Tmpfs> {
         std::fs::create_dir_all(at).ok()?;
         let ok = Command::new("mount")
             .args(["-t", "tmpfs", "-o", "size=2m", "tmpfs"])

@@ -6,19 +6,22 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
+pub(super) fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_collector-hil"));
     c.current_dir(env!("CARGO_MANIFEST_DIR"));
     c
 }
 
-fn signal(child: &Child, sig: libc::c_int) {
+pub(super) fn signal(child: &Child, sig: libc::c_int) {
     // SAFETY: kill(2) on our own child's pid.
     assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, sig) }, 0);
 }
 
 /// Wait for the child at most `limit`; kill it and fail if it does not exit.
-fn wait_bounded(mut child: Child, limit: Duration) -> (std::process::ExitStatus, String, String) {
+pub(super) fn wait_bounded(
+    mut child: Child,
+    limit: Duration,
+) -> (std::process::ExitStatus, String, String) {
     let start = Instant::now();
     loop {
         if let Some(status) = child.try_wait().unwrap() {
@@ -46,7 +49,7 @@ fn wait_bounded(mut child: Child, limit: Duration) -> (std::process::ExitStatus,
 }
 
 /// Wait until `path` has at least `lines` complete lines (bounded).
-fn wait_for_lines(path: &Path, lines: usize, child: &mut Child) {
+pub(super) fn wait_for_lines(path: &Path, lines: usize, child: &mut Child) {
     let start = Instant::now();
     loop {
         let n = std::fs::read(path)
@@ -59,8 +62,9 @@ fn wait_for_lines(path: &Path, lines: usize, child: &mut Child) {
             panic!("exited early with {s}");
         }
         assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "no telemetry after 60 s"
+            start.elapsed() < Duration::from_secs(120),
+            "{} has no {lines} lines after 120 s",
+            path.display()
         );
         std::thread::sleep(Duration::from_millis(5));
     }

@@ -4,72 +4,12 @@
 //! arrives before the handlers are in place (blocked at exec here, so it is
 //! deterministically early) still ends `run` cleanly.
 
-use std::io::Read;
 use std::os::unix::process::CommandExt;
-use std::path::Path;
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Stdio;
+use std::time::Duration;
 
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_collector-hil"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"));
-    c
-}
-
-fn signal(child: &Child, sig: libc::c_int) {
-    // SAFETY: kill(2) on our own child's pid.
-    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, sig) }, 0);
-}
-
-/// Wait for the child at most `limit` (a liveness bound, not a timing claim).
-fn wait_bounded(mut child: Child, limit: Duration) -> (std::process::ExitStatus, String, String) {
-    let start = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            let (mut out, mut err) = (String::new(), String::new());
-            child
-                .stdout
-                .take()
-                .unwrap()
-                .read_to_string(&mut out)
-                .unwrap();
-            child
-                .stderr
-                .take()
-                .unwrap()
-                .read_to_string(&mut err)
-                .unwrap();
-            return (status, out, err);
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            panic!("the process did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-/// Wait until `path` has at least `lines` newline-terminated lines (bounded).
-fn wait_for_lines(path: &Path, lines: usize, child: &mut Child) {
-    let start = Instant::now();
-    loop {
-        let n = std::fs::read(path)
-            .map(|b| b.iter().filter(|&&c| c == b'\n').count())
-            .unwrap_or(0);
-        if n >= lines {
-            return;
-        }
-        if let Some(s) = child.try_wait().unwrap() {
-            panic!("exited early with {s}");
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(120),
-            "{} has no {lines} lines after 120 s",
-            path.display()
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
+use super::evidence::Tmpfs;
+use super::signals::{bin, signal, wait_bounded, wait_for_lines};
 
 #[test]
 fn a_signal_during_test_judges_the_scenario_aborted_closes_its_evidence_and_runs_no_more() {
@@ -178,35 +118,6 @@ fn a_signal_before_the_handlers_would_be_installed_still_ends_run_cleanly() {
         "the signal was not taken: ran all {ran} ticks"
     );
     assert!(csv.exists(), "no telemetry file");
-}
-
-/// A 2 MB tmpfs (root only); `None` where it cannot be mounted, which fails the test when
-/// `COLLECTOR_HIL_REQUIRE_ROOT=1` (as `.ci/run` sets it).
-struct Tmpfs(std::path::PathBuf);
-
-impl Tmpfs {
-    fn mount(at: &Path) -> Option<Tmpfs> {
-        std::fs::create_dir_all(at).ok()?;
-        let ok = Command::new("mount")
-            .args(["-t", "tmpfs", "-o", "size=2m", "tmpfs"])
-            .arg(at)
-            .status()
-            .ok()?
-            .success();
-        if !ok && std::env::var("COLLECTOR_HIL_REQUIRE_ROOT").as_deref() == Ok("1") {
-            panic!(
-                "cannot mount a tmpfs at {} (COLLECTOR_HIL_REQUIRE_ROOT=1)",
-                at.display()
-            );
-        }
-        ok.then(|| Tmpfs(at.to_path_buf()))
-    }
-}
-
-impl Drop for Tmpfs {
-    fn drop(&mut self) {
-        let _ = Command::new("umount").arg(&self.0).status();
-    }
 }
 
 #[test]
