@@ -22,6 +22,7 @@
 //! ```
 
 pub mod criteria;
+pub mod fault_span;
 pub mod judge;
 pub mod lockstep;
 pub mod outcome;

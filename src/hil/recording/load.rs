@@ -1,6 +1,6 @@
 //! Reading a recording folder back: the manifest, the per-tick table and the frames.
 //!
-//! [`load_recording`] verifies the folder first ([`super::verify`]); [`load_unverified`]
+//! [`super::load_recording`] verifies the folder first ([`super::verify`]); [`load_unverified`]
 //! reads what is on disk (a recording that was never closed). Either way every row count
 //! and tick number is checked against the manifest while the rows are read, so a table
 //! that claims more than the manifest (an extra row, a tick number of 10^12) is refused
@@ -138,14 +138,6 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest, LoadError> {
     Ok(manifest)
 }
 
-/// Verify the recording in `dir` ([`super::verify`]), then read it.
-pub fn load_recording(dir: &Path) -> Result<Recording, super::VerifyError> {
-    let manifest = super::verify(dir)?;
-    let mut rec = load_with(dir, manifest, true).map_err(super::VerifyError::from)?;
-    rec.verified = true;
-    Ok(rec)
-}
-
 /// Read the recording in `dir` without checking its files against the manifest (a run
 /// that was never closed has no hashes). Row counts and ticks are still bounded by the
 /// manifest (from above: rows may be missing, and a torn last line is skipped).
@@ -155,7 +147,11 @@ pub fn load_unverified(dir: &Path) -> Result<Recording, LoadError> {
 }
 
 /// `strict`: the files verified, so the counts are exact and lines whole.
-fn load_with(dir: &Path, manifest: Manifest, strict: bool) -> Result<Recording, LoadError> {
+pub(super) fn load_with(
+    dir: &Path,
+    manifest: Manifest,
+    strict: bool,
+) -> Result<Recording, LoadError> {
     // A closed recording's counts bound its tables; a running one's manifest lags them.
     let closed = manifest.exit_reason != RUNNING && manifest.format == FORMAT;
     let torn_ok = !(closed && strict);

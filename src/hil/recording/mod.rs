@@ -34,14 +34,14 @@ pub mod verify;
 use std::path::PathBuf;
 use std::time::Duration;
 
-pub use load::{LoadError, Recording, load_recording, load_unverified};
+pub use load::{LoadError, Recording, load_unverified};
 pub use manifest::{
     ConfigInfo, FileEntry, InputInfo, Manifest, Program, RecordCounts, ScenarioInfo, TimingInfo,
     WriteFailure,
 };
 pub use recorder::{Recorder, spawn};
 pub use table::{FRAME_COLUMNS, FrameRow, TICK_COLUMNS, TickRow};
-pub use verify::{VerifyError, verify};
+pub use verify::{VerifyError, load_recording, verify};
 
 /// Buffered rows go to the files at least this often.
 pub const FLUSH_INTERVAL: Duration = Duration::from_millis(200);

@@ -191,3 +191,11 @@ pub fn verify(dir: &Path) -> Result<Manifest, VerifyError> {
     }
     Ok(manifest)
 }
+
+/// Verify the recording in `dir` ([`verify`]), then read it.
+pub fn load_recording(dir: &Path) -> Result<super::Recording, VerifyError> {
+    let manifest = verify(dir)?;
+    let mut rec = super::load::load_with(dir, manifest, true).map_err(VerifyError::from)?;
+    rec.verified = true;
+    Ok(rec)
+}

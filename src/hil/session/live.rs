@@ -5,9 +5,23 @@ use std::sync::Arc;
 
 use tracing::{info, warn};
 
-use super::recordings::LiveRecording;
 use crate::hil::live::{self, Live};
-use crate::hil::recording::{EventRow, EventSource};
+use crate::hil::recording::{ConfigSource, EventRow, EventSource};
+
+/// Whether `ctl record-start` may start recordings in a run.
+#[derive(Clone, Debug)]
+pub enum LiveRecording {
+    /// It may, keeping this config in each recording.
+    Allowed(ConfigSource),
+    /// It may not, for this reason (shown to the client).
+    Refused(String),
+}
+
+impl Default for LiveRecording {
+    fn default() -> LiveRecording {
+        LiveRecording::Refused("this run cannot start recordings (no config source)".into())
+    }
+}
 
 /// Live operation of a run: control socket, dashboard, metrics (each off when `None`).
 #[derive(Default)]

@@ -34,8 +34,8 @@ use crate::hil::rt::record::Dropped;
 use crate::hil::rt::{self, Clock, LoopError, LoopParams, TickHook, Timing};
 
 pub use bus::{BusOpenError, open_bus_on, plant_filter};
-pub use live::{LiveOptions, LiveServers, ServeError, event_row};
-pub use recordings::{LiveRecording, RecordRequest};
+pub use live::{LiveOptions, LiveRecording, LiveServers, ServeError, event_row};
+pub use recordings::RecordRequest;
 use recordings::{Recordings, RecordingsSink};
 
 /// Why a session could not be set up (what goes wrong while it runs is in its outcome).

@@ -29,21 +29,6 @@ pub struct RecordRequest {
     pub simulated_clock: bool,
 }
 
-/// Whether `ctl record-start` may start recordings in a run.
-#[derive(Clone, Debug)]
-pub enum LiveRecording {
-    /// It may, keeping this config in each recording.
-    Allowed(ConfigSource),
-    /// It may not, for this reason (shown to the client).
-    Refused(String),
-}
-
-impl Default for LiveRecording {
-    fn default() -> LiveRecording {
-        LiveRecording::Refused("this run cannot start recordings (no config source)".into())
-    }
-}
-
 type Factory = Box<dyn Fn() -> (RunInfo, crate::hil::recording::EventSource) + Send + Sync>;
 
 /// The slot (see the module docs).

@@ -69,7 +69,7 @@ pub struct RunInfo {
     /// The recording folder (every frame, tick and the manifest), when recorded.
     pub recording: Option<PathBuf>,
     /// Every fault of the run (timeline and live) and every live mark, for the report.
-    pub faults: Vec<super::report::FaultSpan>,
+    pub faults: Vec<super::fault_span::FaultSpan>,
 }
 
 /// Samples, run facts and verdict of one scenario run.
@@ -420,7 +420,7 @@ pub fn run_scenario(
         counters: *plant.counters(),
         tx_dropped: timing.tx_dropped,
         recording: manifest.as_ref().and(opts.record_dir.clone()),
-        faults: super::report::FaultSpan::of_run(&book.entries(), &live_events, rate),
+        faults: super::fault_span::FaultSpan::of_run(&book.entries(), &live_events, rate),
     };
     Ok(RunOutcome {
         samples,
