@@ -136,6 +136,7 @@ pub fn test(a: TestArgs) -> Result<()> {
         record_dir: None,
         live: None,
         stop: Some(collector_hil::hil::signals::stop_flag()?),
+        reference_on_thread: false,
     };
     let on_terminal = std::io::stderr().is_terminal();
     let mut summary = Vec::new();

@@ -6,8 +6,8 @@
 //! reset, the phase rotation, the first-same-as-last stage), so a lane's result
 //! equals the scalar [`sweep_point`](crate::offline::sweep::sweep_point) bit for bit; a
 //! test holds it to that. Only the layout differs: lanes let the compiler use
-//! vector registers, and on x86-64 the kernel is compiled a second time for AVX2
-//! and picked at run time.
+//! vector registers; on x86-64 the kernel is compiled for AVX-512F and for AVX2 and
+//! picked at run time (a CPU with neither takes the scalar path).
 
 use nalgebra::{SVector, Vector2};
 
@@ -24,13 +24,49 @@ pub const LANES: usize = 8;
 
 type L = Lanes<LANES>;
 
-/// Whether the batched kernel applies: every speed positive and below one span per substep.
-pub fn fits(params: &ModelParams, integration: IntegrationParameters, speeds: &[f64]) -> bool {
-    let h = integration.h();
-    speeds.iter().all(|&v| v > 0.0 && v * h < params.span)
+/// The instruction set the batched kernel is compiled for on this CPU, if any.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Isa {
+    /// x86-64 with AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+    /// x86-64 with AVX2 (no AVX-512F).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// Any other architecture: the compiler's baseline for the target.
+    #[cfg(not(target_arch = "x86_64"))]
+    Baseline,
 }
 
-/// Sweep points for up to `LANES` speeds (a short chunk is padded by repeating its last speed).
+/// The kernel this CPU runs; `None` on an x86-64 without AVX2, which takes the scalar path
+/// (the same numbers: a lane equals the scalar model bit for bit). A third, baseline x86-64
+/// copy of the eight kernels would be the largest code in the crate, for CPUs from before 2013.
+fn isa() -> Option<Isa> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            Some(Isa::Avx512)
+        } else if std::arch::is_x86_feature_detected!("avx2") {
+            Some(Isa::Avx2)
+        } else {
+            None
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    Some(Isa::Baseline)
+}
+
+/// Whether the batched kernel applies: a kernel for this CPU, every speed positive and
+/// below one span per substep.
+pub fn fits(params: &ModelParams, integration: IntegrationParameters, speeds: &[f64]) -> bool {
+    let h = integration.h();
+    (1..=8).contains(&params.modes)
+        && isa().is_some()
+        && speeds.iter().all(|&v| v > 0.0 && v * h < params.span)
+}
+
+/// Sweep points for up to `LANES` speeds (a short chunk is padded by repeating its last
+/// speed). Call only where [`fits`] holds.
 pub fn sweep_chunk(
     params: &ModelParams,
     integration: IntegrationParameters,
@@ -40,56 +76,98 @@ pub fn sweep_chunk(
 ) -> Vec<SweepPoint> {
     assert!(!speeds.is_empty() && speeds.len() <= LANES);
     let lanes: [f64; LANES] = std::array::from_fn(|i| speeds[i.min(speeds.len() - 1)]);
-    let points = crate::dispatch_modes!(
-        params.modes,
-        run_lanes(params, integration, lanes, duration, window)
-    );
+    let isa = isa().expect("sweep_chunk is called only where batch::fits holds");
+    let points = per_mode_count::run(isa, params, integration, lanes, duration, window);
     points[..speeds.len()].to_vec()
 }
 
-fn run_lanes<const N: usize>(
-    params: &ModelParams,
-    integration: IntegrationParameters,
-    speeds: [f64; LANES],
-    duration: f64,
-    window: f64,
-) -> [SweepPoint; LANES] {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F, checked just above.
-        return unsafe { kernel_avx512::<N>(params, integration, speeds, duration, window) };
-    }
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, checked just above.
-        return unsafe { kernel_avx2::<N>(params, integration, speeds, duration, window) };
-    }
-    kernel::<N>(params, integration, speeds, duration, window)
+/// One module per mode count, each with its kernels compiled for each instruction set: the
+/// code generator compiles modules apart, so the eight mode counts' kernels (the largest
+/// code in the crate, every step inlined) build in parallel instead of as one unit.
+macro_rules! per_mode_count {
+    ($($module:ident = $n:literal),*) => {
+        mod per_mode_count {
+            use super::{Isa, LANES, SweepPoint, IntegrationParameters, ModelParams};
+
+            $(
+            mod $module {
+                use super::{LANES, SweepPoint, IntegrationParameters, ModelParams};
+
+                #[cfg(target_arch = "x86_64")]
+                #[target_feature(enable = "avx512f")]
+                pub(super) fn avx512(
+                    params: &ModelParams,
+                    integration: IntegrationParameters,
+                    speeds: [f64; LANES],
+                    duration: f64,
+                    window: f64,
+                ) -> [SweepPoint; LANES] {
+                    super::super::kernel::<$n>(params, integration, speeds, duration, window)
+                }
+
+                #[cfg(target_arch = "x86_64")]
+                #[target_feature(enable = "avx2")]
+                pub(super) fn avx2(
+                    params: &ModelParams,
+                    integration: IntegrationParameters,
+                    speeds: [f64; LANES],
+                    duration: f64,
+                    window: f64,
+                ) -> [SweepPoint; LANES] {
+                    super::super::kernel::<$n>(params, integration, speeds, duration, window)
+                }
+
+                #[cfg(not(target_arch = "x86_64"))]
+                pub(super) fn baseline(
+                    params: &ModelParams,
+                    integration: IntegrationParameters,
+                    speeds: [f64; LANES],
+                    duration: f64,
+                    window: f64,
+                ) -> [SweepPoint; LANES] {
+                    super::super::kernel::<$n>(params, integration, speeds, duration, window)
+                }
+            }
+            )*
+
+            /// The kernel for `params.modes` (1..=8) compiled for `isa`.
+            pub(super) fn run(
+                isa: Isa,
+                params: &ModelParams,
+                integration: IntegrationParameters,
+                speeds: [f64; LANES],
+                duration: f64,
+                window: f64,
+            ) -> [SweepPoint; LANES] {
+                let a = (params, integration, speeds, duration, window);
+                match (params.modes, isa) {
+                    $(
+                    // SAFETY: `isa` says the CPU has the instruction set (see `isa()`).
+                    #[cfg(target_arch = "x86_64")]
+                    ($n, Isa::Avx512) => unsafe { $module::avx512(a.0, a.1, a.2, a.3, a.4) },
+                    // SAFETY: as above.
+                    #[cfg(target_arch = "x86_64")]
+                    ($n, Isa::Avx2) => unsafe { $module::avx2(a.0, a.1, a.2, a.3, a.4) },
+                    #[cfg(not(target_arch = "x86_64"))]
+                    ($n, Isa::Baseline) => $module::baseline(a.0, a.1, a.2, a.3, a.4),
+                    )*
+                    (n, _) => unreachable!("{n} rail modes: batch::fits allows 1..=8"),
+                }
+            }
+        }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn kernel_avx2<const N: usize>(
-    params: &ModelParams,
-    integration: IntegrationParameters,
-    speeds: [f64; LANES],
-    duration: f64,
-    window: f64,
-) -> [SweepPoint; LANES] {
-    kernel::<N>(params, integration, speeds, duration, window)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn kernel_avx512<const N: usize>(
-    params: &ModelParams,
-    integration: IntegrationParameters,
-    speeds: [f64; LANES],
-    duration: f64,
-    window: f64,
-) -> [SweepPoint; LANES] {
-    kernel::<N>(params, integration, speeds, duration, window)
-}
+per_mode_count!(
+    n1 = 1,
+    n2 = 2,
+    n3 = 3,
+    n4 = 4,
+    n5 = 5,
+    n6 = 6,
+    n7 = 7,
+    n8 = 8
+);
 
 /// The RK4 stage rates of one step; a named type (not a closure) so the whole
 /// step inlines into the target-feature kernels.

@@ -59,6 +59,7 @@ fn the_shipped_actuator_cut_scenario_cuts_the_actuator_and_the_reference_recover
         record_dir: Some(folder.path().to_path_buf()),
         live: None,
         stop: None,
+        reference_on_thread: false,
     };
     let out = run_scenario(&sc, &opts, None).unwrap();
     println!("{}", out.verdict.table());

@@ -15,6 +15,7 @@ mod live;
 mod live_change;
 mod live_control;
 mod live_http;
+mod lockstep_in_tick;
 mod model_equations;
 mod notify;
 mod outage_replay;

@@ -45,6 +45,7 @@ fn lockstep(controller: Controller) -> TestOptions {
         record_dir: None,
         live: None,
         stop: None,
+        reference_on_thread: false,
     }
 }
 

@@ -53,6 +53,7 @@ fn lockstep_run(sc: &Scenario, controller: Controller) -> RunOutcome {
         record_dir: None,
         live: None,
         stop: None,
+        reference_on_thread: false,
     };
     run_scenario(sc, &opts, None).unwrap()
 }

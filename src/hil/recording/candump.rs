@@ -32,9 +32,7 @@ pub fn write_line(
     if let Some(flags) = fd_flags {
         let _ = write!(out, "#{:X}", flags & 0xF);
     }
-    for b in frame.payload() {
-        let _ = write!(out, "{b:02X}");
-    }
+    super::table::push_hex(out, frame.payload());
     out.push('\n');
 }
 

@@ -163,12 +163,20 @@ pub const FRAME_COLUMNS: [&str; 8] = ["tick", "time_ns", "dir", "id", "len", "fd
 
 /// Uppercase hex of `bytes`, no separators.
 pub fn hex(bytes: &[u8]) -> String {
-    use std::fmt::Write as _;
     let mut s = String::with_capacity(2 * bytes.len());
-    for b in bytes {
-        let _ = write!(s, "{b:02X}");
-    }
+    push_hex(&mut s, bytes);
     s
+}
+
+/// Append `bytes` as upper-case hex. By table, not `{:02X}`: the recorder writes every
+/// frame's payload twice (frames.csv, bus.log) on the consumer thread, which bounds
+/// how fast a lock-step run goes.
+pub fn push_hex(out: &mut String, bytes: &[u8]) {
+    const DIGITS: &[u8; 16] = b"0123456789ABCDEF";
+    for &b in bytes {
+        out.push(DIGITS[usize::from(b >> 4)] as char);
+        out.push(DIGITS[usize::from(b & 0xF)] as char);
+    }
 }
 
 /// Bytes from hex (even length, no separators).
@@ -220,6 +228,14 @@ impl FrameRow {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hex_is_upper_case_two_digits_a_byte_and_reads_back() {
+        let all: Vec<u8> = (0..=255).collect();
+        let expected: String = all.iter().map(|b| format!("{b:02X}")).collect();
+        assert_eq!(hex(&all), expected);
+        assert_eq!(unhex(&hex(&all)), Some(all));
+    }
 
     #[test]
     fn the_column_list_is_the_serialised_header() {

@@ -3,7 +3,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use crate::can::{Bus, BusError, Ids};
+use crate::can::{Bus, BusError, Frame, Ids};
 use crate::controller::SkyhookController;
 use crate::hil::rt::{self, Clock, MonotonicClock};
 
@@ -53,4 +53,49 @@ pub(super) fn controller_loop(
         }
     }
     link.outages
+}
+
+/// Answers queued before the plant reads: one per `PlantMotion`, and the lock-step bus
+/// drains them every tick, so the queue never grows past this.
+const IN_TICK_QUEUE: usize = 8;
+
+/// The built-in reference controller as a function call inside the tick (lock-step on the
+/// in-process bus): the plant's frames reach it as they are sent, in order, and its command
+/// for a `PlantMotion` waits for the plant's next read. It sees the same frames in the same
+/// order as [`controller_loop`] on its end of an in-process bus, so the run is the same,
+/// tick for tick, without a thread hand-off per tick.
+pub(super) struct InTickController {
+    ids: Ids,
+    ctl: SkyhookController,
+    answers: std::collections::VecDeque<Frame>,
+}
+
+impl InTickController {
+    /// The controller `ctl` answering the plant whose frames use `ids`.
+    pub(super) fn new(ids: Ids, ctl: SkyhookController) -> InTickController {
+        InTickController {
+            ids,
+            ctl,
+            answers: std::collections::VecDeque::with_capacity(IN_TICK_QUEUE),
+        }
+    }
+}
+
+impl Bus for InTickController {
+    fn send(&mut self, frame: &Frame) -> Result<bool, BusError> {
+        self.ctl.on_frame(&self.ids, frame);
+        if frame.id == self.ids.plant_motion {
+            self.answers.push_back(self.ctl.command(&self.ids));
+        }
+        Ok(true)
+    }
+
+    fn try_recv(&mut self) -> Result<Option<Frame>, BusError> {
+        Ok(self.answers.pop_front())
+    }
+
+    fn describe(&self) -> String {
+        // The same words as the in-process bus it replaces: recordings name the bus.
+        "in-process bus".into()
+    }
 }

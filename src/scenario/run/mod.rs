@@ -25,7 +25,7 @@ use crate::hil::session::{
     BusOpenError, ClosedRecording, Ended, LiveOptions, LiveRecording, RealTime, RecordRequest,
     Session, SessionError, open_bus_on,
 };
-use controller::controller_loop;
+use controller::{InTickController, controller_loop};
 pub use options::{Controller, DEFAULT_REFERENCE_GAIN, LiveServe, TestOptions};
 use samples::{Backpressure, SampleSink};
 pub use samples::{Progress, ProgressFn, replay_frames, sample_of};
@@ -215,18 +215,6 @@ pub fn run_scenario(
         .unwrap_or_else(|| h.interface.clone());
     let mut setup = cfg.setup();
     setup.hil.interface = interface.clone();
-    let (mut plant_bus, controller_bus): (Box<dyn Bus>, Option<Box<dyn Bus>>) =
-        if interface == "inprocess" {
-            let (a, b) = InProcessBus::pair(1 << 16);
-            (Box::new(a), Some(Box::new(b)))
-        } else {
-            let p = open_bus_on(h, &interface)?;
-            let c = match opts.controller {
-                Controller::Reference { .. } => Some(open_bus_on(h, &interface)?),
-                Controller::External => None,
-            };
-            (p, c)
-        };
     let reference = match opts.controller {
         Controller::Reference { gain } => {
             Some(SkyhookController::new(gain, h.plant.actuator.max_force))
@@ -234,6 +222,27 @@ pub fn run_scenario(
         Controller::External => None,
     };
     let lockstep = opts.lockstep;
+    // Lock-step with the built-in controller on the in-process bus: the controller is a
+    // function call in the tick, not a thread the tick hands off to and waits for.
+    let in_tick = lockstep && interface == "inprocess" && !opts.reference_on_thread;
+    let (mut plant_bus, controller_bus, reference): (Box<dyn Bus>, Option<Box<dyn Bus>>, _) =
+        if let (true, Some(ctl)) = (in_tick, &reference) {
+            (
+                Box::new(InTickController::new(ids, ctl.clone())),
+                None,
+                None,
+            )
+        } else if interface == "inprocess" {
+            let (a, b) = InProcessBus::pair(1 << 16);
+            (Box::new(a), Some(Box::new(b)), reference)
+        } else {
+            let p = open_bus_on(h, &interface)?;
+            let c = match opts.controller {
+                Controller::Reference { .. } => Some(open_bus_on(h, &interface)?),
+                Controller::External => None,
+            };
+            (p, c, reference)
+        };
     let stop = opts
         .stop
         .clone()

@@ -78,6 +78,10 @@ pub struct TestOptions {
     pub live: Option<LiveServe>,
     /// Stops the scenario when set (the process's signal flag); `None`: never.
     pub stop: Option<Arc<AtomicBool>>,
+    /// Lock-step on the in-process bus with the reference controller: run the controller on
+    /// its own thread at the far end of an in-process bus (as over CAN) instead of as a call
+    /// inside the tick. The two give the same run; this is for checking that they do.
+    pub reference_on_thread: bool,
 }
 
 /// Where `test` serves live operation (each off when `None`), as `run` does.
@@ -103,6 +107,7 @@ impl Default for TestOptions {
             record_dir: None,
             live: None,
             stop: None,
+            reference_on_thread: false,
         }
     }
 }
