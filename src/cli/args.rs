@@ -281,6 +281,16 @@ pub struct RunArgs {
     /// (docs/faults.md); entry i is fault id i.
     #[arg(long = "fault", value_name = "FAULT", value_parser = fault)]
     pub faults: Vec<collector_hil::hil::fault::TimedFault>,
+    /// Run the reference controller in this process, at the bus's other end (the
+    /// in-process bus's peer or a second socket): it answers each PlantMotion frame at
+    /// once with Counter = PlantForces.Tick (low 8 bits), skyhook 2000 N*s/m.
+    #[arg(long, value_parser = ["reference"])]
+    pub controller: Option<String>,
+    /// Print the command round trip at the end: PlantForces out to the DamperCommand whose
+    /// Counter echoes its tick taken (needs an echoing controller: --controller reference
+    /// or `controller --echo-tick`).
+    #[arg(long)]
+    pub round_trip: bool,
     #[command(flatten)]
     pub live: LiveArgs,
 }
@@ -332,9 +342,13 @@ pub struct ControllerArgs {
     /// Skyhook damping coefficient, with unit.
     #[arg(long, default_value = "2000 N*s/m", value_parser = damping)]
     pub damping: Damping,
-    /// Stop after this many periods.
+    /// Stop after this many periods (with --echo-tick: commands).
     #[arg(long)]
     pub ticks: Option<u64>,
+    /// Answer each PlantMotion frame at once (no clock of its own) with Counter = the low 8
+    /// bits of that tick's PlantForces.Tick, for `run --round-trip` on the other end.
+    #[arg(long)]
+    pub echo_tick: bool,
 }
 
 /// Arguments of `replay-profile`.

@@ -16,6 +16,8 @@ pub fn run(args: RunArgs) -> Result<()> {
         record,
         ticks,
         faults,
+        controller,
+        round_trip,
         live,
     } = args;
     let cfg = config.load_on(interface)?;
@@ -47,6 +49,10 @@ pub fn run(args: RunArgs) -> Result<()> {
         record,
         opts,
         faults,
+        collector_hil::hil::daemon::RunExtras {
+            controller: controller.map(|_| 2000.0),
+            round_trip,
+        },
     )?;
     Ok(())
 }
@@ -189,12 +195,17 @@ pub fn controller(args: ControllerArgs) -> Result<()> {
         interface,
         damping,
         ticks,
+        echo_tick,
     } = args;
     let cfg = config.load_on(interface)?;
     refuse_inprocess(&cfg.hil.interface, "controller")?;
     let c = damping.si();
     let stop = collector_hil::hil::signals::stop_flag()?;
-    let (ctl, report) = collector_hil::hil::daemon::controller(&cfg.setup(), c, ticks, stop)?;
+    let (ctl, report) = if echo_tick {
+        collector_hil::hil::daemon::answer_controller(&cfg.setup(), c, ticks, stop)?
+    } else {
+        collector_hil::hil::daemon::controller(&cfg.setup(), c, ticks, stop)?
+    };
     println!(
         "controller stopped after plant tick {}",
         ctl.observed().tick

@@ -8,13 +8,20 @@ use std::time::Duration;
 
 use crate::hil::rt::record::{Record, RecordTx, TickRecord};
 
-/// How long the consumer sleeps when the ring is empty. At 1 kHz and ~5 records a
+/// The shortest sleep of the consumer when the ring is empty. At 1 kHz and ~5 records a
 /// tick, 2 ms is ~10 records per poll: far below any sensible capacity.
 pub const POLL_INTERVAL: Duration = Duration::from_millis(2);
+
+/// The longest: while a poll finds the ring under 1/32 full, the sleep doubles up to this
+/// (each wake-up costs the host a context switch; at 1 kHz 500 a second were a quarter of
+/// `run`'s CPU); over 1/8 full it halves back towards [`POLL_INTERVAL`]. 8192 records
+/// (the default capacity) last 1.6 s at 1 kHz, 160 ms at 10 kHz.
+pub const POLL_MAX: Duration = Duration::from_millis(20);
 
 /// The consumer end, owned by a non-real-time thread.
 pub struct RecordRx {
     consumer: rtrb::Consumer<Record>,
+    capacity: usize,
 }
 
 /// A ring of `capacity` records (allocated here, once, before the loop starts).
@@ -24,7 +31,8 @@ pub fn ring(capacity: usize) -> (RecordTx, RecordRx) {
     // first pass of the tick through the ring takes no page fault.
     while producer.push(Record::Tick(TickRecord::default())).is_ok() {}
     while consumer.pop().is_ok() {}
-    (RecordTx::new(producer), RecordRx { consumer })
+    let capacity = consumer.buffer().capacity();
+    (RecordTx::new(producer), RecordRx { consumer, capacity })
 }
 
 impl RecordRx {
@@ -44,7 +52,7 @@ pub trait RecordSink: Send {
     /// One record, in the order the loop pushed them.
     fn record(&mut self, r: &Record) -> std::io::Result<()>;
     /// Called after every poll of the ring (whether or not it found records), at
-    /// least every [`POLL_INTERVAL`]: a chance to flush on a timer. Default: nothing.
+    /// least every [`POLL_MAX`]: a chance to flush on a timer. Default: nothing.
     fn idle(&mut self) -> std::io::Result<()> {
         Ok(())
     }
@@ -55,12 +63,16 @@ pub trait RecordSink: Send {
 }
 
 /// Drain the ring into `sinks` until the producer is gone and the ring is empty,
-/// sleeping [`POLL_INTERVAL`] whenever it is empty; returns the records taken.
+/// sleeping between [`POLL_INTERVAL`] and [`POLL_MAX`] whenever it is empty (longer while
+/// the polls find it nearly empty); returns the records taken.
 /// A sink's error stops that sink (its error is returned at the end) but not the
 /// drain, so a full disk never backs up into the loop.
 pub fn drain(mut rx: RecordRx, sinks: &mut [&mut dyn RecordSink]) -> std::io::Result<u64> {
     let mut n = 0u64;
     let mut failed: Vec<Option<std::io::Error>> = sinks.iter().map(|_| None).collect();
+    let mut sleep = POLL_INTERVAL;
+    // Records taken since the last sleep: how full the ring got while the consumer slept.
+    let mut since_sleep = 0u64;
     loop {
         let mut batch = 0u64;
         while let Some(r) = rx.pop() {
@@ -78,6 +90,7 @@ pub fn drain(mut rx: RecordRx, sinks: &mut [&mut dyn RecordSink]) -> std::io::Re
             }
         }
         n += batch;
+        since_sleep += batch;
         for (s, f) in sinks.iter_mut().zip(failed.iter_mut()) {
             if f.is_none()
                 && let Err(e) = s.idle()
@@ -101,7 +114,9 @@ pub fn drain(mut rx: RecordRx, sinks: &mut [&mut dyn RecordSink]) -> std::io::Re
                 }
                 break;
             }
-            std::thread::sleep(POLL_INTERVAL);
+            sleep = next_sleep(sleep, since_sleep, rx.capacity);
+            since_sleep = 0;
+            std::thread::sleep(sleep);
         }
     }
     for (s, f) in sinks.iter_mut().zip(failed.iter_mut()) {
@@ -117,9 +132,40 @@ pub fn drain(mut rx: RecordRx, sinks: &mut [&mut dyn RecordSink]) -> std::io::Re
     }
 }
 
+/// The next sleep of the consumer: longer while a sleep lets the ring fill under 1/32,
+/// shorter once it fills over 1/8, within [`POLL_INTERVAL`]..=[`POLL_MAX`].
+fn next_sleep(sleep: Duration, taken: u64, capacity: usize) -> Duration {
+    let cap = capacity.max(1) as u64;
+    if taken * 8 > cap {
+        (sleep / 2).max(POLL_INTERVAL)
+    } else if taken * 32 < cap {
+        (sleep * 2).min(POLL_MAX)
+    } else {
+        sleep
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_consumer_sleeps_longer_on_a_nearly_empty_ring_and_shorter_on_a_filling_one() {
+        let ms = Duration::from_millis;
+        // 1 kHz, ~5 records a tick, default capacity: 2 ms is 10 records, far under 1/32.
+        let mut s = POLL_INTERVAL;
+        for _ in 0..10 {
+            s = next_sleep(s, 5 * s.as_millis() as u64, 8192);
+        }
+        assert_eq!(s, POLL_MAX);
+        // Over 1/8 full after a sleep: halve, never below the shortest.
+        assert_eq!(next_sleep(ms(20), 2000, 8192), ms(10));
+        assert_eq!(next_sleep(ms(2), 2000, 8192), POLL_INTERVAL);
+        // Between 1/32 and 1/8: keep.
+        assert_eq!(next_sleep(ms(8), 500, 8192), ms(8));
+        // The smallest ring (16) at 1 kHz stays at the shortest sleep.
+        assert_eq!(next_sleep(POLL_INTERVAL, 10, 16), POLL_INTERVAL);
+    }
     use crate::can::Frame;
     use crate::hil::rt::plant::Counters;
     use crate::hil::rt::record::{Direction, Dropped, FrameRecord, TickOutputs};

@@ -7,6 +7,16 @@ use std::process::Command;
 
 #[test]
 fn the_loop_thread_makes_no_futex_call_between_ticks() {
+    no_futex_from_the_loop(&[]);
+}
+
+#[test]
+fn the_loop_thread_makes_no_futex_call_with_the_built_in_controller_answering() {
+    // Every tick takes a command and matches its round trip (issue 18).
+    no_futex_from_the_loop(&["--controller", "reference", "--round-trip"]);
+}
+
+fn no_futex_from_the_loop(extra: &[&str]) {
     let strace = Command::new("strace").arg("-V").output();
     assert!(
         strace.is_ok_and(|o| o.status.success()),
@@ -30,6 +40,7 @@ fn the_loop_thread_makes_no_futex_call_between_ticks() {
         ])
         .arg(&csv)
         .args(["--set", "hil.rate=\"1 kHz\""])
+        .args(extra)
         .output()
         .unwrap();
     assert!(

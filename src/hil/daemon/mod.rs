@@ -150,8 +150,10 @@ mod sender;
 pub use crate::hil::session::{LiveOptions, RecordRequest, event_row, open_bus_on, plant_filter};
 pub use bench::bench_loop;
 pub use demo::demo;
-pub use run::run;
-pub use sender::{SenderReport, controller, replay_profile};
+pub use run::{RunExtras, run};
+pub use sender::{
+    ANSWER_POLL, SenderReport, answer_controller, answer_on, controller, replay_profile,
+};
 
 #[cfg(test)]
 mod tests {

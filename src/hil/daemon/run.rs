@@ -131,6 +131,17 @@ impl RecordSink for TelemetryLog {
     }
 }
 
+/// What `run` adds for measuring the loop: a built-in controller and the round trip.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RunExtras {
+    /// Run the reference controller in this process, on its own thread at the bus's
+    /// other end (a second socket, or the in-process bus's peer), answering each tick
+    /// with its tick echoed ([`answer_on`](super::answer_on)); its skyhook coefficient, N·s/m.
+    pub controller: Option<f64>,
+    /// Print the command round trip's distribution at the end (`Timing::round_trip`).
+    pub round_trip: bool,
+}
+
 /// Run the plant on the configured bus with `faults` until SIGINT/SIGTERM/SIGHUP or
 /// `max_ticks`; print the summary. With `record`, the run is recorded into a folder
 /// (`hil::recording`).
@@ -141,11 +152,42 @@ pub fn run(
     record: Option<RecordRequest>,
     opts: LiveOptions,
     faults: FaultTimeline,
+    extras: RunExtras,
 ) -> Result<()> {
     let h = &cfg.hil;
     let stop = signals::stop_flag()?;
-    let mut bus = open_bus(h)?;
+    let (mut bus, ctl_bus) = match extras.controller {
+        Some(_) if h.interface == "inprocess" => {
+            let (a, b) = crate::can::InProcessBus::pair(1 << 16);
+            (
+                Box::new(a) as Box<dyn crate::can::Bus>,
+                Some(Box::new(b) as Box<dyn crate::can::Bus>),
+            )
+        }
+        Some(_) => {
+            let mut b = open_bus(h)?;
+            b.set_receive_filter(&super::controller_filter(&h.plant.ids))?;
+            (open_bus(h)?, Some(b))
+        }
+        None => (open_bus(h)?, None),
+    };
     bus.set_receive_filter(&plant_filter(cfg))?;
+    let ctl_stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let ctl = match (ctl_bus, extras.controller) {
+        (Some(mut b), Some(c)) => {
+            let (ids, max_force, stop) =
+                (h.plant.ids, h.plant.actuator.max_force, ctl_stop.clone());
+            let t = std::thread::Builder::new()
+                .name("controller".into())
+                .spawn(move || {
+                    let mut ctl = crate::controller::SkyhookController::new(c, max_force);
+                    super::answer_on(b.as_mut(), ids, &mut ctl, None, &stop)
+                })
+                .map_err(io("starting the controller thread"))?;
+            Some(t)
+        }
+        _ => None,
+    };
     let rate = h.plant.rate_hz;
     let period = rt::period_ns(rate);
     let mut log = TelemetryLog::new(telemetry_csv, rate).map_err(io(format!(
@@ -170,7 +212,12 @@ pub fn run(
         NotifyState::Status(&format!("running at {rate:.0} Hz on {}", bus.describe())),
     ]);
     let watchdog = Watchdog::start(progress);
-    let out = session.run(bus.as_mut(), &mut MonotonicClock, max_ticks, &mut hook)?;
+    let out = session.run(bus.as_mut(), &mut MonotonicClock, max_ticks, &mut hook);
+    ctl_stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let ctl = ctl
+        .map(|t| t.join().map_err(|_| DaemonError::Panicked("controller")))
+        .transpose()?;
+    let out = out?;
     notify::notify(&[NotifyState::Stopping]);
     if let Some(w) = watchdog {
         w.finish();
@@ -226,6 +273,15 @@ pub fn run(
         f.started, f.tx_dropped, f.tx_delay_discarded, f.rx_dropped, f.signal_saturations
     );
     println!("{}", timing.bus_summary());
+    if let Some(r) = &ctl {
+        println!(
+            "built-in controller (answers each tick, Counter = Tick): {}",
+            r.summary()
+        );
+    }
+    if extras.round_trip {
+        print!("{}", timing.round_trip.report(50, period / 1000));
+    }
     println!("upper brush: {up}");
     println!("lower brush: {lo}");
     match (&log.csv, &log.failed) {

@@ -158,6 +158,79 @@ pub fn controller(
     Ok((ctl, report))
 }
 
+/// How long the answering controller sleeps when nothing is waiting: its reaction time
+/// is at most this plus the OS's timer slack (the `Bus` trait has no blocking receive).
+pub const ANSWER_POLL: std::time::Duration = std::time::Duration::from_micros(50);
+
+/// The skyhook controller answering each `PlantMotion` frame at once, its `Counter` the
+/// low 8 bits of that tick's `PlantForces.Tick` (the plant's round trip matches on it),
+/// until `stop` or `max_answers` commands. `ticks` in the report counts answers.
+pub fn answer_on(
+    bus: &mut dyn Bus,
+    ids: crate::can::Ids,
+    ctl: &mut SkyhookController,
+    max_answers: Option<u64>,
+    stop: &AtomicBool,
+) -> SenderReport {
+    use crate::can::{MODE_FORCE, damper_command, decode, signal};
+    let mut clock = MonotonicClock;
+    let mut link = BusLink::default();
+    let mut r = SenderReport::default();
+    while !stop.load(Ordering::Relaxed) && max_answers.is_none_or(|m| r.ticks < m) {
+        if !link.revive(bus, clock.now()) {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+            continue;
+        }
+        let f = match bus.try_recv() {
+            Ok(Some(f)) => f,
+            Ok(None) => {
+                std::thread::sleep(ANSWER_POLL);
+                continue;
+            }
+            Err(e) => {
+                link.fail(&e, clock.now());
+                continue;
+            }
+        };
+        ctl.on_frame(&ids, &f);
+        if f.id != ids.plant_motion {
+            continue;
+        }
+        // The skyhook law as `command` writes it, with the echoed counter.
+        let force = decode(signal::COMMAND_DAMPER_FORCE, &ctl.command(&ids).data);
+        let echo = ctl.observed().tick as u8;
+        let frame = damper_command(ids.damper_command, MODE_FORCE, echo, force, 0.0);
+        r.ticks += 1;
+        match bus.send(&frame) {
+            Ok(true) => r.sent += 1,
+            Ok(false) => r.not_sent += 1,
+            Err(e) => {
+                r.not_sent += 1;
+                link.fail(&e, clock.now());
+            }
+        }
+    }
+    r.bus_outages = link.outages;
+    r.bus_reconnects = link.reconnects;
+    r.last_bus_errno = link.last_errno;
+    r
+}
+
+/// [`answer_on`] on the configured bus: `collector-hil controller --echo-tick`.
+pub fn answer_controller(
+    cfg: &Setup,
+    c: f64,
+    max_answers: Option<u64>,
+    stop: Arc<AtomicBool>,
+) -> Result<(SkyhookController, SenderReport)> {
+    let ids = cfg.hil.plant.ids;
+    let mut bus = open_bus(&cfg.hil)?;
+    bus.set_receive_filter(&controller_filter(&ids))?;
+    let mut ctl = SkyhookController::new(c, cfg.hil.plant.actuator.max_force);
+    let report = answer_on(bus.as_mut(), ids, &mut ctl, max_answers, &stop);
+    Ok((ctl, report))
+}
+
 /// Play a speed profile as `SpeedCommand` frames at `rate_hz` on its own deadline clock.
 pub fn replay_profile(
     cfg: &Setup,
@@ -187,4 +260,35 @@ pub fn replay_profile(
             (t <= end).then(|| speed_command(id, profile.speed_at(t as f64 * 1e-9), k as u8))
         },
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::can::{InProcessBus, PLANT_FORCES, PLANT_MOTION, decode, encode_message, signal};
+
+    #[test]
+    fn the_answering_controller_echoes_each_ticks_low_bits_and_answers_motion_only() {
+        let ids = crate::can::Ids::default();
+        let (mut plant, mut ctl_end) = InProcessBus::pair(64);
+        for tick in [255u64, 256, 257] {
+            let forces = encode_message(&PLANT_FORCES, ids.plant_forces, &[0.0, 0.0, tick as f64]);
+            let motion = encode_message(&PLANT_MOTION, ids.plant_motion, &[0.0, -100.0, 0.0]);
+            plant.send(&forces.0).unwrap();
+            plant.send(&motion.0).unwrap();
+        }
+        let stop = AtomicBool::new(false);
+        let mut ctl = SkyhookController::new(2000.0, 5000.0);
+        let r = answer_on(&mut ctl_end, ids, &mut ctl, Some(3), &stop);
+        assert_eq!((r.ticks, r.sent, r.not_sent), (3, 3, 0));
+        let mut counters = Vec::new();
+        while let Some(f) = plant.try_recv().unwrap() {
+            assert_eq!(f.id, ids.damper_command);
+            counters.push(decode(&crate::can::DAMPER_COMMAND.signals[1], &f.data) as u8);
+            // −c · v = −2000 N·s/m × −0.1 m/s.
+            let force = decode(signal::COMMAND_DAMPER_FORCE, &f.data);
+            assert!((force - 200.0).abs() < 1.0, "{force}");
+        }
+        assert_eq!(counters, [255, 0, 1]);
+    }
 }

@@ -25,6 +25,7 @@ use crate::can::{Bus, BusError, BusStats};
 use super::clock::{Clock, Nanos};
 use super::pacer::Pacer;
 use super::record::{Direction, FrameRecord, Record, RecordTx, TickOutputs, TickRecord};
+use super::roundtrip::RoundTrip;
 
 /// What to do when the loop misses deadlines.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -72,6 +73,8 @@ pub struct Timing {
     pub tx_bus_down: u64,
     /// OS error number of the last bus error (0: none).
     pub last_bus_errno: i32,
+    /// `PlantForces` out to the `DamperCommand` echoing its tick taken (see [`RoundTrip`]).
+    pub round_trip: RoundTrip,
 }
 
 /// Overruns or skipped ticks beyond this share of the ticks (0.1 %) make a run's
@@ -98,6 +101,7 @@ impl Timing {
             bus_down_ticks: 0,
             tx_bus_down: 0,
             last_bus_errno: 0,
+            round_trip: RoundTrip::new(),
         }
     }
     /// A warning when overruns or skipped ticks exceed [`HEALTH_THRESHOLD`] of `ticks`:
@@ -303,6 +307,7 @@ pub fn run_loop(
         });
     let mut fault = false;
     let mut bus_link = BusLink::default();
+    let forces_id = plant.ids().plant_forces;
     while !stop.load(Ordering::Relaxed) && params.max_ticks.is_none_or(|m| plant.ticks() < m) {
         let wake = pacer.wait(clock);
         // Live requests take effect at the tick boundary.
@@ -319,6 +324,9 @@ pub fn run_loop(
                             l.on_received(f.id);
                         }
                         plant.on_frame(&f);
+                        if let Some(c) = plant.take_accepted() {
+                            timing.round_trip.taken(c, wake.at, plant.ticks() + 1);
+                        }
                         if let Some(tx) = telemetry.as_deref_mut() {
                             tx.push(Record::Frame(FrameRecord {
                                 tick: plant.ticks() + 1,
@@ -365,6 +373,12 @@ pub fn run_loop(
             bus.refresh_stats();
         }
         let done = clock.now();
+        for (f, ok) in frames.iter().zip(sent) {
+            if ok && f.id == forces_id {
+                let tick = crate::can::decode(crate::can::signal::TICK, &f.data) as u64;
+                timing.round_trip.sent(tick, done);
+            }
+        }
         if let Some(tx) = telemetry.as_deref_mut() {
             for (f, ok) in frames.iter().zip(sent) {
                 tx.push(Record::Frame(FrameRecord {

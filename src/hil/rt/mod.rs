@@ -24,6 +24,7 @@ pub mod link;
 pub mod pacer;
 pub mod plant;
 pub mod record;
+pub mod roundtrip;
 
 pub use clock::{Clock, MonotonicClock, Nanos, SimClock};
 pub use executive::{

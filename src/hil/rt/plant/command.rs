@@ -80,6 +80,7 @@ impl Plant {
             _ => {}
         }
         self.last_counter = Some(counter);
+        self.accepted = Some(counter);
         self.last_valid_tick = Some(self.tick + self.skipped);
         if self.stale {
             self.streak += 1;
@@ -93,6 +94,17 @@ impl Plant {
             force,
             coefficient,
         });
+    }
+
+    /// The `Counter` of the `DamperCommand` the last [`Plant::on_frame`] accepted, once:
+    /// the loop matches it to the tick whose `PlantForces` it answers (its round trip).
+    pub fn take_accepted(&mut self) -> Option<u8> {
+        self.accepted.take()
+    }
+
+    /// The ids of the plant's frames.
+    pub fn ids(&self) -> crate::can::Ids {
+        self.params.ids
     }
 
     /// The command watchdog, once per tick at `now` (executed plus skipped ticks).

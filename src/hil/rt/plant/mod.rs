@@ -118,6 +118,8 @@ pub struct Plant {
     commanded_force: f64,
     // Fault insertion (empty unless a timeline or a live start gives it faults).
     faults: FaultEngine,
+    /// The `Counter` of the command `on_frame` last accepted, until the loop takes it.
+    accepted: Option<u8>,
     /// The tick being stepped (`tick` before it advances), for the fault engine.
     stepping: u64,
     /// Heave from the last valid `VehicleMotion` frame (held when stale).
@@ -144,6 +146,7 @@ impl Plant {
             tick: 0,
             latest: None,
             last_counter: None,
+            accepted: None,
             last_valid_tick: None,
             stale: true,
             streak: 0,
