@@ -173,6 +173,7 @@ pub fn run(
     };
     bus.set_receive_filter(&plant_filter(cfg))?;
     let ctl_stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let period = rt::period_ns(h.plant.rate_hz);
     let ctl = match (ctl_bus, extras.controller) {
         (Some(mut b), Some(c)) => {
             let (ids, max_force, stop) =
@@ -181,7 +182,7 @@ pub fn run(
                 .name("controller".into())
                 .spawn(move || {
                     let mut ctl = crate::controller::SkyhookController::new(c, max_force);
-                    super::answer_on(b.as_mut(), ids, &mut ctl, None, &stop)
+                    super::answer_on(b.as_mut(), ids, &mut ctl, period, None, &stop)
                 })
                 .map_err(io("starting the controller thread"))?;
             Some(t)
@@ -189,7 +190,6 @@ pub fn run(
         _ => None,
     };
     let rate = h.plant.rate_hz;
-    let period = rt::period_ns(rate);
     let mut log = TelemetryLog::new(telemetry_csv, rate).map_err(io(format!(
         "creating the telemetry file {}",
         telemetry_csv

@@ -158,17 +158,26 @@ pub fn controller(
     Ok((ctl, report))
 }
 
-/// How long the answering controller sleeps when nothing is waiting: its reaction time
-/// is at most this plus the OS's timer slack (the `Bus` trait has no blocking receive).
+/// How long the answering controller sleeps between polls while it waits for a tick's
+/// frames: its reaction time is at most this plus the OS's timer slack. The `Bus` trait
+/// has no blocking receive, and a blocked reader would make the plant's loop wake it (a
+/// futex call in the tick, on the in-process bus).
 pub const ANSWER_POLL: std::time::Duration = std::time::Duration::from_micros(50);
 
 /// The skyhook controller answering each `PlantMotion` frame at once, its `Counter` the
 /// low 8 bits of that tick's `PlantForces.Tick` (the plant's round trip matches on it),
 /// until `stop` or `max_answers` commands. `ticks` in the report counts answers.
+///
+/// After an answer it sleeps until three quarters of `period_ns` (the plant's period)
+/// have passed, then polls every [`ANSWER_POLL`]: a tick's frames come a period apart,
+/// so this costs the host a few wake-ups a tick instead of one per poll. A tick whose
+/// frames come sooner (the previous one was late) is answered at that wake-up, still
+/// before the plant's next read unless the previous tick was later than a period.
 pub fn answer_on(
     bus: &mut dyn Bus,
     ids: crate::can::Ids,
     ctl: &mut SkyhookController,
+    period_ns: Nanos,
     max_answers: Option<u64>,
     stop: &AtomicBool,
 ) -> SenderReport {
@@ -176,6 +185,7 @@ pub fn answer_on(
     let mut clock = MonotonicClock;
     let mut link = BusLink::default();
     let mut r = SenderReport::default();
+    let mut quiet_until: Nanos = 0;
     while !stop.load(Ordering::Relaxed) && max_answers.is_none_or(|m| r.ticks < m) {
         if !link.revive(bus, clock.now()) {
             std::thread::sleep(std::time::Duration::from_millis(1));
@@ -184,7 +194,12 @@ pub fn answer_on(
         let f = match bus.try_recv() {
             Ok(Some(f)) => f,
             Ok(None) => {
-                std::thread::sleep(ANSWER_POLL);
+                let now = clock.now();
+                if now < quiet_until {
+                    clock.sleep_until(quiet_until);
+                } else {
+                    std::thread::sleep(ANSWER_POLL);
+                }
                 continue;
             }
             Err(e) => {
@@ -209,6 +224,7 @@ pub fn answer_on(
                 link.fail(&e, clock.now());
             }
         }
+        quiet_until = clock.now() + period_ns / 4 * 3;
     }
     r.bus_outages = link.outages;
     r.bus_reconnects = link.reconnects;
@@ -227,7 +243,8 @@ pub fn answer_controller(
     let mut bus = open_bus(&cfg.hil)?;
     bus.set_receive_filter(&controller_filter(&ids))?;
     let mut ctl = SkyhookController::new(c, cfg.hil.plant.actuator.max_force);
-    let report = answer_on(bus.as_mut(), ids, &mut ctl, max_answers, &stop);
+    let period = rt::period_ns(cfg.hil.plant.rate_hz);
+    let report = answer_on(bus.as_mut(), ids, &mut ctl, period, max_answers, &stop);
     Ok((ctl, report))
 }
 
@@ -279,7 +296,8 @@ mod tests {
         }
         let stop = AtomicBool::new(false);
         let mut ctl = SkyhookController::new(2000.0, 5000.0);
-        let r = answer_on(&mut ctl_end, ids, &mut ctl, Some(3), &stop);
+        // Period 0: no quiet time between answers (the three ticks are all queued).
+        let r = answer_on(&mut ctl_end, ids, &mut ctl, 0, Some(3), &stop);
         assert_eq!((r.ticks, r.sent, r.not_sent), (3, 3, 0));
         let mut counters = Vec::new();
         while let Some(f) = plant.try_recv().unwrap() {

@@ -163,6 +163,8 @@ impl ControlServer {
 impl Drop for ControlServer {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+        // Wake the accept loop out of its wait at once (without it, within ACCEPT_WAIT_MS).
+        let _ = UnixStream::connect(&self.path);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
@@ -176,6 +178,27 @@ struct Slot(Arc<AtomicUsize>);
 impl Drop for Slot {
     fn drop(&mut self) {
         self.0.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
+/// Longest wait of the accept loop for a connection before it looks at its stop flag.
+/// It waits in poll(2), so an idle socket costs no wake-ups (a 20 ms sleep-and-retry
+/// cost `run` 50 a second, 0.2 % of a core on the build machine).
+const ACCEPT_WAIT_MS: libc::c_int = 500;
+
+/// Wait until `listener` has a connection to accept, an error, or `ACCEPT_WAIT_MS`.
+fn wait_readable(listener: &UnixListener) {
+    use std::os::fd::AsRawFd;
+    let mut p = libc::pollfd {
+        fd: listener.as_raw_fd(),
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd for the listener's open descriptor.
+    let r = unsafe { libc::poll(&mut p, 1, ACCEPT_WAIT_MS) };
+    if r < 0 {
+        // EINTR or worse: do not spin on it.
+        std::thread::sleep(Duration::from_millis(20));
     }
 }
 
@@ -203,9 +226,7 @@ fn accept_loop(listener: UnixListener, live: Arc<Live>, stop: Arc<AtomicBool>) {
                         serve(stream, &live)
                     });
             }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
-                std::thread::sleep(Duration::from_millis(20));
-            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => wait_readable(&listener),
             Err(_) => std::thread::sleep(Duration::from_millis(20)),
         }
     }
