@@ -196,7 +196,9 @@ pub fn answer_on(
             Ok(None) => {
                 let now = clock.now();
                 if now < quiet_until {
-                    clock.sleep_until(quiet_until);
+                    // Relative, as every thread but the plant's loop sleeps (the futex
+                    // test finds the loop thread by its absolute-deadline sleeps).
+                    std::thread::sleep(std::time::Duration::from_nanos(quiet_until - now));
                 } else {
                     std::thread::sleep(ANSWER_POLL);
                 }
