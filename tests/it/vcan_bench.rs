@@ -28,8 +28,11 @@ struct Finished {
     stdout: String,
 }
 
-/// Start `cmd`; after `stop_after` (if given) SIGINT it; wait with wait4 for its rusage.
-fn measured(cmd: &mut Command, stop_after: Option<Duration>) -> Finished {
+/// Start `cmd`; once `stop` (if given) is set, SIGINT it; wait with wait4 for its rusage.
+fn measured(
+    cmd: &mut Command,
+    stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+) -> Finished {
     let start = Instant::now();
     let mut child = cmd
         .stdout(Stdio::piped())
@@ -43,8 +46,10 @@ fn measured(cmd: &mut Command, stop_after: Option<Duration>) -> Finished {
         out.read_to_string(&mut s).unwrap();
         s
     });
-    if let Some(d) = stop_after {
-        std::thread::sleep(d);
+    if let Some(stop) = stop {
+        while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(50));
+        }
         // SAFETY: kill(2) on our own child.
         unsafe { libc::kill(pid, libc::SIGINT) };
     }
@@ -87,15 +92,20 @@ fn vcan_run_cpu_beside_cangen_and_the_round_trip_with_an_outside_controller() {
         .unwrap_or(60);
     let ticks = seconds * 1000;
     let rate = ["--set", "hil.rate=\"1 kHz\""];
-    // The outside controller, answering each tick with its tick echoed.
-    let ctl = std::thread::spawn(move || {
-        measured(
-            bin()
-                .args(["controller", "--interface", IFACE, "--echo-tick"])
-                .args(rate),
-            Some(Duration::from_secs(seconds + 5)),
-        )
-    });
+    // The outside controller, answering each tick with its tick echoed; stopped (SIGINT)
+    // once the plant's run is over, however long the emulated VM made it.
+    let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let ctl = {
+        let done = done.clone();
+        std::thread::spawn(move || {
+            measured(
+                bin()
+                    .args(["controller", "--interface", IFACE, "--echo-tick"])
+                    .args(rate),
+                Some(done),
+            )
+        })
+    };
     std::thread::sleep(Duration::from_millis(500));
     let run = measured(
         bin()
@@ -104,6 +114,7 @@ fn vcan_run_cpu_beside_cangen_and_the_round_trip_with_an_outside_controller() {
             .args(rate),
         None,
     );
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
     let ctl = ctl.join().unwrap();
     assert_eq!(run.code, Some(0), "{}", run.stdout);
     assert_eq!(ctl.code, Some(0), "{}", ctl.stdout);
@@ -112,9 +123,10 @@ fn vcan_run_cpu_beside_cangen_and_the_round_trip_with_an_outside_controller() {
     let refused = number_after(&run.stdout, "tx dropped ").unwrap_or(0.0);
     let sent = ran * 3.0 + (ran / 10.0).floor() - refused;
     let fps = sent / run.wall;
-    // cangen at the same frame rate: -g is the gap in ms.
+    // cangen at the same frame rate (-g is the gap in ms), for at most 20 s of frames: in
+    // the emulated VM it falls short of the rate, so CPU per frame is compared too.
     let gap_ms = 1000.0 / fps;
-    let n = sent.round() as u64;
+    let n = (fps * (run.wall.min(20.0))).round() as u64;
     let cangen = measured(
         Command::new("cangen").args([
             IFACE,
@@ -149,15 +161,16 @@ fn vcan_run_cpu_beside_cangen_and_the_round_trip_with_an_outside_controller() {
         n as f64 / cangen.wall
     );
     println!(
-        "  controller: wall {:.1} s, user {:.2} s, sys {:.2} s: {:.2} % of one core (polls every 50 µs when idle)",
+        "  controller: wall {:.1} s, user {:.2} s, sys {:.2} s: {:.2} % of one core (after each answer it sleeps 3/4 of a period, then polls every 50 µs)",
         ctl.wall,
         ctl.user,
         ctl.sys,
         pct(&ctl)
     );
     println!(
-        "  ratio run / cangen (CPU per wall second): {:.2}",
-        pct(&run) / pct(&cangen)
+        "  ratio run / cangen: {:.2} (CPU per wall second), {:.2} (CPU per frame sent)",
+        pct(&run) / pct(&cangen),
+        (run.cpu / sent) / (cangen.cpu / n as f64)
     );
     for l in run.stdout.lines().filter(|l| {
         l.starts_with("ran ")
