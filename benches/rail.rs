@@ -115,5 +115,37 @@ fn build(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, tick, build);
+/// One RK4 step of 0.1 ms (and the outputs after it) as the window grows: spans × modes
+/// per span from 8 to 256 window modes per rail, simply supported and continuous
+/// (8 elements per span), at 300 mph (a shift every ~280 steps, amortised in the figure).
+fn scaling(c: &mut Criterion) {
+    let step = IntegrationParameters {
+        dt: 1e-4,
+        substeps: 1,
+    };
+    let cruise = StepInputs::passive(300.0 * MPH);
+    let heave = VehicleHeave::default();
+    let mut g = c.benchmark_group("window_step_scaling");
+    for (spans, modes) in [(8, 1), (8, 2), (32, 1), (8, 4), (8, 8), (16, 8), (32, 8)] {
+        let cfg = preset(&[&format!("rails.modes={modes}")]);
+        for (kind, support) in [
+            ("simple", SupportKind::SimplySupported),
+            ("continuous", SupportKind::Continuous),
+        ] {
+            let w = WindowParams {
+                support,
+                spans_behind: spans / 2 - 1,
+                spans_ahead: spans / 2,
+                elements_per_span: 8,
+                ..WindowParams::report()
+            };
+            let mut m = WindowModel::new(cfg.model.clone(), w, step, [None, None]).unwrap();
+            let name = format!("{kind}_{spans}x{modes}_{}modes", spans * modes);
+            g.bench_function(name, |b| b.iter(|| m.step(black_box(&cruise), heave)));
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, tick, build, scaling);
 criterion_main!(benches);
