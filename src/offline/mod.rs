@@ -6,6 +6,7 @@
 
 pub mod analysis;
 pub mod batch;
+pub mod rail_lanes;
 pub mod rails;
 pub mod simulate;
 pub mod study;

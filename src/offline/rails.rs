@@ -10,9 +10,10 @@ use std::sync::Arc;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::rail_lanes::run_points;
 pub use crate::model::rail::IrregularitySpec;
 use crate::model::rail::{
-    RailError, RailProfile, SupportKind, VehicleHeave, WindowModel, WindowParams,
+    LANES, RailError, RailProfile, SupportKind, VehicleHeave, WindowModel, WindowParams,
 };
 use crate::model::{
     ContactSummary, IntegrationParameters, LOWER, ModelParams, Running, StepInputs, UPPER,
@@ -165,24 +166,27 @@ pub fn compare(
     for c in cases {
         c.window.validate(params)?;
     }
-    let jobs: Vec<(usize, f64)> = (0..cases.len())
-        .flat_map(|c| speeds.iter().map(move |&v| (c, v)))
+    // Up to LANES speeds of one case per job, through the lane model.
+    let jobs: Vec<(usize, &[f64])> = (0..cases.len())
+        .flat_map(|c| speeds.chunks(LANES).map(move |v| (c, v)))
         .collect();
-    jobs.par_iter()
+    let runs = jobs
+        .par_iter()
         .map(|&(c, v)| {
-            let p = run_point(
+            let p = run_points(
                 params,
                 &cases[c],
                 integration,
                 v,
                 duration,
                 window,
-                [None, None],
+                &[[None, None]],
             );
-            progress();
+            v.iter().for_each(|_| progress());
             p
         })
-        .collect()
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(runs.into_iter().flatten().collect())
 }
 
 /// CSV of a comparison: one row per case and speed.
@@ -384,30 +388,42 @@ pub fn monte_carlo(
             "{seeds} Monte Carlo seeds: 1..=10000"
         )));
     }
-    let jobs: Vec<(usize, usize, usize)> = (0..cases.len())
-        .flat_map(|c| (0..speeds.len()).flat_map(move |v| (0..seeds).map(move |s| (c, v, s))))
+    // Up to LANES seeds × speeds of one case per job, through the lane model.
+    let per_case: Vec<(usize, usize)> = (0..speeds.len())
+        .flat_map(|v| (0..seeds).map(move |s| (v, s)))
+        .collect();
+    let jobs: Vec<(usize, &[(usize, usize)])> = (0..cases.len())
+        .flat_map(|c| per_case.chunks(LANES).map(move |j| (c, j)))
         .collect();
     let runs: Vec<RailPoint> = jobs
         .par_iter()
-        .map(|&(c, v, s)| {
-            let speed = speeds[v];
+        .map(|&(c, chunk)| {
             let spacing = cases[c].window.second_collector.unwrap_or(0.0);
-            let length = speed.abs() * duration + spacing + 2.0 * params.span;
-            // The same seed at every speed and case: the bands compare like with like.
-            let profiles = spec.profiles(params.span, length, base_seed.wrapping_add(s as u64))?;
-            let p = run_point(
+            let lane_speeds: Vec<f64> = chunk.iter().map(|&(v, _)| speeds[v]).collect();
+            let profiles = chunk
+                .iter()
+                .map(|&(v, s)| {
+                    let length = speeds[v].abs() * duration + spacing + 2.0 * params.span;
+                    // The same seed at every speed and case: the bands compare like with like.
+                    spec.profiles(params.span, length, base_seed.wrapping_add(s as u64))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let p = run_points(
                 params,
                 &cases[c],
                 integration,
-                speed,
+                &lane_speeds,
                 duration,
                 window,
-                profiles,
+                &profiles,
             );
-            progress();
+            chunk.iter().for_each(|_| progress());
             p
         })
-        .collect::<Result<_, _>>()?;
+        .collect::<Result<Vec<Vec<_>>, _>>()?
+        .into_iter()
+        .flatten()
+        .collect();
     Ok(runs
         .chunks(seeds)
         .map(|chunk| {

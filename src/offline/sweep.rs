@@ -7,7 +7,7 @@ use rayon::prelude::*;
 
 use super::batch;
 use super::window::{SweepPoint, SweepWindow, sweep_steps};
-use crate::model::rail::{RailError, RailSetup, WindowModel};
+use crate::model::rail::{LANES, RailError, RailSetup, WindowModel};
 use crate::model::{IntegrationParameters, Model, ModelParams, SpeedProfile, StepInputs};
 
 /// Simulate `duration` s at constant `speed`, measuring over the last `window` s.
@@ -112,7 +112,8 @@ pub fn sweep_point_window(
     Ok(w.point(speed))
 }
 
-/// As [`sweep`], with the window model of `setup`, in parallel over speeds.
+/// As [`sweep`], with the window model of `setup`, in parallel over lanes of speeds
+/// ([`super::rail_lanes`]: each point equal to [`sweep_point_window`]'s).
 pub fn sweep_window(
     params: &ModelParams,
     integration: IntegrationParameters,
@@ -123,14 +124,22 @@ pub fn sweep_window(
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<SweepPoint>, RailError> {
     setup.window.validate(params)?;
-    speeds
-        .par_iter()
-        .map(|&v| {
-            let p = sweep_point_window(params, integration, setup, v, duration, window);
-            progress();
+    let runs = speeds
+        .par_chunks(LANES)
+        .map(|v| {
+            let p = super::rail_lanes::sweep_points_window(
+                params,
+                integration,
+                setup,
+                v,
+                duration,
+                window,
+            );
+            v.iter().for_each(|_| progress());
             p
         })
-        .collect()
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(runs.into_iter().flatten().collect())
 }
 
 /// Column names of a sweep CSV in the report's units.

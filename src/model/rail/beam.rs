@@ -9,6 +9,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::RailError;
+use crate::model::Real;
 
 /// Largest number of beam elements in a window (eigenproblem size stays below ~1000).
 pub const MAX_ELEMENTS: usize = 512;
@@ -84,28 +85,31 @@ fn element_load(h: f64) -> [f64; 4] {
     [h / 2.0, h / 12.0, h / 2.0, -h / 12.0]
 }
 
-/// Hermite cubic functions at `ξ ∈ [0, 1]` for DOFs `(w_a, h θ_a, w_b, h θ_b)`.
+/// Hermite cubic functions at `ξ ∈ [0, 1]` for DOFs `(w_a, h θ_a, w_b, h θ_b)`
+/// (per lane for lane vectors: the same operations as for `f64`).
 #[inline(always)]
-pub fn hermite(xi: f64) -> [f64; 4] {
+pub fn hermite<T: Real>(xi: T) -> [T; 4] {
+    let c = |x: f64| T::from(x);
     let x2 = xi * xi;
     let x3 = x2 * xi;
     [
-        1.0 - 3.0 * x2 + 2.0 * x3,
-        xi - 2.0 * x2 + x3,
-        3.0 * x2 - 2.0 * x3,
+        c(1.0) - c(3.0) * x2 + c(2.0) * x3,
+        xi - c(2.0) * x2 + x3,
+        c(3.0) * x2 - c(2.0) * x3,
         x3 - x2,
     ]
 }
 
 /// `d/dξ` of [`hermite`].
 #[inline(always)]
-pub fn hermite_slope(xi: f64) -> [f64; 4] {
+pub fn hermite_slope<T: Real>(xi: T) -> [T; 4] {
+    let c = |x: f64| T::from(x);
     let x2 = xi * xi;
     [
-        -6.0 * xi + 6.0 * x2,
-        1.0 - 4.0 * xi + 3.0 * x2,
-        6.0 * xi - 6.0 * x2,
-        3.0 * x2 - 2.0 * xi,
+        c(-6.0) * xi + c(6.0) * x2,
+        c(1.0) - c(4.0) * xi + c(3.0) * x2,
+        c(6.0) * xi - c(6.0) * x2,
+        c(3.0) * x2 - c(2.0) * xi,
     ]
 }
 

@@ -20,8 +20,8 @@ pub mod window;
 pub use irregularity::{Psd, RailProfile, SupportScatter};
 pub use setup::{HeaveProfile, Irregularity, IrregularitySpec, MAX_HEAVE, RailSetup, TrackSource};
 pub use window::{
-    CollectorOutputs, ReprojectionCheck, SupportKind, VehicleHeave, WindowModel, WindowOutputs,
-    WindowParams,
+    CollectorOutputs, LANES, LaneOutputs, LaneSet, ReprojectionCheck, SupportKind, VehicleHeave,
+    WindowCore, WindowLanes, WindowModel, WindowOutputs, WindowParams,
 };
 
 /// Largest number of spans in a window.

@@ -5,15 +5,18 @@ use std::sync::Arc;
 
 use nalgebra::DMatrix;
 
+use super::lanes::MAX_LANES;
+use super::stepping::Drive;
 use super::{
-    Basis, BeamPhase, RailCoef, SupportKind, VehicleHeave, WindowModel, WindowOutputs,
-    WindowParams, Work,
+    Basis, BeamPhase, LaneCoef, LaneCtl, LaneOutputs, LaneSet, RailCoef, Scratch, SupportKind,
+    WindowCore, WindowModel, WindowOutputs, WindowParams, Work,
 };
+use crate::model::rail::beam::hermite;
 use crate::model::IntegrationParameters;
 use crate::model::rail::RailError;
 use crate::model::rail::beam::{BeamBasis, WindowGeometry};
 use crate::model::rail::irregularity::RailProfile;
-use crate::model::{LOWER, ModelParams, RailInitial, StepInputs, UPPER, initial_collector_disp};
+use crate::model::{LOWER, ModelParams, RailInitial, UPPER, initial_collector_disp};
 use crate::units::G;
 
 fn dmat_to_vec(t: &DMatrix<f64>) -> Vec<f64> {
@@ -66,6 +69,9 @@ fn shift_matrix(from: &BeamBasis, to: &BeamBasis, dir: i64) -> (Vec<f64>, Vec<f6
     (dmat_to_vec(&t), s)
 }
 
+/// Rail profiles of one run.
+pub type Profiles = [Option<Arc<RailProfile>>; 2];
+
 impl WindowModel {
     /// Build the model at `t = 0`: first collector at the start of global span 0, the
     /// window at its static state, collectors at their static equilibrium.
@@ -73,8 +79,26 @@ impl WindowModel {
         params: ModelParams,
         window: WindowParams,
         integration: IntegrationParameters,
-        profiles: [Option<Arc<RailProfile>>; 2],
+        profiles: Profiles,
     ) -> Result<WindowModel, RailError> {
+        WindowCore::new_lanes(params, window, integration, &[profiles])
+    }
+}
+
+impl<T: LaneSet> WindowCore<T> {
+    /// [`WindowModel::new`] for every lane at once; `profiles[l]` are lane `l`'s rail
+    /// profiles (one entry: the same for every lane).
+    pub fn new_lanes(
+        params: ModelParams,
+        window: WindowParams,
+        integration: IntegrationParameters,
+        profiles: &[Profiles],
+    ) -> Result<WindowCore<T>, RailError> {
+        assert!(T::LANES <= MAX_LANES, "at most {MAX_LANES} lanes");
+        assert!(
+            profiles.len() == 1 || profiles.len() == T::LANES,
+            "one set of profiles, or one per lane"
+        );
         window.validate(&params)?;
         let spans = window.spans();
         let n = params.modes;
@@ -94,6 +118,7 @@ impl WindowModel {
                         gain: 2.0 / (r.mass_per_length * params.span),
                         modal_mass: 0.5 * r.mass_per_length * params.span,
                         static_scale: 0.0,
+                        midspan: spans_midspan(&params, &window),
                     };
                     for s in 0..spans {
                         for k in 1..=n {
@@ -161,6 +186,7 @@ impl WindowModel {
                             gain: 1.0 / (r.mass_per_length * params.span),
                             modal_mass: r.mass_per_length * params.span,
                             static_scale,
+                            midspan: beam_midspan(b, &params, &window),
                         };
                         for k in 0..m {
                             let w = b.eigenvalues[k].sqrt() * scale_w;
@@ -186,47 +212,115 @@ impl WindowModel {
         };
         let dim = 2 * c + 4 * m;
         let y_eq = initial_collector_disp(&params);
-        let mut model = WindowModel {
+        let mut span_index = [0i64, 0];
+        let mut span_pos = [0.0, 0.0];
+        if let Some(d) = window.second_collector {
+            let l = params.span;
+            let j = (-d / l).floor();
+            span_index[1] = j as i64;
+            span_pos[1] = (-d - j * l).clamp(0.0, l);
+        }
+        let ctl = (0..T::LANES)
+            .map(|l| LaneCtl {
+                span_index,
+                span_pos,
+                first_span,
+                profiles: profiles[if profiles.len() == 1 { 0 } else { l }].clone(),
+            })
+            .collect();
+        let lane_coef = || LaneCoef {
+            omega_sq: vec![T::zero(); m],
+            damp: vec![T::zero(); m],
+            gravity: vec![T::zero(); m],
+            gain: T::zero(),
+            midspan: vec![T::zero(); m],
+        };
+        let mut model = WindowCore {
             integration,
             basis,
             coef,
-            profiles,
+            lane_coef: [lane_coef(), lane_coef()],
             defect: None,
             m,
             c,
-            y: vec![0.0; dim],
-            span_index: [0, 0],
-            span_pos: [0.0, 0.0],
-            first_span,
+            y: vec![T::zero(); dim],
+            ctl,
+            has_profiles: profiles.iter().flatten().any(Option::is_some),
             time: 0.0,
             y_eq,
             work: Work {
-                k: std::array::from_fn(|_| vec![0.0; dim]),
-                tmp: vec![0.0; dim],
-                shape: vec![0.0; 2 * m],
-                slope: vec![0.0; 2 * m],
-                shifted: vec![0.0; m],
+                k: std::array::from_fn(|_| vec![T::zero(); dim]),
+                tmp: vec![T::zero(); dim],
+                shifted: vec![T::zero(); m],
+                scratch: Scratch {
+                    shape: vec![T::zero(); 2 * m],
+                    slope: vec![T::zero(); 2 * m],
+                    rows: vec![[T::zero(); 4]; 2 * m],
+                    row_key: [[(usize::MAX, 0); MAX_LANES]; 2],
+                },
             },
+            hot: LaneOutputs::default(),
             outputs: WindowOutputs::default(),
             params,
             window,
         };
         for k in 0..c {
-            model.y[2 * k] = y_eq;
+            model.y[2 * k] = T::from(y_eq);
         }
-        if let Some(d) = model.window.second_collector {
-            let l = model.params.span;
-            let j = (-d / l).floor();
-            model.span_index[1] = j as i64;
-            model.span_pos[1] = (-d - j * l).clamp(0.0, l);
+        for l in 0..T::LANES {
+            model.load_lane_coef(l);
         }
-        let phase = model.phase();
+        let phase = model.phase(0);
         for i in 0..2 {
             let off = model.q_offset(i);
-            let rest = model.coef[phase][i].rest.clone();
-            model.y[off..off + m].copy_from_slice(&rest);
+            for j in 0..m {
+                model.y[off + j] = T::from(model.coef[phase][i].rest[j]);
+            }
         }
-        model.update_outputs(&StepInputs::passive(0.0), VehicleHeave::default(), false);
+        let p = &model.params;
+        let drive = Drive {
+            speed: T::zero(),
+            damper_force: T::zero(),
+            lead_damping: [T::from(p.brushes[0].damping), T::from(p.brushes[1].damping)],
+            heave_disp: T::zero(),
+            heave_vel: T::zero(),
+        };
+        model.update_outputs(&drive, 0);
         Ok(model)
     }
+}
+
+/// Simply supported spans: mode values at the midspan of the first collector's span
+/// (the same arithmetic as [`WindowModel::rail_deflection`] there).
+fn spans_midspan(params: &ModelParams, window: &WindowParams) -> (Vec<f64>, usize, usize) {
+    let l = params.span;
+    let n = params.modes;
+    let spans = window.spans();
+    let m = spans * n;
+    let x = (window.spans_behind as f64 + 0.5) * l;
+    let s = ((x / l).floor().max(0.0) as usize).min(spans - 1);
+    let xi = x / l - s as f64;
+    let mut v = vec![0.0; m];
+    for k in 0..n {
+        v[s * n + k] = ((k + 1) as f64 * std::f64::consts::PI * xi).sin();
+    }
+    (v, s * n, s * n + n)
+}
+
+/// Beam modes: values at the midspan of the first collector's span.
+fn beam_midspan(
+    b: &BeamBasis,
+    params: &ModelParams,
+    window: &WindowParams,
+) -> (Vec<f64>, usize, usize) {
+    let l = params.span;
+    let x = (window.spans_behind as f64 + 0.5) * l;
+    let (e, xi) = b.locate(x / l);
+    let h = hermite(xi);
+    let v = b
+        .modes
+        .iter()
+        .map(|mode| (0..4).map(|j| h[j] * mode[e][j]).sum::<f64>())
+        .collect();
+    (v, 0, b.len())
 }

@@ -20,7 +20,7 @@ impl WindowModel {
                     .sum()
             }
             Basis::Beam(phases) => {
-                let b = &phases[self.phase()].basis;
+                let b = &phases[self.phase(0)].basis;
                 let (e, xi) = b.locate(x / l);
                 let h = hermite(xi);
                 (0..self.m)
@@ -34,7 +34,7 @@ impl WindowModel {
     /// `dir` spans, and measure what changed, sampling 16 points per element.
     pub fn reprojection_check(&self, dir: i64) -> ReprojectionCheck {
         let mut moved = self.clone();
-        moved.shift_window(dir);
+        moved.shift_lanes(&[dir]);
         let l = self.params.span;
         let spans = self.window.spans();
         let per_span = 16 * self.window.elements_per_span.max(self.params.modes);
@@ -77,8 +77,8 @@ impl WindowModel {
                     .sum()
             }
             Basis::Beam(phases) => {
-                let b = &phases[self.phase()].basis;
-                self.coef[self.phase()][i].static_scale * b.field_at(&b.static_field, x / l)
+                let b = &phases[self.phase(0)].basis;
+                self.coef[self.phase(0)][i].static_scale * b.field_at(&b.static_field, x / l)
             }
         }
     }
@@ -92,14 +92,14 @@ impl WindowModel {
             let (yc, vc) = self.collector(k);
             e += 0.5 * p.collector_mass * vc * vc;
             e += 0.5 * self.window.suspension_stiffness * (yc - self.y_eq).powi(2);
-            let x = self.window_x(k, 0.0);
+            let x = self.window_x(0, k, 0.0);
             for i in 0..2 {
-                let r = self.profile(i, k, 0.0).0;
+                let r = self.profile(0, i, k, 0.0).0;
                 let d = yc - self.rail_deflection(i, x) - r;
                 e += 0.5 * p.brushes[i].spring_rate * d * d;
             }
         }
-        let phase = self.phase();
+        let phase = self.phase(0);
         for i in 0..2 {
             let c = &self.coef[phase][i];
             let q = self.rail_modes(i);

@@ -11,11 +11,14 @@
 
 mod basis;
 mod diagnostics;
+mod lanes;
 mod outputs;
 mod params;
+mod rates;
 mod stepping;
 
-pub use outputs::{CollectorOutputs, ReprojectionCheck, VehicleHeave, WindowOutputs};
+pub use lanes::{LANES, LaneSet, WindowLanes};
+pub use outputs::{CollectorOutputs, LaneOutputs, ReprojectionCheck, VehicleHeave, WindowOutputs};
 pub use params::{SupportKind, WindowParams};
 
 use std::sync::Arc;
@@ -59,36 +62,70 @@ struct RailCoef {
     modal_mass: f64,
     /// Static deflection scale `g π⁴/ω_11²` (beam) for the entering span.
     static_scale: f64,
+    /// Mode values at the midspan of the first collector's span, and the modes they cover.
+    midspan: (Vec<f64>, usize, usize),
 }
 
-/// Scratch buffers for the right-hand side (allocated once).
+/// Per-rail coefficients of each lane's current phase, as lane vectors.
+#[derive(Clone, Debug, Default)]
+struct LaneCoef<T> {
+    omega_sq: Vec<T>,
+    damp: Vec<T>,
+    gravity: Vec<T>,
+    gain: T,
+    midspan: Vec<T>,
+}
+
+/// Scratch buffers of the RK4 step (allocated once).
+#[derive(Clone, Debug, Default)]
+struct Work<T> {
+    k: [Vec<T>; 4],
+    tmp: Vec<T>,
+    shifted: Vec<T>,
+    scratch: Scratch<T>,
+}
+
+/// Scratch buffers of the right-hand side (allocated once).
+#[derive(Clone, Debug, Default)]
+struct Scratch<T> {
+    shape: Vec<T>,
+    slope: Vec<T>,
+    /// Beam: each collector's element row of mode values, `[k·M + m]`, per lane.
+    rows: Vec<[T; 4]>,
+    /// The `(phase, element)` each lane's row holds, per collector (`usize::MAX`: none).
+    row_key: [[(usize, usize); lanes::MAX_LANES]; 2],
+}
+
+/// What differs between lanes besides their state: where the collectors and the window are.
 #[derive(Clone, Debug)]
-struct Work {
-    k: [Vec<f64>; 4],
-    tmp: Vec<f64>,
-    shape: Vec<f64>,
-    slope: Vec<f64>,
-    shifted: Vec<f64>,
+struct LaneCtl {
+    /// Global span index of each collector and its position in that span, m.
+    span_index: [i64; 2],
+    span_pos: [f64; 2],
+    /// Global index of the window's first span.
+    first_span: i64,
+    profiles: [Option<Arc<RailProfile>>; 2],
 }
 
 /// Evaluation quantities at one collector (for outputs).
 #[derive(Clone, Copy, Debug, Default)]
-struct AtCollector {
-    y_under: [f64; 2],
-    acc_under: [f64; 2],
-    force: [f64; 2],
+struct AtCollector<T> {
+    y_under: [T; 2],
+    acc_under: [T; 2],
+    force: [T; 2],
 }
 
-/// The window simulator.
+/// The window simulator over the lanes of `T` (one run for `f64`: [`WindowModel`]).
 #[derive(Clone, Debug)]
-pub struct WindowModel {
+pub struct WindowCore<T: LaneSet> {
     params: ModelParams,
     window: WindowParams,
     integration: IntegrationParameters,
     basis: Basis,
     /// `coef[phase][rail]`.
     coef: Vec<[RailCoef; 2]>,
-    profiles: [Option<Arc<RailProfile>>; 2],
+    /// `coef` of each lane's phase.
+    lane_coef: [LaneCoef<T>; 2],
     /// A rail defect (fault insertion) on top of the profiles.
     defect: Option<RailDefect>,
     /// Modes per rail in the window.
@@ -96,19 +133,22 @@ pub struct WindowModel {
     /// Collectors (1 or 2).
     c: usize,
     /// `[Y_c, dY_c] × c`, then `q` upper, `q` lower, `q̇` upper, `q̇` lower.
-    y: Vec<f64>,
-    /// Global span index of each collector and its position in that span, m.
-    span_index: [i64; 2],
-    span_pos: [f64; 2],
-    /// Global index of the window's first span.
-    first_span: i64,
+    y: Vec<T>,
+    ctl: Vec<LaneCtl>,
+    /// Some lane has a rail profile.
+    has_profiles: bool,
     time: f64,
     y_eq: f64,
-    work: Work,
+    work: Work<T>,
+    hot: LaneOutputs<T>,
+    /// The scalar model's outputs (one lane; left at default for more lanes).
     outputs: WindowOutputs,
 }
 
-impl WindowModel {
+/// The window simulator: one run.
+pub type WindowModel = WindowCore<f64>;
+
+impl<T: LaneSet> WindowCore<T> {
     /// The model parameters.
     pub fn params(&self) -> &ModelParams {
         &self.params
@@ -129,19 +169,50 @@ impl WindowModel {
         self.integration = integration;
     }
 
-    /// Outputs after the last step.
-    pub fn outputs(&self) -> &WindowOutputs {
-        &self.outputs
-    }
-
     /// Window modes per rail.
     pub fn modes_per_rail(&self) -> usize {
         self.m
     }
 
+    /// The hot outputs of every lane after the last step.
+    pub fn lane_outputs(&self) -> &LaneOutputs<T> {
+        &self.hot
+    }
+
+    fn q_offset(&self, i: usize) -> usize {
+        2 * self.c + i * self.m
+    }
+
+    /// Joint phase of lane `l`'s window.
+    fn phase(&self, l: usize) -> usize {
+        self.ctl[l].first_span.rem_euclid(self.coef.len() as i64) as usize
+    }
+
+    /// Copy lane `l`'s phase coefficients into the lane vectors.
+    fn load_lane_coef(&mut self, l: usize) {
+        let ph = self.phase(l);
+        for i in 0..2 {
+            let (c, lc) = (&self.coef[ph][i], &mut self.lane_coef[i]);
+            for j in 0..self.m {
+                lc.omega_sq[j].set_lane(l, c.omega_sq[j]);
+                lc.damp[j].set_lane(l, c.damp[j]);
+                lc.gravity[j].set_lane(l, c.gravity[j]);
+                lc.midspan[j].set_lane(l, c.midspan.0[j]);
+            }
+            lc.gain.set_lane(l, c.gain);
+        }
+    }
+}
+
+impl WindowModel {
+    /// Outputs after the last step.
+    pub fn outputs(&self) -> &WindowOutputs {
+        &self.outputs
+    }
+
     /// Global index of the window's first span.
     pub fn first_span(&self) -> i64 {
-        self.first_span
+        self.ctl[0].first_span
     }
 
     /// Modal amplitudes of rail `i` over the window, m.
@@ -173,14 +244,5 @@ impl WindowModel {
         let m = self.m;
         self.y[off..off + m].copy_from_slice(amp);
         self.y[off + 2 * m..off + 3 * m].copy_from_slice(vel);
-    }
-
-    fn q_offset(&self, i: usize) -> usize {
-        2 * self.c + i * self.m
-    }
-
-    /// Joint phase of the current window.
-    fn phase(&self) -> usize {
-        self.first_span.rem_euclid(self.coef.len() as i64) as usize
     }
 }

@@ -37,6 +37,26 @@ pub struct WindowOutputs {
     pub trailing: Option<CollectorOutputs>,
 }
 
+/// The outputs that runs over lanes read every step, per collector `[lead, trailing]`
+/// (the trailing entries stay zero with one collector).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LaneOutputs<T> {
+    /// Collector displacement, m.
+    pub disp: [T; 2],
+    /// Collector velocity, m/s.
+    pub vel: [T; 2],
+    /// Collector acceleration, m/s².
+    pub acc: [T; 2],
+    /// Rail surface under the brush (deflection plus irregularity), m, `[collector][rail]`.
+    pub rail_under: [[T; 2]; 2],
+    /// Brush contact pressure, N, `[collector][rail]`.
+    pub brush_pressure: [[T; 2]; 2],
+    /// Rail deflection at the midspan of the lead collector's span, m.
+    pub rail_midspan: [T; 2],
+    /// Whether a lane's lead collector entered a span in the step (bit per lane).
+    pub span_entered: u32,
+}
+
 /// What a window shift changed (see [`WindowModel::reprojection_check`](super::WindowModel::reprojection_check)), m.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ReprojectionCheck {

@@ -1,0 +1,195 @@
+//! The window model's offline runs over lanes: up to [`LANES`] constant-speed runs of
+//! one rail case (each with its own speed and rail profiles) advanced together by
+//! [`WindowLanes`], for `sweep`, `compare-rails` and `monte-carlo`.
+//!
+//! A lane does the scalar [`WindowModel`](crate::model::rail::WindowModel)'s operations
+//! for its run, and the statistics here are the scalar runners' per lane, so each
+//! result equals [`run_point`](super::rails::run_point) or
+//! [`sweep_point_window`](super::sweep::sweep_point_window) bit for bit (a test holds it
+//! to that). On x86-64 the loop is compiled a second time for AVX2 and for AVX-512 and
+//! picked at run time, as the report model's batch kernel is.
+
+use std::sync::Arc;
+
+use super::rails::{RailCase, RailPoint};
+use super::window::{SweepPoint, SweepWindow, sweep_steps};
+use crate::model::rail::{
+    LANES, RailError, RailProfile, RailSetup, VehicleHeave, WindowLanes, WindowParams,
+};
+use crate::model::{IntegrationParameters, LOWER, Lanes, ModelParams, Running, StepInputs};
+
+/// One run's rail profiles.
+pub type Profiles = [Option<Arc<RailProfile>>; 2];
+
+/// Pad `xs` (1..=LANES entries) to `LANES` by repeating its last entry.
+fn padded<X: Clone>(xs: &[X]) -> Vec<X> {
+    assert!(!xs.is_empty() && xs.len() <= LANES, "1..={LANES} runs");
+    (0..LANES).map(|l| xs[l.min(xs.len() - 1)].clone()).collect()
+}
+
+/// [`run_point`](super::rails::run_point) for up to [`LANES`] runs of `case` at once:
+/// run `l` at `speeds[l]` over `profiles[l]` (one entry: the same for all).
+pub fn run_points(
+    params: &ModelParams,
+    case: &RailCase,
+    integration: IntegrationParameters,
+    speeds: &[f64],
+    duration: f64,
+    window: f64,
+    profiles: &[Profiles],
+) -> Result<Vec<RailPoint>, RailError> {
+    let runs = speeds.len();
+    let profiles = if profiles.len() == 1 {
+        profiles.to_vec()
+    } else {
+        assert_eq!(profiles.len(), runs, "one set of profiles per run");
+        padded(profiles)
+    };
+    let speeds = padded(speeds);
+    let mut m = WindowLanes::new_lanes(
+        params.clone(),
+        case.window.clone(),
+        integration,
+        &profiles,
+    )?;
+    let inputs: Vec<StepInputs> = speeds.iter().map(|&v| StepInputs::passive(v)).collect();
+    let steps = (duration / integration.dt).round() as u64;
+    let from = steps.saturating_sub((window / integration.dt).round() as u64);
+    let two = case.window.second_collector.is_some();
+    let stats = widest(|| kernel(&mut m, &inputs, steps, from, two));
+    Ok((0..runs)
+        .map(|l| stats[l].point(&case.name, speeds[l], &case.window))
+        .collect())
+}
+
+/// The statistics of one lane's run (the scalar runner's).
+#[derive(Clone, Copy, Default)]
+struct LaneStats {
+    yc: Running,
+    mid: Running,
+    under_max: f64,
+    brush: [Running; 2],
+    trailing: [Running; 2],
+}
+
+impl LaneStats {
+    fn point(&self, case: &str, speed: f64, w: &WindowParams) -> RailPoint {
+        RailPoint {
+            case: case.to_string(),
+            speed,
+            collector_osc: self.yc.half_range(),
+            rail_midspan_osc: self.mid.half_range(),
+            rail_under_max: self.under_max,
+            brush: [self.brush[0].contact_summary(), self.brush[1].contact_summary()],
+            trailing_brush: w.second_collector.map(|_| {
+                [
+                    self.trailing[0].contact_summary(),
+                    self.trailing[1].contact_summary(),
+                ]
+            }),
+        }
+    }
+}
+
+/// Run `f` compiled for the widest vector unit the CPU has (AVX-512F, AVX2, baseline):
+/// `f` and the model's stepping it calls are inlined into each of the three.
+#[inline(always)]
+fn widest<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F, checked just above.
+        return unsafe { with_avx512(f) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { with_avx2(f) };
+    }
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
+
+#[inline(always)]
+fn kernel(
+    m: &mut WindowLanes,
+    inputs: &[StepInputs],
+    steps: u64,
+    from: u64,
+    two: bool,
+) -> [LaneStats; LANES] {
+    let mut s = [LaneStats::default(); LANES];
+    let heave = [VehicleHeave::default()];
+    for k in 0..steps {
+        m.step_lanes(inputs, &heave);
+        if k < from {
+            continue;
+        }
+        let o = m.lane_outputs();
+        for (l, s) in s.iter_mut().enumerate() {
+            s.yc.push(o.disp[0].0[l]);
+            s.mid.push(o.rail_midspan[LOWER].0[l]);
+            s.under_max = s.under_max.max(o.rail_under[0][LOWER].0[l].abs());
+            for i in 0..2 {
+                s.brush[i].push(o.brush_pressure[0][i].0[l]);
+                if two {
+                    s.trailing[i].push(o.brush_pressure[1][i].0[l]);
+                }
+            }
+        }
+    }
+    s
+}
+
+/// [`sweep_point_window`](super::sweep::sweep_point_window) for up to [`LANES`] speeds at once.
+pub fn sweep_points_window(
+    params: &ModelParams,
+    integration: IntegrationParameters,
+    setup: &RailSetup,
+    speeds: &[f64],
+    duration: f64,
+    window: f64,
+) -> Result<Vec<SweepPoint>, RailError> {
+    let runs = speeds.len();
+    let speeds = padded(speeds);
+    let profiles = speeds
+        .iter()
+        .map(|&v| {
+            let length = super::simulate::run_length(
+                params,
+                setup,
+                &crate::model::SpeedProfile::constant(v),
+                duration,
+            );
+            setup.irregularity.profiles(params.span, length)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut m =
+        WindowLanes::new_lanes(params.clone(), setup.window.clone(), integration, &profiles)?;
+    let (steps, first_measured) = sweep_steps(integration, duration, window);
+    let inputs: Vec<StepInputs> = speeds.iter().map(|&v| StepInputs::passive(v)).collect();
+    let dt = integration.dt;
+    let w = widest(|| {
+        let mut w = SweepWindow::<Lanes<LANES>>::default();
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            m.step_lanes(&inputs, &[setup.heave_over(t, t + dt)]);
+            if k >= first_measured {
+                let o = m.lane_outputs();
+                w.push(o.disp[0], o.acc[0], o.rail_midspan, o.brush_pressure[0]);
+            }
+        }
+        w
+    });
+    Ok((0..runs).map(|l| w.lane(l).point(speeds[l])).collect())
+}
