@@ -18,13 +18,52 @@ use crate::model::rail::{
 };
 use crate::model::{IntegrationParameters, LOWER, Lanes, ModelParams, Running, StepInputs};
 
+/// Pick the kernel compiled for the widest vector unit the CPU has (AVX-512F, AVX2,
+/// baseline): the model's stepping is inlined into each (no closure: a closure would
+/// not inherit the target features).
+macro_rules! widest {
+    ($kernel:ident, $avx2:ident, $avx512:ident, ($($arg:expr),*)) => {{
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked just above.
+            unsafe { $avx512($($arg),*) }
+        } else if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            unsafe { $avx2($($arg),*) }
+        } else {
+            $kernel($($arg),*)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        $kernel($($arg),*)
+    }};
+}
+
+/// Declare `$avx2` and `$avx512`: `$kernel` compiled for AVX2 and for AVX-512F.
+macro_rules! wide_kernels {
+    ($kernel:ident, $avx2:ident, $avx512:ident, ($($arg:ident: $ty:ty),*) -> $ret:ty) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $avx2($($arg: $ty),*) -> $ret {
+            $kernel($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f")]
+        fn $avx512($($arg: $ty),*) -> $ret {
+            $kernel($($arg),*)
+        }
+    };
+}
+
 /// One run's rail profiles.
 pub type Profiles = [Option<Arc<RailProfile>>; 2];
 
 /// Pad `xs` (1..=LANES entries) to `LANES` by repeating its last entry.
 fn padded<X: Clone>(xs: &[X]) -> Vec<X> {
     assert!(!xs.is_empty() && xs.len() <= LANES, "1..={LANES} runs");
-    (0..LANES).map(|l| xs[l.min(xs.len() - 1)].clone()).collect()
+    (0..LANES)
+        .map(|l| xs[l.min(xs.len() - 1)].clone())
+        .collect()
 }
 
 /// [`run_point`](super::rails::run_point) for up to [`LANES`] runs of `case` at once:
@@ -46,17 +85,18 @@ pub fn run_points(
         padded(profiles)
     };
     let speeds = padded(speeds);
-    let mut m = WindowLanes::new_lanes(
-        params.clone(),
-        case.window.clone(),
-        integration,
-        &profiles,
-    )?;
+    let mut m =
+        WindowLanes::new_lanes(params.clone(), case.window.clone(), integration, &profiles)?;
     let inputs: Vec<StepInputs> = speeds.iter().map(|&v| StepInputs::passive(v)).collect();
     let steps = (duration / integration.dt).round() as u64;
     let from = steps.saturating_sub((window / integration.dt).round() as u64);
     let two = case.window.second_collector.is_some();
-    let stats = widest(|| kernel(&mut m, &inputs, steps, from, two));
+    let stats = widest!(
+        kernel,
+        kernel_avx2,
+        kernel_avx512,
+        (&mut m, &inputs, steps, from, two)
+    );
     Ok((0..runs)
         .map(|l| stats[l].point(&case.name, speeds[l], &case.window))
         .collect())
@@ -80,7 +120,10 @@ impl LaneStats {
             collector_osc: self.yc.half_range(),
             rail_midspan_osc: self.mid.half_range(),
             rail_under_max: self.under_max,
-            brush: [self.brush[0].contact_summary(), self.brush[1].contact_summary()],
+            brush: [
+                self.brush[0].contact_summary(),
+                self.brush[1].contact_summary(),
+            ],
             trailing_brush: w.second_collector.map(|_| {
                 [
                     self.trailing[0].contact_summary(),
@@ -91,34 +134,12 @@ impl LaneStats {
     }
 }
 
-/// Run `f` compiled for the widest vector unit the CPU has (AVX-512F, AVX2, baseline):
-/// `f` and the model's stepping it calls are inlined into each of the three.
-#[inline(always)]
-fn widest<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F, checked just above.
-        return unsafe { with_avx512(f) };
-    }
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, checked just above.
-        return unsafe { with_avx2(f) };
-    }
-    f()
-}
+wide_kernels!(kernel, kernel_avx2, kernel_avx512,
+    (m: &mut WindowLanes, inputs: &[StepInputs], steps: u64, from: u64, two: bool) -> [LaneStats; LANES]);
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
-    f()
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
-    f()
-}
+wide_kernels!(sweep_kernel, sweep_avx2, sweep_avx512,
+    (m: &mut WindowLanes, inputs: &[StepInputs], setup: &RailSetup, steps: u64, first: u64)
+        -> SweepWindow<Lanes<LANES>>);
 
 #[inline(always)]
 fn kernel(
@@ -178,18 +199,32 @@ pub fn sweep_points_window(
         WindowLanes::new_lanes(params.clone(), setup.window.clone(), integration, &profiles)?;
     let (steps, first_measured) = sweep_steps(integration, duration, window);
     let inputs: Vec<StepInputs> = speeds.iter().map(|&v| StepInputs::passive(v)).collect();
-    let dt = integration.dt;
-    let w = widest(|| {
-        let mut w = SweepWindow::<Lanes<LANES>>::default();
-        for k in 0..steps {
-            let t = k as f64 * dt;
-            m.step_lanes(&inputs, &[setup.heave_over(t, t + dt)]);
-            if k >= first_measured {
-                let o = m.lane_outputs();
-                w.push(o.disp[0], o.acc[0], o.rail_midspan, o.brush_pressure[0]);
-            }
-        }
-        w
-    });
+    let w = widest!(
+        sweep_kernel,
+        sweep_avx2,
+        sweep_avx512,
+        (&mut m, &inputs, setup, steps, first_measured)
+    );
     Ok((0..runs).map(|l| w.lane(l).point(speeds[l])).collect())
+}
+
+#[inline(always)]
+fn sweep_kernel(
+    m: &mut WindowLanes,
+    inputs: &[StepInputs],
+    setup: &RailSetup,
+    steps: u64,
+    first: u64,
+) -> SweepWindow<Lanes<LANES>> {
+    let mut w = SweepWindow::<Lanes<LANES>>::default();
+    let dt = m.integration().dt;
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        m.step_lanes(inputs, &[setup.heave_over(t, t + dt)]);
+        if k >= first {
+            let o = m.lane_outputs();
+            w.push(o.disp[0], o.acc[0], o.rail_midspan, o.brush_pressure[0]);
+        }
+    }
+    w
 }

@@ -61,7 +61,10 @@ fn windows(span: f64) -> Vec<(&'static str, WindowParams)> {
     };
     vec![
         ("simple", w(SupportKind::SimplySupported, None)),
-        ("simple-2c", w(SupportKind::SimplySupported, Some(1.7 * span))),
+        (
+            "simple-2c",
+            w(SupportKind::SimplySupported, Some(1.7 * span)),
+        ),
         ("continuous", w(SupportKind::Continuous, None)),
         (
             "continuous-2c-joints",
@@ -87,7 +90,9 @@ fn lanes_equal_scalar(params: &ModelParams, rough_rail: bool) {
         let mut lanes =
             WindowLanes::new_lanes(params.clone(), w.clone(), integ, &profiles).unwrap();
         let mut scalar: Vec<WindowModel> = (0..LANES)
-            .map(|l| WindowModel::new(params.clone(), w.clone(), integ, profiles[l].clone()).unwrap())
+            .map(|l| {
+                WindowModel::new(params.clone(), w.clone(), integ, profiles[l].clone()).unwrap()
+            })
             .collect();
         let inputs: Vec<StepInputs> = v
             .iter()
@@ -113,7 +118,8 @@ fn lanes_equal_scalar(params: &ModelParams, rough_rail: bool) {
                 shifts += usize::from(want.lead.span_entered);
                 let got = lanes.lane_window_outputs(l, v[l]);
                 assert_eq!(
-                    &got, want,
+                    &got,
+                    want,
                     "{name}, lane {l} ({:.1} mph), step {step}",
                     v[l] / MPH
                 );

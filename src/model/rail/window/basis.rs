@@ -11,9 +11,9 @@ use super::{
     Basis, BeamPhase, LaneCoef, LaneCtl, LaneOutputs, LaneSet, RailCoef, Scratch, SupportKind,
     WindowCore, WindowModel, WindowOutputs, WindowParams, Work,
 };
-use crate::model::rail::beam::hermite;
 use crate::model::IntegrationParameters;
 use crate::model::rail::RailError;
+use crate::model::rail::beam::hermite;
 use crate::model::rail::beam::{BeamBasis, WindowGeometry};
 use crate::model::rail::irregularity::RailProfile;
 use crate::model::{LOWER, ModelParams, RailInitial, UPPER, initial_collector_disp};
@@ -225,6 +225,7 @@ impl<T: LaneSet> WindowCore<T> {
                 span_index,
                 span_pos,
                 first_span,
+                phase: first_span.rem_euclid(coef.len() as i64) as usize,
                 profiles: profiles[if profiles.len() == 1 { 0 } else { l }].clone(),
             })
             .collect();
@@ -259,6 +260,8 @@ impl<T: LaneSet> WindowCore<T> {
                     row_key: [[(usize::MAX, 0); MAX_LANES]; 2],
                 },
             },
+            k1_ready: false,
+            last_drive: Drive::default(),
             hot: LaneOutputs::default(),
             outputs: WindowOutputs::default(),
             params,

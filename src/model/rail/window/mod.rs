@@ -104,6 +104,8 @@ struct LaneCtl {
     span_pos: [f64; 2],
     /// Global index of the window's first span.
     first_span: i64,
+    /// Its joint phase, `first_span mod coef.len()`.
+    phase: usize,
     profiles: [Option<Arc<RailProfile>>; 2],
 }
 
@@ -140,6 +142,10 @@ pub struct WindowCore<T: LaneSet> {
     time: f64,
     y_eq: f64,
     work: Work<T>,
+    /// `work.k[0]` holds the rate at `y` for `last_drive` (the outputs' evaluation), so
+    /// the next step's first stage can reuse it.
+    k1_ready: bool,
+    last_drive: stepping::Drive<T>,
     hot: LaneOutputs<T>,
     /// The scalar model's outputs (one lane; left at default for more lanes).
     outputs: WindowOutputs,
@@ -184,8 +190,9 @@ impl<T: LaneSet> WindowCore<T> {
     }
 
     /// Joint phase of lane `l`'s window.
+    #[inline(always)]
     fn phase(&self, l: usize) -> usize {
-        self.ctl[l].first_span.rem_euclid(self.coef.len() as i64) as usize
+        self.ctl[l].phase
     }
 
     /// Copy lane `l`'s phase coefficients into the lane vectors.
@@ -234,12 +241,14 @@ impl WindowModel {
 
     /// Set collector `k`'s displacement and velocity (tests, initial perturbations).
     pub fn set_collector(&mut self, k: usize, disp: f64, vel: f64) {
+        self.k1_ready = false;
         self.y[2 * k] = disp;
         self.y[2 * k + 1] = vel;
     }
 
     /// Set rail `i`'s modal amplitudes and velocities (tests, initial perturbations).
     pub fn set_rail_modes(&mut self, i: usize, amp: &[f64], vel: &[f64]) {
+        self.k1_ready = false;
         let off = self.q_offset(i);
         let m = self.m;
         self.y[off..off + m].copy_from_slice(amp);

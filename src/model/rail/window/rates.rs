@@ -180,7 +180,8 @@ impl<T: LaneSet> WindowCore<T> {
                     let mut vu = T::zero();
                     for l in 0..T::LANES {
                         let (lo, hi) = range[k][l];
-                        let (a, b) = under_lane(y, oq, od, lo, hi, sh, sl, v.lane(l), l, p.convective_term);
+                        let (a, b) =
+                            under_lane(y, oq, od, lo, hi, sh, sl, v.lane(l), l, p.convective_term);
                         yu.set_lane(l, a);
                         vu.set_lane(l, b);
                     }
@@ -266,6 +267,15 @@ impl<T: LaneSet> WindowCore<T> {
                 let sh = &s.shape[k * m..(k + 1) * m];
                 for i in 0..2 {
                     let od = 2 * self.c + i * m + 2 * m;
+                    if same[k] {
+                        let (lo, hi) = range[k][0];
+                        let mut sum = T::from(-0.0);
+                        for j in lo..hi {
+                            sum += out[od + j] * sh[j];
+                        }
+                        a.acc_under[i] = sum;
+                        continue;
+                    }
                     let mut acc = T::zero();
                     for l in 0..T::LANES {
                         let (lo, hi) = range[k][l];
@@ -325,6 +335,8 @@ impl<T: LaneSet> WindowCore<T> {
         hot.rail_midspan = mid;
         hot.span_entered = entered;
         self.work = work;
+        self.k1_ready = true;
+        self.last_drive = *d;
         if T::LANES == 1 {
             self.outputs = self.scalar_outputs(d.speed.lane(0));
         }

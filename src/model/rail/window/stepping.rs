@@ -6,7 +6,7 @@ use super::{Basis, LaneSet, VehicleHeave, WindowCore, WindowModel};
 use crate::model::{RailDefect, StepInputs};
 
 /// The inputs of one step as lane vectors (held over the step).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Drive<T> {
     pub(super) speed: T,
     pub(super) damper_force: T,
@@ -16,11 +16,25 @@ pub(super) struct Drive<T> {
     pub(super) heave_vel: T,
 }
 
+impl<T: LaneSet> Drive<T> {
+    /// Every lane of every input has the same bits as in `o`.
+    fn same_bits(&self, o: &Drive<T>) -> bool {
+        let same = |a: T, b: T| (0..T::LANES).all(|l| a.lane(l).to_bits() == b.lane(l).to_bits());
+        same(self.speed, o.speed)
+            && same(self.damper_force, o.damper_force)
+            && same(self.lead_damping[0], o.lead_damping[0])
+            && same(self.lead_damping[1], o.lead_damping[1])
+            && same(self.heave_disp, o.heave_disp)
+            && same(self.heave_vel, o.heave_vel)
+    }
+}
+
 impl WindowModel {
     /// Put a rail defect on the track (or take it away) from the next step; the span
     /// index counts from the first collector's starting span, as in [`crate::model::Model`].
     pub fn set_rail_defect(&mut self, defect: Option<RailDefect>) {
         self.defect = defect;
+        self.k1_ready = false;
     }
 
     /// Advance one plant step with inputs and heave held constant.
@@ -56,6 +70,8 @@ impl<T: LaneSet> WindowCore<T> {
         };
         let h = self.integration.h();
         let mut entered: Mask = 0;
+        // The outputs' evaluation is the first stage's rate if nothing changed since.
+        self.k1_ready &= drive.same_bits(&self.last_drive);
         for _ in 0..self.integration.substeps {
             entered |= self.advance(h, &drive);
         }
@@ -109,6 +125,7 @@ impl<T: LaneSet> WindowCore<T> {
                 }
             }
             self.integrate(T::from_lanes(|l| tau[l]), moving, d);
+            self.k1_ready = false;
             let mut shifts = [0i64; MAX_LANES];
             for l in 0..lanes {
                 if busy & (1 << l) == 0 {
@@ -152,7 +169,9 @@ impl<T: LaneSet> WindowCore<T> {
         let mut from = [0usize; MAX_LANES];
         for (l, &dir) in dirs.iter().enumerate() {
             from[l] = self.phase(l);
-            self.ctl[l].first_span += dir;
+            let c = &mut self.ctl[l];
+            c.first_span += dir;
+            c.phase = c.first_span.rem_euclid(phases as i64) as usize;
         }
         let m = self.m;
         match &self.basis {
@@ -233,6 +252,7 @@ impl<T: LaneSet> WindowCore<T> {
                 }
             }
         }
+        self.k1_ready = false;
         for (l, &dir) in dirs.iter().enumerate() {
             if dir != 0 {
                 self.work.scratch.row_key[0][l] = (usize::MAX, 0);
@@ -258,7 +278,9 @@ impl<T: LaneSet> WindowCore<T> {
         {
             let [k1, k2, k3, k4] = &mut work.k;
             let (tmp, scratch) = (&mut work.tmp, &mut work.scratch);
-            self.rates(&self.y, T::zero(), d, k1, scratch, None);
+            if !self.k1_ready {
+                self.rates(&self.y, T::zero(), d, k1, scratch, None);
+            }
             for j in 0..dim {
                 tmp[j] = self.y[j] + k1[j] * half;
             }
