@@ -87,7 +87,10 @@ fn tick(c: &mut Criterion) {
         }))
     };
     let w = WindowParams {
-        second_collector: Some(2.0 * cfg.model.span),
+        // One span behind the lead, 3 spans from the rear end (continuous rail's margin).
+        spans_behind: 4,
+        spans_ahead: 3,
+        second_collector: Some(cfg.model.span),
         ..eight_spans(SupportKind::Continuous)
     };
     let mut m = WindowModel::new(cfg.model.clone(), w, TICK, [rough(1), rough(2)]).unwrap();

@@ -67,12 +67,13 @@ fn the_tick_allocates_nothing_with_the_recording_ring_attached() {
 
 #[test]
 fn the_window_models_tick_allocates_nothing() {
-    // Continuous rail over 8 spans, a second collector, a random irregularity, heave
-    // from the bus: everything the window model does in a tick.
+    // Continuous rail over 11 spans, a second collector (4 spans clear of the window's
+    // rear end), a random irregularity, heave from the bus: everything the window model
+    // does in a tick.
     ticks_allocate_nothing(&[
         "rail_model.kind=\"window\"",
         "rail_model.support=\"continuous\"",
-        "rail_model.spans_behind=3",
+        "rail_model.spans_behind=6",
         "rail_model.spans_ahead=4",
         "rail_model.second_collector=\"7.62 m\"",
         "rail_model.suspension_stiffness=\"40 lbf/in\"",

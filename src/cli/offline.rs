@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use collector_hil::config::{Config, RunSpeed, SweepParams};
 use collector_hil::model::SpeedProfile;
 use collector_hil::offline::window::SweepPoint;
-use collector_hil::offline::{analysis, simulate, study, sweep};
+use collector_hil::offline::{analysis, converge, simulate, study, sweep};
 use collector_hil::report::output::write_atomically;
 use collector_hil::report::plot;
 use collector_hil::units::to_mph;
@@ -409,6 +409,32 @@ pub fn run_sweep(
         steps / secs,
         speeds.len() as f64 * grid.duration / secs
     );
+    if let Some(setup) = offline_rail(cfg)? {
+        let pb = progress(
+            converge::sweep_check_runs(setup, &speeds),
+            "convergence check",
+        );
+        let check = converge::check_sweep(
+            &cfg.model,
+            cfg.integration,
+            setup,
+            &points,
+            &speeds,
+            grid.duration,
+            grid.window,
+            &|| pb.inc(1),
+        )
+        .with_context(|| format!("[rail_model] in {}", cfg.source.display()))?;
+        pb.finish_and_clear();
+        let text = check.summary();
+        write_text(&dir.join(format!("{stem}-convergence.txt")), &text)?;
+        eprint!("{stem}: {text}");
+        if check.exceeds_bound() {
+            eprintln!(
+                "warning: {stem}: the convergence check differs by more than the bound ({stem}-convergence.txt)"
+            );
+        }
+    }
     let csv = dir.join(format!("{stem}.csv"));
     write_atomically(&csv, |w| sweep::write_sweep_csv(w, &points, si))
         .with_context(|| format!("writing {}", csv.display()))?;

@@ -11,8 +11,9 @@ use crate::model::ModelParams;
 use crate::model::rail::beam::MAX_ELEMENTS;
 use crate::model::rail::irregularity::{Band, Psd, generate, parse_measured, parse_two_columns};
 use crate::model::rail::{
-    HeaveProfile, Irregularity, MAX_ELEMENTS_PER_SPAN, MAX_JOINT_EVERY, MAX_SPANS, RailSetup,
-    SupportKind, TrackSource, WindowParams,
+    CONTINUOUS_SPANS_AHEAD, CONTINUOUS_SPANS_BEHIND, HeaveProfile, Irregularity,
+    MAX_ELEMENTS_PER_SPAN, MAX_JOINT_EVERY, MAX_SPANS, REAR_MARGIN_SPANS, RailSetup, SupportKind,
+    TrackSource, WindowParams,
 };
 use crate::units::Quantity;
 
@@ -113,8 +114,29 @@ pub(super) fn validate_rail_model(
         }
     };
     let max = MAX_SPANS as i64 - 1;
-    let behind = int_in(ctx, "rail_model.spans_behind", r.spans_behind, 0, 0..=max)?;
-    let ahead = int_in(ctx, "rail_model.spans_ahead", r.spans_ahead, 0, 0..=max)?;
+    // Continuous rail couples the spans: its default window is the measured converged
+    // one. Simply supported spans are uncoupled, so one span is exact for one collector.
+    let (default_behind, default_ahead) = match support {
+        SupportKind::Continuous => (
+            CONTINUOUS_SPANS_BEHIND as i64,
+            CONTINUOUS_SPANS_AHEAD as i64,
+        ),
+        SupportKind::SimplySupported => (0, 0),
+    };
+    let behind = int_in(
+        ctx,
+        "rail_model.spans_behind",
+        r.spans_behind,
+        default_behind,
+        0..=max,
+    )?;
+    let ahead = int_in(
+        ctx,
+        "rail_model.spans_ahead",
+        r.spans_ahead,
+        default_ahead,
+        0..=max,
+    )?;
     if behind + 1 + ahead > MAX_SPANS as i64 {
         return Err(ctx.err(
             "rail_model.spans_ahead",
@@ -174,6 +196,22 @@ pub(super) fn validate_rail_model(
                 format!(
                     "the second collector's distance behind the first must be > 0 and at most \
                      spans_behind × span = {max:.3} m (the window must hold it)"
+                ),
+            ));
+        }
+        let n = REAR_MARGIN_SPANS;
+        let max = (behind - n as i64).max(0) as f64 * model.span;
+        if support == SupportKind::Continuous && d > max {
+            return Err(ctx.err(
+                "rail_model.second_collector",
+                super::ctx::show(&r.second_collector),
+                format!(
+                    "on continuous rail the second collector must stay at least {n} spans from the \
+                     window's clamped rear end (closer, its brush force is more than 3 % off a long \
+                     beam): at most (spans_behind − {n}) × span = ({behind} − {n}) × {:.3} m = \
+                     {max:.3} m; raise rail_model.spans_behind to at least {}",
+                    model.span,
+                    (d / model.span).ceil() as i64 + n as i64
                 ),
             ));
         }

@@ -1,11 +1,13 @@
 //! Offline research: the report's closed-form analysis, single runs, the batched
 //! sweep kernel and its window statistics, speed sweeps and the Table 2 study, and
-//! the rail comparisons of the window model (`rails`: compare-rails, Monte Carlo).
+//! the rail comparisons of the window model (`rails`: compare-rails, Monte Carlo) and
+//! the convergence checks of its window (`converge`).
 //!
 //! May import: `model`, `report`, `units`. Never the real-time layers or `config`.
 
 pub mod analysis;
 pub mod batch;
+pub mod converge;
 pub mod rails;
 pub mod simulate;
 pub mod study;

@@ -114,7 +114,20 @@ pub fn run_point(
     window: f64,
     profiles: [Option<Arc<RailProfile>>; 2],
 ) -> Result<RailPoint, RailError> {
-    let mut m = WindowModel::new(params.clone(), case.window.clone(), integration, profiles)?;
+    let m = WindowModel::new(params.clone(), case.window.clone(), integration, profiles)?;
+    Ok(run_model(m, case, speed, duration, window))
+}
+
+/// As [`run_point`] from a model at its initial state (built once per case and cloned:
+/// a long continuous window's eigenproblem costs more than a short run).
+pub fn run_model(
+    mut m: WindowModel,
+    case: &RailCase,
+    speed: f64,
+    duration: f64,
+    window: f64,
+) -> RailPoint {
+    let integration = m.integration();
     let steps = (duration / integration.dt).round() as u64;
     let from = steps.saturating_sub((window / integration.dt).round() as u64);
     let inputs = StepInputs::passive(speed);
@@ -138,7 +151,7 @@ pub fn run_point(
             }
         }
     }
-    Ok(RailPoint {
+    RailPoint {
         case: case.name.clone(),
         speed,
         collector_osc: yc.half_range(),
@@ -149,7 +162,19 @@ pub fn run_point(
             .window
             .second_collector
             .map(|_| [trailing[0].contact_summary(), trailing[1].contact_summary()]),
-    })
+    }
+}
+
+/// One model per case at its initial state, to clone per run.
+fn templates(
+    params: &ModelParams,
+    integration: IntegrationParameters,
+    cases: &[RailCase],
+) -> Result<Vec<WindowModel>, RailError> {
+    cases
+        .par_iter()
+        .map(|c| WindowModel::new(params.clone(), c.window.clone(), integration, [None, None]))
+        .collect()
 }
 
 /// Every case at every speed, in parallel; points ordered by case, then speed.
@@ -165,24 +190,18 @@ pub fn compare(
     for c in cases {
         c.window.validate(params)?;
     }
+    let models = templates(params, integration, cases)?;
     let jobs: Vec<(usize, f64)> = (0..cases.len())
         .flat_map(|c| speeds.iter().map(move |&v| (c, v)))
         .collect();
-    jobs.par_iter()
+    Ok(jobs
+        .par_iter()
         .map(|&(c, v)| {
-            let p = run_point(
-                params,
-                &cases[c],
-                integration,
-                v,
-                duration,
-                window,
-                [None, None],
-            );
+            let p = run_model(models[c].clone(), &cases[c], v, duration, window);
             progress();
             p
         })
-        .collect()
+        .collect())
 }
 
 /// CSV of a comparison: one row per case and speed.
@@ -384,6 +403,7 @@ pub fn monte_carlo(
             "{seeds} Monte Carlo seeds: 1..=10000"
         )));
     }
+    let models = templates(params, integration, cases)?;
     let jobs: Vec<(usize, usize, usize)> = (0..cases.len())
         .flat_map(|c| (0..speeds.len()).flat_map(move |v| (0..seeds).map(move |s| (c, v, s))))
         .collect();
@@ -395,17 +415,11 @@ pub fn monte_carlo(
             let length = speed.abs() * duration + spacing + 2.0 * params.span;
             // The same seed at every speed and case: the bands compare like with like.
             let profiles = spec.profiles(params.span, length, base_seed.wrapping_add(s as u64))?;
-            let p = run_point(
-                params,
-                &cases[c],
-                integration,
-                speed,
-                duration,
-                window,
-                profiles,
-            );
+            let mut m = models[c].clone();
+            m.set_profiles(profiles);
+            let p = run_model(m, &cases[c], speed, duration, window);
             progress();
-            p
+            Ok::<_, RailError>(p)
         })
         .collect::<Result<_, _>>()?;
     Ok(runs

@@ -88,10 +88,33 @@ pub fn sweep_point_window(
     duration: f64,
     window: f64,
 ) -> Result<SweepPoint, RailError> {
+    let model = WindowModel::new(
+        params.clone(),
+        setup.window.clone(),
+        integration,
+        [None, None],
+    )?;
+    sweep_point_from(model, setup, speed, duration, window)
+}
+
+/// As [`sweep_point_window`] from a model at its initial state without profiles (built
+/// once and cloned per speed: a long continuous window's eigenproblem costs more than a
+/// short run); the profiles for this speed's run length are generated here.
+pub fn sweep_point_from(
+    mut model: WindowModel,
+    setup: &RailSetup,
+    speed: f64,
+    duration: f64,
+    window: f64,
+) -> Result<SweepPoint, RailError> {
+    let integration = model.integration();
+    let params = model.params();
     let length =
         super::simulate::run_length(params, setup, &SpeedProfile::constant(speed), duration);
     let profiles = setup.irregularity.profiles(params.span, length)?;
-    let mut model = WindowModel::new(params.clone(), setup.window.clone(), integration, profiles)?;
+    if profiles.iter().any(Option::is_some) {
+        model.set_profiles(profiles);
+    }
     let (steps, first_measured) = sweep_steps(integration, duration, window);
     let inputs = StepInputs::passive(speed);
     let mut w = SweepWindow::default();
@@ -123,10 +146,16 @@ pub fn sweep_window(
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<SweepPoint>, RailError> {
     setup.window.validate(params)?;
+    let model = WindowModel::new(
+        params.clone(),
+        setup.window.clone(),
+        integration,
+        [None, None],
+    )?;
     speeds
         .par_iter()
         .map(|&v| {
-            let p = sweep_point_window(params, integration, setup, v, duration, window);
+            let p = sweep_point_from(model.clone(), setup, v, duration, window);
             progress();
             p
         })

@@ -21,6 +21,7 @@ mod outage_replay;
 mod position;
 mod rail_cli;
 mod rail_config;
+mod rail_converge;
 mod rail_plant;
 mod rail_shift;
 mod rail_window;

@@ -33,7 +33,7 @@ fn compare_rails_writes_csv_plot_and_summary() {
             "--window",
             "0.5 s",
             "--behind",
-            "2",
+            "6",
             "--ahead",
             "1",
             "--elements-per-span",
@@ -79,6 +79,50 @@ fn compare_rails_writes_csv_plot_and_summary() {
     for name in ["report", "simple", "continuous-2c", "trailing σ"] {
         assert!(summary.contains(name), "{summary}");
     }
+    // The convergence check: the continuous case again with 1.5× the spans, the
+    // simply supported ones skipped with the reason.
+    for line in [
+        "convergence check",
+        "continuous-2c: 6 + 1 + 1 spans → 9 + 1 + 2",
+        "simple: not checked (simply supported spans are uncoupled",
+        "3 speeds, 100.0–120.0 mph",
+        "largest difference",
+    ] {
+        assert!(summary.contains(line), "{line}: {summary}");
+    }
+}
+
+#[test]
+fn sweep_with_continuous_rail_reports_its_convergence_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args([
+            "sweep", "--from", "150 mph", "--to", "160 mph", "--step", "10 mph",
+        ])
+        .args(["--duration", "0.5 s", "--window", "0.25 s"])
+        .args(["--set", "rail_model.kind=\"window\""])
+        .args(["--set", "rail_model.support=\"continuous\""])
+        .args(["--set", "rail_model.spans_behind=1"])
+        .args(["--set", "rail_model.spans_ahead=1"])
+        .arg("-o")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let text = std::fs::read_to_string(dir.path().join("sweep-convergence.txt")).unwrap();
+    assert!(stderr.contains(&text), "the check is printed: {stderr}");
+    assert!(
+        text.contains("sweep: 1 + 1 + 1 spans → 2 + 1 + 2"),
+        "{text}"
+    );
+    assert!(text.contains("2 speeds, 150.0–160.0 mph"), "{text}");
+    // Three spans of continuous rail are far from converged: the check must say so.
+    assert!(text.contains("WARNING: above the 3 % bound"), "{text}");
+    assert!(
+        stderr.contains("warning: sweep: the convergence check"),
+        "{stderr}"
+    );
 }
 
 #[test]
@@ -145,6 +189,12 @@ fn bad_rail_command_inputs_exit_2_and_say_why() {
     assert!(e.contains("--to"), "{e}");
     let e = run(&["compare-rails", "--behind", "1", "--spacing", "40 ft"]);
     assert!(e.contains("--spacing") && e.contains("--behind"), "{e}");
+    // The default 2.5-span spacing comes within 3 spans of a 3-span window's rear end.
+    let e = run(&["compare-rails", "--behind", "3", "--cases", "continuous-2c"]);
+    assert!(
+        e.contains("--spacing") && e.contains("--behind 3") && e.contains("clamped rear end"),
+        "{e}"
+    );
     let e = run(&["compare-rails", "--spacing=-3 m"]);
     assert!(e.contains("--spacing"), "{e}");
     let e = run(&["compare-rails", "--ahead", "40"]);

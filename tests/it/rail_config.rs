@@ -34,7 +34,7 @@ fn no_section_and_kind_report_are_the_report_model() {
 #[test]
 fn window_switches_are_read_with_units() {
     let c = parse(
-        "[rail_model]\nkind = \"window\"\nsupport = \"continuous\"\nspans_behind = 3\n\
+        "[rail_model]\nkind = \"window\"\nsupport = \"continuous\"\nspans_behind = 6\n\
          spans_ahead = 4\nelements_per_span = 6\njoint_every = 4\nsecond_collector = \"30 ft\"\n\
          suspension_stiffness = \"50 lbf/in\"\n\
          [rail_model.irregularity]\npsd = \"fra-4\"\nseed = 9\nsupport_scatter = \"1 mm\"\n\
@@ -46,7 +46,7 @@ fn window_switches_are_read_with_units() {
     assert_eq!(w.support, SupportKind::Continuous);
     assert_eq!(
         (w.spans_behind, w.spans_ahead, w.elements_per_span),
-        (3, 4, 6)
+        (6, 4, 6)
     );
     assert_eq!(w.joint_every, Some(4));
     assert!((w.second_collector.unwrap() - 30.0 * 0.3048).abs() < 1e-12);
@@ -128,12 +128,12 @@ fn bad_rail_model_values_are_named() {
         &["rail_model.support", "\"welded\""],
     );
     error_for(
-        "[rail_model]\nkind = \"window\"\nspans_ahead = 40\n",
-        &["rail_model.spans_ahead", "40", "0..=31"],
+        "[rail_model]\nkind = \"window\"\nspans_ahead = 50\n",
+        &["rail_model.spans_ahead", "50", "0..=47"],
     );
     error_for(
-        "[rail_model]\nkind = \"window\"\nspans_behind = 20\nspans_ahead = 20\n",
-        &["rail_model.spans_ahead", "41 spans"],
+        "[rail_model]\nkind = \"window\"\nspans_behind = 30\nspans_ahead = 30\n",
+        &["rail_model.spans_ahead", "61 spans"],
     );
     error_for(
         "[rail_model]\nkind = \"window\"\njoint_every = 2\n",
@@ -142,6 +142,19 @@ fn bad_rail_model_values_are_named() {
     error_for(
         "[rail_model]\nkind = \"window\"\nsupport = \"continuous\"\nelements_per_span = 1\n",
         &["rail_model.elements_per_span", "2..=32"],
+    );
+    // Continuous rail: 20 ft (1.6 spans) fits 3 spans behind but comes within 3 spans of
+    // the window's clamped rear end.
+    error_for(
+        "[rail_model]\nkind = \"window\"\nsupport = \"continuous\"\nspans_behind = 3\n\
+         second_collector = \"20 ft\"\n",
+        &[
+            "rail_model.second_collector",
+            "20 ft",
+            "clamped rear end",
+            "(3 − 3) × 3.810 m = 0.000 m",
+            "raise rail_model.spans_behind to at least 5",
+        ],
     );
     error_for(
         "[rail_model]\nkind = \"window\"\nspans_behind = 1\nsecond_collector = \"20 ft\"\n",

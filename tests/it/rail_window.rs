@@ -394,7 +394,8 @@ fn continuous_rail_carries_the_trailing_collector_forward_to_the_lead() {
         dt: 1e-4,
         substeps: 1,
     };
-    let one = window(SupportKind::Continuous, 2, 1);
+    // 1.5 spans behind the lead, 3.5 spans clear of the window's clamped rear end.
+    let one = window(SupportKind::Continuous, 5, 1);
     let two = WindowParams {
         second_collector: Some(1.5 * cfg.model.span),
         ..one.clone()
@@ -588,7 +589,7 @@ fn compare_rails_and_monte_carlo_run_every_case() {
         dt: 2e-4,
         substeps: 2,
     };
-    let cases = standard_cases(2, 1, 4, None, 1.5 * cfg.model.span);
+    let cases = standard_cases(5, 1, 4, None, 1.5 * cfg.model.span);
     let speeds = [100.0 * MPH, 275.0 * MPH];
     let points = compare(&cfg.model, integ, &cases, &speeds, 1.0, 0.5, &|| {}).unwrap();
     assert_eq!(points.len(), cases.len() * speeds.len());

@@ -101,10 +101,12 @@ fn correlation(s: &str) -> Result<f64, String> {
 /// The window shared by both commands.
 #[derive(Args)]
 pub struct WindowArgs {
-    /// Spans kept behind the collector's span (default: the config's [rail_model], else 3).
+    /// Spans kept behind the collector's span (default: the config's [rail_model], else
+    /// the continuous-rail default, 12).
     #[arg(long)]
     pub behind: Option<usize>,
-    /// Spans kept ahead of the collector's span (default: the config's [rail_model], else 4).
+    /// Spans kept ahead of the collector's span (default: the config's [rail_model], else
+    /// the continuous-rail default, 16).
     #[arg(long)]
     pub ahead: Option<usize>,
     /// Continuous rail: beam elements per span (default: the config's, else 8).
@@ -114,7 +116,7 @@ pub struct WindowArgs {
     #[arg(long, value_name = "K")]
     pub joint_every: Option<usize>,
     /// Two-collector cases: the second collector's distance behind the first, with unit
-    /// (default: the config's, else spans behind − ½ spans: 2.5 spans for 3 behind).
+    /// (default: the config's, else 2.5 spans).
     #[arg(long, value_parser = positive_length)]
     pub spacing: Option<Length>,
 }

@@ -6,12 +6,17 @@ use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use collector_hil::config::Config;
-use collector_hil::model::rail::SupportKind;
+use collector_hil::model::rail::{
+    CONTINUOUS_SPANS_AHEAD, CONTINUOUS_SPANS_BEHIND, REAR_MARGIN_SPANS, SupportKind,
+};
 use collector_hil::offline::rails::{RailCase, standard_cases};
 use collector_hil::report::output::write_atomically;
 use collector_hil::units::Length;
 
 use super::args::{CaseArg, WindowArgs};
+
+/// Default spacing of the two-collector cases, spans (the documented main run).
+const DEFAULT_SPACING_SPANS: f64 = 2.5;
 
 /// The cases named on the command line, built from the window flags and the config.
 pub(super) fn cases(cfg: &Config, w: &WindowArgs, wanted: &[CaseArg]) -> Result<Vec<RailCase>> {
@@ -19,11 +24,11 @@ pub(super) fn cases(cfg: &Config, w: &WindowArgs, wanted: &[CaseArg]) -> Result<
     let behind = w
         .behind
         .or(from_cfg.map(|c| c.spans_behind).filter(|&b| b > 0))
-        .unwrap_or(3);
+        .unwrap_or(CONTINUOUS_SPANS_BEHIND);
     let ahead = w
         .ahead
         .or(from_cfg.map(|c| c.spans_ahead).filter(|&a| a > 0))
-        .unwrap_or(4);
+        .unwrap_or(CONTINUOUS_SPANS_AHEAD);
     let elements = w
         .elements_per_span
         .or(from_cfg.map(|c| c.elements_per_span))
@@ -33,7 +38,7 @@ pub(super) fn cases(cfg: &Config, w: &WindowArgs, wanted: &[CaseArg]) -> Result<
         .spacing
         .map(Length::si)
         .or(from_cfg.and_then(|c| c.second_collector))
-        .unwrap_or((behind as f64 - 0.5).max(0.0) * cfg.model.span);
+        .unwrap_or(DEFAULT_SPACING_SPANS * cfg.model.span);
     let two = wanted
         .iter()
         .any(|c| matches!(c, CaseArg::Simple2c | CaseArg::Continuous2c));
@@ -44,6 +49,17 @@ pub(super) fn cases(cfg: &Config, w: &WindowArgs, wanted: &[CaseArg]) -> Result<
             behind,
             cfg.model.span,
             behind as f64 * cfg.model.span
+        );
+    }
+    let margin = REAR_MARGIN_SPANS;
+    let near = behind.saturating_sub(margin) as f64 * cfg.model.span;
+    if wanted.contains(&CaseArg::Continuous2c) && spacing > near {
+        bail!(
+            "--spacing {spacing:.3} m with --behind {behind}: on continuous rail the second collector \
+             must stay at least {margin} spans from the window's clamped rear end (closer, its brush \
+             force is more than 3 % off a long beam): at most (--behind − {margin}) × span = {near:.3} m \
+             (raise --behind to at least {} or lower --spacing)",
+            (spacing / cfg.model.span).ceil() as usize + margin
         );
     }
     let all = standard_cases(behind, ahead, elements, joint, spacing);

@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use anyhow::{Result, bail};
 
+use collector_hil::offline::converge::{check_compare, check_speeds};
 use collector_hil::offline::rails::{compare, compare_summary, write_compare_csv};
 use collector_hil::report::plot::panels;
 use collector_hil::units::to_mph;
@@ -33,6 +34,23 @@ pub fn compare_rails(args: CompareRailsArgs) -> Result<()> {
     )?;
     pb.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
+    let checked = cases
+        .iter()
+        .filter(|c| c.window.support == collector_hil::model::rail::SupportKind::Continuous)
+        .count();
+    let pb = bar(checked * check_speeds(&speeds).len(), "convergence check");
+    let check = check_compare(
+        &cfg.model,
+        cfg.integration,
+        &cases,
+        &points,
+        &speeds,
+        args.grid.duration.si(),
+        args.grid.window.si(),
+        &|| pb.inc(1),
+    )?;
+    pb.finish_and_clear();
+    let check_secs = started.elapsed().as_secs_f64() - secs;
     if let Some(p) = points
         .iter()
         .find(|p| !(p.rail_midspan_osc.is_finite() && p.collector_osc.is_finite()))
@@ -73,14 +91,22 @@ pub fn compare_rails(args: CompareRailsArgs) -> Result<()> {
         to_mph(band.1)
     );
     summary += &compare_summary(&points, band);
+    summary += "\n";
+    summary += &check.summary();
     write_text(&out.join("summary.txt"), &summary)?;
     print!("{summary}");
+    if check.exceeds_bound() {
+        eprintln!(
+            "warning: compare-rails: the convergence check differs by more than the bound (summary.txt)"
+        );
+    }
     eprintln!(
-        "compare-rails: {} cases × {} speeds × {} s in {:.1} s wall",
+        "compare-rails: {} cases × {} speeds × {} s in {:.1} s wall, convergence check {:.1} s",
         cases.len(),
         speeds.len(),
         args.grid.duration.si(),
-        secs
+        secs,
+        check_secs
     );
     println!(
         "wrote {}/compare.csv, compare.svg, summary.txt",

@@ -24,8 +24,23 @@ pub use window::{
     WindowParams,
 };
 
-/// Largest number of spans in a window.
-pub const MAX_SPANS: usize = 32;
+/// Largest number of spans in a window (room for the convergence check's 1.5× window
+/// around the continuous-rail default).
+pub const MAX_SPANS: usize = 48;
+/// Continuous rail: spans kept behind the first collector's span by default. With the
+/// spans ahead, the smallest window whose rail and collector outputs stay within
+/// [`CONVERGENCE_BOUND`] of the long-beam reference (`benches/peers/long_beam.py`,
+/// measured in docs/continuous-rail.md, "Convergence").
+pub const CONTINUOUS_SPANS_BEHIND: usize = 12;
+/// Continuous rail: spans kept ahead of the first collector's span by default.
+pub const CONTINUOUS_SPANS_AHEAD: usize = 16;
+/// Continuous rail: a second collector stays at least this many spans ahead of the
+/// window's clamped rear end (measured against the long-beam reference; closer, its
+/// brush force is more than [`CONVERGENCE_BOUND`] off).
+pub const REAR_MARGIN_SPANS: usize = 3;
+/// Relative truncation bound the continuous-rail default window is chosen for, and the
+/// largest difference the convergence checks of `compare-rails` and `sweep` accept.
+pub const CONVERGENCE_BOUND: f64 = 0.03;
 /// Largest number of beam elements per span.
 pub const MAX_ELEMENTS_PER_SPAN: usize = 32;
 /// Largest rail-joint interval, in spans.
@@ -99,6 +114,21 @@ pub enum RailError {
         spacing: f64,
         /// Largest spacing the window holds, m.
         max: f64,
+    },
+    /// On continuous rail, the second collector too close to the window's clamped rear end.
+    #[error(
+        "second collector {spacing} m behind the first: on continuous rail it must stay at least \
+         {margin} spans from the window's clamped rear end (closer, its brush force is more than \
+         3 % off a long beam), so at most (spans behind − {margin}) × span = {max} m: keep more \
+         spans behind"
+    )]
+    SecondCollectorNearRearEnd {
+        /// Spacing asked for, m.
+        spacing: f64,
+        /// Largest spacing the window allows, m.
+        max: f64,
+        /// Spans kept from the rear end.
+        margin: usize,
     },
     /// Collector–vehicle suspension spring negative or not finite.
     #[error("suspension stiffness {0} N/m: must be finite and ≥ 0")]

@@ -50,6 +50,9 @@ impl WindowModel {
                         let before = self.rail_deflection(i, x_old);
                         check.surviving_change = check.surviving_change.max((after - before).abs());
                         check.surviving_max = check.surviving_max.max(before.abs());
+                        let dynamic = before - self.static_deflection(i, x_old);
+                        check.surviving_dynamic_max =
+                            check.surviving_dynamic_max.max(dynamic.abs());
                     } else {
                         let rest = moved.static_deflection(i, x_new);
                         check.entering_change = check.entering_change.max((after - rest).abs());

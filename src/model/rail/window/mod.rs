@@ -175,6 +175,17 @@ impl WindowModel {
         self.y[off + 2 * m..off + 3 * m].copy_from_slice(vel);
     }
 
+    /// Replace the rails' irregularity profiles (a model built once and cloned per run:
+    /// `new` solves the beam's eigenproblem, the profiles change with the run).
+    pub fn set_profiles(&mut self, profiles: [Option<Arc<RailProfile>>; 2]) {
+        self.profiles = profiles;
+        self.update_outputs(
+            &crate::model::StepInputs::passive(0.0),
+            VehicleHeave::default(),
+            false,
+        );
+    }
+
     fn q_offset(&self, i: usize) -> usize {
         2 * self.c + i * self.m
     }

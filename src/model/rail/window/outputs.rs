@@ -44,6 +44,9 @@ pub struct ReprojectionCheck {
     pub surviving_change: f64,
     /// Largest deflection there before the shift.
     pub surviving_max: f64,
+    /// Largest dynamic deflection there before the shift: the deflection minus the
+    /// window's static state (what the shift error is a share of, the static sag aside).
+    pub surviving_dynamic_max: f64,
     /// Largest difference between the entering span and its static deflection.
     pub entering_change: f64,
     /// Largest static deflection in the entering span.

@@ -1,6 +1,8 @@
 //! The window's shape and the effects beyond the report, checked against the model.
 
-use crate::model::rail::{MAX_ELEMENTS_PER_SPAN, MAX_JOINT_EVERY, MAX_SPANS, RailError};
+use crate::model::rail::{
+    MAX_ELEMENTS_PER_SPAN, MAX_JOINT_EVERY, MAX_SPANS, REAR_MARGIN_SPANS, RailError,
+};
 use crate::model::{ModelParams, RailInitial};
 
 /// How the rail is held between supports.
@@ -90,6 +92,17 @@ impl WindowParams {
             let max = self.spans_behind as f64 * params.span;
             if !(d.is_finite() && d > 0.0 && d <= max) {
                 return Err(RailError::SecondCollectorSpacing { spacing: d, max });
+            }
+            // The clamped rear end of a continuous window reflects what the first
+            // collector left behind: keep the second collector away from it.
+            let margin = REAR_MARGIN_SPANS;
+            let max = self.spans_behind.saturating_sub(margin) as f64 * params.span;
+            if self.support == SupportKind::Continuous && d > max {
+                return Err(RailError::SecondCollectorNearRearEnd {
+                    spacing: d,
+                    max,
+                    margin,
+                });
             }
         }
         let k = self.suspension_stiffness;
