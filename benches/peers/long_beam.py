@@ -25,8 +25,12 @@ collector half peak-to-peak, lower-rail midspan half peak-to-peak (midspan of th
 holding the first collector), lower brush pressure sigma of the first collector and,
 with --second, of the trailing one.
 
-    python3 benches/peers/long_beam.py --speeds 150,275 [--spans 48 --elements 20 \
-        --start 10 --travel 30 --bands 6 --second 9.525]
+    python3 benches/peers/long_beam.py --speeds 150,275 [--spans 72 --elements 12 \
+        --start 20 --travel 30 --bands 6 --second 9.525]
+
+The defaults are the measured converged reference (docs/continuous-rail.md): 48 spans
+starting 10 in (8 spans ahead at the end of a run) put the beam's own ends close enough
+to move the rail midspan oscillation by 7 % at 100 mph; 72 and 84 spans agree to 0.2 %.
 """
 
 import argparse
@@ -222,9 +226,9 @@ class LongBeam:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--speeds", default="150,275", help="mph, comma-separated")
-    ap.add_argument("--spans", type=int, default=48)
-    ap.add_argument("--elements", type=int, default=20, help="per span (even)")
-    ap.add_argument("--start", type=int, default=10, help="support the collector starts on")
+    ap.add_argument("--spans", type=int, default=72)
+    ap.add_argument("--elements", type=int, default=12, help="per span (even)")
+    ap.add_argument("--start", type=int, default=20, help="support the collector starts on")
     ap.add_argument("--travel", type=float, default=30.0, help="spans travelled per run")
     ap.add_argument("--bands", type=int, default=6, help="pass bands of modes kept")
     ap.add_argument("--second", type=float, default=None, help="second collector, m behind")

@@ -411,8 +411,8 @@ mod tests {
         let l = longer_window(&big).unwrap();
         assert!(l.spans() <= MAX_SPANS && 4 * l.spans() >= 5 * big.spans());
         let full = WindowParams {
-            spans_behind: 23,
-            spans_ahead: 24,
+            spans_behind: 35,
+            spans_ahead: 36,
             ..w
         };
         assert_eq!(longer_window(&full), None);

@@ -128,12 +128,12 @@ fn bad_rail_model_values_are_named() {
         &["rail_model.support", "\"welded\""],
     );
     error_for(
-        "[rail_model]\nkind = \"window\"\nspans_ahead = 50\n",
-        &["rail_model.spans_ahead", "50", "0..=47"],
+        "[rail_model]\nkind = \"window\"\nspans_ahead = 80\n",
+        &["rail_model.spans_ahead", "80", "0..=71"],
     );
     error_for(
-        "[rail_model]\nkind = \"window\"\nspans_behind = 30\nspans_ahead = 30\n",
-        &["rail_model.spans_ahead", "61 spans"],
+        "[rail_model]\nkind = \"window\"\nspans_behind = 40\nspans_ahead = 40\n",
+        &["rail_model.spans_ahead", "81 spans"],
     );
     error_for(
         "[rail_model]\nkind = \"window\"\njoint_every = 2\n",

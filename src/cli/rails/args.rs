@@ -102,11 +102,11 @@ fn correlation(s: &str) -> Result<f64, String> {
 #[derive(Args)]
 pub struct WindowArgs {
     /// Spans kept behind the collector's span (default: the config's [rail_model], else
-    /// the continuous-rail default, 12).
+    /// the continuous-rail default, 23).
     #[arg(long)]
     pub behind: Option<usize>,
     /// Spans kept ahead of the collector's span (default: the config's [rail_model], else
-    /// the continuous-rail default, 16).
+    /// the continuous-rail default, 24).
     #[arg(long)]
     pub ahead: Option<usize>,
     /// Continuous rail: beam elements per span (default: the config's, else 8).

@@ -10,8 +10,9 @@ use nalgebra::{DMatrix, DVector};
 
 use super::RailError;
 
-/// Largest number of beam elements in a window (eigenproblem size stays below ~1000).
-pub const MAX_ELEMENTS: usize = 512;
+/// Largest number of beam elements in a window (eigenproblem size stays below ~1200:
+/// the convergence check's 72 spans of 8 elements).
+pub const MAX_ELEMENTS: usize = 576;
 
 /// Which supports of the window are rail joints (hinges: no moment passes).
 #[derive(Clone, Debug, PartialEq)]

@@ -26,14 +26,14 @@ pub use window::{
 
 /// Largest number of spans in a window (room for the convergence check's 1.5× window
 /// around the continuous-rail default).
-pub const MAX_SPANS: usize = 48;
+pub const MAX_SPANS: usize = 72;
 /// Continuous rail: spans kept behind the first collector's span by default. With the
 /// spans ahead, the smallest window whose rail and collector outputs stay within
 /// [`CONVERGENCE_BOUND`] of the long-beam reference (`benches/peers/long_beam.py`,
 /// measured in docs/continuous-rail.md, "Convergence").
-pub const CONTINUOUS_SPANS_BEHIND: usize = 12;
+pub const CONTINUOUS_SPANS_BEHIND: usize = 23;
 /// Continuous rail: spans kept ahead of the first collector's span by default.
-pub const CONTINUOUS_SPANS_AHEAD: usize = 16;
+pub const CONTINUOUS_SPANS_AHEAD: usize = 24;
 /// Continuous rail: a second collector stays at least this many spans ahead of the
 /// window's clamped rear end (measured against the long-beam reference; closer, its
 /// brush force is more than [`CONVERGENCE_BOUND`] off).
