@@ -197,8 +197,8 @@ fn bad_rail_command_inputs_exit_2_and_say_why() {
     );
     let e = run(&["compare-rails", "--spacing=-3 m"]);
     assert!(e.contains("--spacing"), "{e}");
-    let e = run(&["compare-rails", "--ahead", "40"]);
-    assert!(e.contains("32"), "{e}");
+    let e = run(&["compare-rails", "--ahead", "60"]);
+    assert!(e.contains("72"), "{e}");
     let e = run(&["monte-carlo", "--psd", "fra-9"]);
     assert!(
         e.contains("--psd") && e.contains("FRA track class 9"),
@@ -209,7 +209,7 @@ fn bad_rail_command_inputs_exit_2_and_say_why() {
     let e = run(&["monte-carlo", "--correlation", "2"]);
     assert!(e.contains("--correlation") && !e.contains("--psd"), "{e}");
     let e = run(&["compare-rails", "--behind", "1000"]);
-    assert!(e.contains("--behind") && e.contains("32"), "{e}");
+    assert!(e.contains("--behind") && e.contains("72"), "{e}");
     let e = run(&["monte-carlo", "--seeds", "0"]);
     assert!(e.contains("--seeds"), "{e}");
     let e = run(&["monte-carlo", "--dx", "2 m"]);

@@ -279,4 +279,4 @@ fn a_shift_changes_the_kept_spans_by_a_stated_share_of_their_dynamic_deflection(
 
 /// Stated in docs/continuous-rail.md: a shift changes the kept spans by less than this
 /// share of their largest dynamic deflection (default window, Table 1).
-const SHIFT_BOUND_DYNAMIC: f64 = 0.5;
+const SHIFT_BOUND_DYNAMIC: f64 = 0.06;

@@ -556,7 +556,7 @@ fn bad_window_parameters_are_named_errors() {
         Some(RailError::ElementsPerSpan { .. })
     ));
     assert!(matches!(
-        try_new(window(SupportKind::Continuous, 20, 20)),
+        try_new(window(SupportKind::Continuous, 40, 40)),
         Some(RailError::TooManySpans { .. })
     ));
     assert!(matches!(
