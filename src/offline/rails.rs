@@ -115,7 +115,20 @@ pub fn run_point(
     window: f64,
     profiles: [Option<Arc<RailProfile>>; 2],
 ) -> Result<RailPoint, RailError> {
-    let mut m = WindowModel::new(params.clone(), case.window.clone(), integration, profiles)?;
+    let m = WindowModel::new(params.clone(), case.window.clone(), integration, profiles)?;
+    Ok(run_model(m, case, speed, duration, window))
+}
+
+/// As [`run_point`] from a model at its initial state (built once per case and cloned:
+/// a long continuous window's eigenproblem costs more than a short run).
+pub fn run_model(
+    mut m: WindowModel,
+    case: &RailCase,
+    speed: f64,
+    duration: f64,
+    window: f64,
+) -> RailPoint {
+    let integration = m.integration();
     let steps = (duration / integration.dt).round() as u64;
     let from = steps.saturating_sub((window / integration.dt).round() as u64);
     let inputs = StepInputs::passive(speed);
@@ -139,7 +152,7 @@ pub fn run_point(
             }
         }
     }
-    Ok(RailPoint {
+    RailPoint {
         case: case.name.clone(),
         speed,
         collector_osc: yc.half_range(),
@@ -150,7 +163,7 @@ pub fn run_point(
             .window
             .second_collector
             .map(|_| [trailing[0].contact_summary(), trailing[1].contact_summary()]),
-    })
+    }
 }
 
 /// Every case at every speed, in parallel; points ordered by case, then speed.

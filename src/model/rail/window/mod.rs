@@ -254,4 +254,21 @@ impl WindowModel {
         self.y[off..off + m].copy_from_slice(amp);
         self.y[off + 2 * m..off + 3 * m].copy_from_slice(vel);
     }
+
+    /// Replace the rails' irregularity profiles (a model built once and cloned per run:
+    /// `new` solves the beam's eigenproblem, the profiles change with the run).
+    pub fn set_profiles(&mut self, profiles: [Option<Arc<RailProfile>>; 2]) {
+        self.has_profiles = profiles.iter().any(Option::is_some);
+        self.ctl[0].profiles = profiles;
+        self.k1_ready = false;
+        let p = &self.params;
+        let drive = stepping::Drive {
+            speed: 0.0,
+            damper_force: 0.0,
+            lead_damping: [p.brushes[0].damping, p.brushes[1].damping],
+            heave_disp: 0.0,
+            heave_vel: 0.0,
+        };
+        self.update_outputs(&drive, 0);
+    }
 }
