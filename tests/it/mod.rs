@@ -18,6 +18,7 @@ mod live_http;
 mod model_equations;
 mod notify;
 mod outage_replay;
+mod peers;
 mod position;
 mod rail_cli;
 mod rail_config;

@@ -6,30 +6,18 @@ boundaries, rail reset on span entry), vectorised over all speeds at once.
 It exists to measure the Rust sweep against (BENCHMARKS.md) and to cross-check
 its numbers: it prints the collector amplitude table, and with --csv writes it.
 
-    python3 scripts/sweep_numpy.py [--duration 10] [--step 1e-4] [--csv out.csv]
+    python3 benches/peers/sweep_numpy.py [--duration 10] [--step 1e-4] [--csv out.csv]
+
+The parameters are Table 1's (table1.py, shared with the solve_ivp peer).
 """
 import argparse
 import time
 
 import numpy as np
 
-IN, LBF, MPH, G = 0.0254, 4.4482216152605, 0.44704, 9.80665
-
-# Table 1 of the report (hil-config/tacrv-1972.toml), in SI.
-MC = 0.259 * LBF / IN
-K = 200 * LBF / IN
-C = 0.0
-RHO_A = 0.0053 * LBF / IN**2
-SPAN = 150 * IN
-W1 = 100.0
-XI = 0.02
-
-W1SQ = W1 * W1
-D1 = 2 * XI * W1
-GAIN = 2 / (RHO_A * SPAN)
-GRAV = 4 * G / np.pi
-WAVE = np.pi / SPAN
-SAG = GRAV / W1SQ
+from csvout import check_csv_path, write_csv
+from table1 import (C, D1, GAIN, GRAV, IN, K, MC, MPH, SAG, SPAN, SPEEDS_MPH, STEP, DURATION,
+                    W1SQ, WAVE, WINDOW, check_grid, sweep_steps)
 
 
 def rhs(yc, vc, a1, v1, a2, v2, s):
@@ -55,8 +43,7 @@ def sweep(speeds, duration, h, window):
     v = speeds.copy()
     y = [np.zeros(n), np.zeros(n), np.full(n, SAG), np.zeros(n), np.full(n, SAG), np.zeros(n)]
     pos = np.zeros(n)
-    steps = int(round(duration / h))
-    first = steps - int(round(window / h))
+    steps, first = sweep_steps(duration, h, window)
     lo, hi = np.full(n, np.inf), np.full(n, -np.inf)
     for k in range(steps):
         end = pos + v * h
@@ -81,12 +68,16 @@ def sweep(speeds, duration, h, window):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds per speed")
-    ap.add_argument("--step", type=float, default=1e-4, help="RK4 step, s")
-    ap.add_argument("--window", type=float, default=2.0, help="final window, s")
+    ap.add_argument("--duration", type=float, default=DURATION, help="simulated seconds per speed")
+    ap.add_argument("--step", type=float, default=STEP, help="RK4 step, s")
+    ap.add_argument("--window", type=float, default=WINDOW, help="final window, s")
     ap.add_argument("--csv", help="write speed_mph,collector_osc_in here")
     a = ap.parse_args()
-    speeds = (5.0 + 0.5 * np.arange(591)) * MPH
+    bad = check_grid(a.duration, a.step, a.window)
+    bad = bad or (a.csv and check_csv_path(a.csv))
+    if bad:
+        ap.error(bad)
+    speeds = np.array(SPEEDS_MPH) * MPH
     t0 = time.perf_counter()
     osc = sweep(speeds, a.duration, a.step, min(a.window, a.duration))
     secs = time.perf_counter() - t0
@@ -94,10 +85,8 @@ def main():
     print(f"numpy sweep: {len(speeds)} speeds x {a.duration} s at h = {a.step} s: "
           f"{secs:.2f} s wall, {steps / secs:.3e} steps/s")
     if a.csv:
-        with open(a.csv, "w") as f:
-            f.write("speed_mph,collector_osc_in\n")
-            for s, o in zip(speeds / MPH, osc / IN):
-                f.write(f"{s:.4f},{o:.6e}\n")
+        write_csv(a.csv, "speed_mph,collector_osc_in",
+                  (f"{s:.4f},{o:.6e}" for s, o in zip(speeds / MPH, osc / IN)))
 
 
 if __name__ == "__main__":
