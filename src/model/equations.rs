@@ -175,6 +175,11 @@ pub fn evaluate<const N: usize, T: Real>(
     let mut rail_under = [T::zero(); 2];
     let mut rail_acc_under = [T::zero(); 2];
     let mut spring_force = [T::zero(); 2];
+    // A term whose coefficient is exactly zero is left out, not multiplied by zero (`0·x`
+    // is ±0 and adds nothing; only the sign of a zero force could differ): the report's
+    // undamped brushes and a passive collector skip a fifth of the operations. The scalar
+    // model and the batch kernel make the same choice, so they stay equal bit for bit.
+    let brush_damped = [!d.brush_damping[0].is_zero(), !d.brush_damping[1].is_zero()];
     // The parts of each rate that do not depend on the brush forces are summed first, and
     // the phase products are formed before the state is read, so each RK4 stage's
     // state-to-rate dependency chain is as short as the equations allow (a sweep is bound
@@ -182,17 +187,24 @@ pub fn evaluate<const N: usize, T: Real>(
     for i in 0..2 {
         let gain_shape = shape * c.force_gain[i];
         let y_under = modal_sum(&s.rail_amp[i], &shape);
-        let mut v_under = modal_sum(&s.rail_vel[i], &shape);
-        if c.convective_term {
-            v_under += d.speed * modal_sum(&s.rail_amp[i], &slope);
-        }
         // eq 17 without the preload: the brush spring and damper. A rail height change
         // (a fault) is one more term; without one the operations are the report's.
-        let (dy, dv) = match &d.rail_height {
-            None => (yc - y_under, vc - v_under),
-            Some(r) => ((yc - y_under) - r.height[i], (vc - v_under) - r.rate[i]),
+        let dy = match &d.rail_height {
+            None => yc - y_under,
+            Some(r) => (yc - y_under) - r.height[i],
         };
-        let f = c.spring_rate[i] * dy + d.brush_damping[i] * dv;
+        let mut f = c.spring_rate[i] * dy;
+        if brush_damped[i] {
+            let mut v_under = modal_sum(&s.rail_vel[i], &shape);
+            if c.convective_term {
+                v_under += d.speed * modal_sum(&s.rail_amp[i], &slope);
+            }
+            let dv = match &d.rail_height {
+                None => vc - v_under,
+                Some(r) => (vc - v_under) - r.rate[i],
+            };
+            f += d.brush_damping[i] * dv;
+        }
         // eq 18: modal damping, stiffness, gravity and the preload, then the brush force.
         let mut free = c.gravity
             - (c.rail_damp[i].component_mul(&s.rail_vel[i])
@@ -207,8 +219,12 @@ pub fn evaluate<const N: usize, T: Real>(
         rate.rail_vel[i] = acc;
     }
     // eq 8 solved for the collector acceleration, plus the collector–vehicle damper.
-    let free_c =
-        c.collector_gravity + (d.damper_force - c.vehicle_damping * vc) * c.inv_collector_mass;
+    let free_c = if c.vehicle_damping.is_zero() && d.damper_force.is_zero() {
+        // `(0 − 0·v)/M_c` is a zero for any finite v: the sum is the same, and loop-invariant.
+        c.collector_gravity + T::zero()
+    } else {
+        c.collector_gravity + (d.damper_force - c.vehicle_damping * vc) * c.inv_collector_mass
+    };
     let acc_c = free_c - (spring_force[UPPER] + spring_force[LOWER]) * c.inv_collector_mass;
     rate.collector = Vector2::new(vc, acc_c);
     Evaluation {
