@@ -32,7 +32,10 @@ def write_csv(path, header, rows):
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except OSError as e:
+    except BaseException as e:
+        # Interrupted or failed: no temporary left behind, the old file (if any) untouched.
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
-        sys.exit(f"writing {path}: {e}; nothing written")
+        if isinstance(e, OSError):
+            sys.exit(f"writing {path}: {e}; nothing written")
+        raise

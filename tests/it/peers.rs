@@ -20,9 +20,10 @@ fn peer() -> String {
     )
 }
 
-/// Largest relative difference of the collector and rail midspan amplitudes seen between
-/// the sweep (RK4, 0.1 ms) and the peer (rtol 1e-10) over the default grid: BENCHMARKS.md,
-/// "Default sweep versus its peers". The bound is that, rounded up; RK4's own error.
+/// Bound on the relative difference of the collector and rail midspan amplitudes between
+/// the sweep (RK4, 0.1 ms) and the peer (DOP853, rtol 1e-10). Seen: at most 4.6e-7 over 60
+/// speeds of the default grid, 10 s each, which is the 7 digits of the sweep's CSV
+/// (BENCHMARKS.md, "Default sweep versus its peers"); ten times that for a margin.
 const BOUND: f64 = 1e-5;
 
 #[test]
