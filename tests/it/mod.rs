@@ -19,6 +19,7 @@ mod lockstep_in_tick;
 mod model_equations;
 mod notify;
 mod outage_replay;
+mod peers;
 mod position;
 mod rail_cli;
 mod rail_config;
