@@ -11,7 +11,7 @@ use collector_hil::scenario::outcome::{EXIT_PASS, suite_exit_code};
 use collector_hil::scenario::output::write_outputs;
 use collector_hil::scenario::run::{Controller, LiveServe, Progress, TestOptions, run_scenario};
 use collector_hil::scenario::{Outcome, Scenario};
-use collector_hil::units::{MPH, Quantity as Kind, parse_quantity};
+use collector_hil::units::{Kind, MPH, parse_quantity};
 
 /// The exit status of `test` and `replay --scenario`, as `--help` shows it.
 pub const TEST_EXIT_CODES: &str = "Exit status: 0 every scenario PASS; 1 a criterion FAILed; \

@@ -5,7 +5,7 @@ use std::fmt;
 use std::path::Path;
 
 use super::error::ConfigError;
-use crate::units::{Quantity, parse_quantity};
+use crate::units::{Kind, parse_quantity};
 
 /// Builds errors that carry the file name.
 pub(super) struct Ctx<'a> {
@@ -31,7 +31,7 @@ impl Ctx<'_> {
         &self,
         key: &str,
         value: &toml::Value,
-        kind: Quantity,
+        kind: Kind,
     ) -> Result<f64, ConfigError> {
         match value {
             toml::Value::String(s) => {
@@ -58,7 +58,7 @@ impl Ctx<'_> {
         &self,
         key: &str,
         value: &Option<toml::Value>,
-        kind: Quantity,
+        kind: Kind,
     ) -> Result<Option<f64>, ConfigError> {
         value
             .as_ref()
@@ -70,7 +70,7 @@ impl Ctx<'_> {
         &self,
         key: &str,
         value: &Option<toml::Value>,
-        kind: Quantity,
+        kind: Kind,
     ) -> Result<f64, ConfigError> {
         self.opt_quantity(key, value, kind)?
             .ok_or_else(|| self.err(key, "", format!("missing: give {}", kind.describe())))

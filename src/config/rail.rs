@@ -15,7 +15,7 @@ use crate::model::rail::{
     MAX_ELEMENTS_PER_SPAN, MAX_JOINT_EVERY, MAX_SPANS, REAR_MARGIN_SPANS, RailSetup, SupportKind,
     TrackSource, WindowParams,
 };
-use crate::units::Quantity;
+use crate::units::Kind;
 
 /// Default shortest wavelength of a generated profile, m.
 pub const DEFAULT_MIN_WAVELENGTH: f64 = 1.0;
@@ -185,7 +185,7 @@ pub(super) fn validate_rail_model(
     let second = ctx.opt_quantity(
         "rail_model.second_collector",
         &r.second_collector,
-        Quantity::Length,
+        Kind::Length,
     )?;
     if let Some(d) = second {
         let max = behind as f64 * model.span;
@@ -220,7 +220,7 @@ pub(super) fn validate_rail_model(
         .opt_quantity(
             "rail_model.suspension_stiffness",
             &r.suspension_stiffness,
-            Quantity::Stiffness,
+            Kind::Stiffness,
         )?
         .unwrap_or(0.0);
     let spring = model.brushes[0].spring_rate + model.brushes[1].spring_rate;
@@ -280,11 +280,8 @@ pub(super) fn validate_rail_model(
                 ));
             }
             let (path, text) = read_data(ctx, key, name)?;
-            let points = parse_two_columns(
-                &text,
-                [(Quantity::Time, "time"), (Quantity::Length, "heave")],
-            )
-            .map_err(|(line, p)| ctx.err(key, path.display(), format!("line {line}: {p}")))?;
+            let points = parse_two_columns(&text, [(Kind::Time, "time"), (Kind::Length, "heave")])
+                .map_err(|(line, p)| ctx.err(key, path.display(), format!("line {line}: {p}")))?;
             let h = HeaveProfile::new(points)
                 .map_err(|e| ctx.err(key, path.display(), e.to_string()))?;
             Some(Arc::new(h))
@@ -312,7 +309,7 @@ fn irregularity(i: &RawIrregularity, ctx: &Ctx) -> Result<Irregularity, ConfigEr
         .opt_quantity(
             &format!("{P}.support_scatter"),
             &i.support_scatter,
-            Quantity::Length,
+            Kind::Length,
         )?
         .unwrap_or(0.0);
     if !(0.0..=0.05).contains(&sigma) {
@@ -369,7 +366,7 @@ fn irregularity(i: &RawIrregularity, ctx: &Ctx) -> Result<Irregularity, ConfigEr
             let psd = parse_psd(name, i, ctx)?;
             let q = |k: &str, v: &Option<toml::Value>, d: f64| -> Result<f64, ConfigError> {
                 Ok(ctx
-                    .opt_quantity(&format!("{P}.{k}"), v, Quantity::Length)?
+                    .opt_quantity(&format!("{P}.{k}"), v, Kind::Length)?
                     .unwrap_or(d))
             };
             let band = Band {

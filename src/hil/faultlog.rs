@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 
 use tracing::info;
 
-use crate::hil::fault::{Duration, FaultSpec, FaultTimeline, Start, TimedFault};
+use crate::hil::fault::{FaultDuration, FaultSpec, FaultTimeline, Start, TimedFault};
 use crate::hil::ring::RecordSink;
 use crate::hil::rt::fault_engine::FaultSlot;
 use crate::hil::rt::record::Record;
@@ -35,7 +35,7 @@ pub struct BookEntry {
 pub fn text_of(spec: FaultSpec, start: u64, end: Option<u64>) -> String {
     TimedFault {
         start: Start::Tick(start),
-        duration: end.map(|e| Duration::Ticks(e.saturating_sub(start))),
+        duration: end.map(|e| FaultDuration::Ticks(e.saturating_sub(start))),
         spec,
     }
     .to_string()

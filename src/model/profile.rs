@@ -7,7 +7,7 @@
 //! ```
 //! Lines starting with `#` and blank lines are skipped. Times must increase.
 
-use crate::units::{Quantity, Sign, unit_scale};
+use crate::units::{Kind, Sign, unit_scale};
 
 /// A piecewise-linear speed profile, SI (s, m/s).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -39,10 +39,10 @@ impl SpeedProfile {
             return Err("no points".into());
         }
         for &(t, v) in &points {
-            Quantity::Time
+            Kind::Time
                 .check(t, Sign::Any)
                 .map_err(|e| format!("time {t} s: {e}"))?;
-            Quantity::Speed
+            Kind::Speed
                 .check(v, Sign::NonNegative)
                 .map_err(|e| format!("speed {v} m/s: {e}"))?;
         }
@@ -81,9 +81,9 @@ impl SpeedProfile {
                 ),
             ));
         }
-        let unit = |c: &str, kind: Quantity, what: &str| -> Result<f64, (usize, String)> {
+        let unit = |c: &str, kind: Kind, what: &str| -> Result<f64, (usize, String)> {
             let example = match kind {
-                Quantity::Time => "`time_s` or `time (s)`",
+                Kind::Time => "`time_s` or `time (s)`",
                 _ => "`speed_mph` or `speed (km/h)`",
             };
             let u = column_unit(c).ok_or((
@@ -92,8 +92,8 @@ impl SpeedProfile {
             ))?;
             unit_scale(u.trim(), kind).map_err(|e| (hline, format!("column `{c}`: {e}")))
         };
-        let t_scale = unit(cols[0], Quantity::Time, "time")?;
-        let v_scale = unit(cols[1], Quantity::Speed, "speed")?;
+        let t_scale = unit(cols[0], Kind::Time, "time")?;
+        let v_scale = unit(cols[1], Kind::Speed, "speed")?;
         let mut points: Vec<(f64, f64)> = Vec::new();
         for (n, line) in lines {
             let f: Vec<&str> = line.split(',').collect();
@@ -118,10 +118,10 @@ impl SpeedProfile {
             }
             // Same bounds as everywhere else (a speed beyond MAX_SPEED, a time
             // beyond a plausible run, or a value that overflowed on scaling).
-            Quantity::Time
+            Kind::Time
                 .check(t, Sign::Any)
                 .map_err(|e| (n, format!("time `{}`: {e}", f[0].trim())))?;
-            Quantity::Speed
+            Kind::Speed
                 .check(v, Sign::NonNegative)
                 .map_err(|e| (n, format!("speed `{}`: {e}", f[1].trim())))?;
             if let Some(&(tp, _)) = points.last()

@@ -4,7 +4,7 @@
 use serde::Serialize;
 
 use super::{Ctx, ScenarioError};
-use crate::units::Quantity as Kind;
+use crate::units::Kind;
 
 /// A measured quantity a criterion limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]

@@ -38,7 +38,7 @@ use serde::Deserialize;
 use crate::config::Config;
 use crate::hil::rt::plant::SpeedSource;
 use crate::model::SpeedProfile;
-use crate::units::{Quantity as Kind, parse_quantity};
+use crate::units::{Kind, parse_quantity};
 
 pub use criteria::{Brush, Compare, Criterion, Quantity};
 pub use judge::{CriterionResult, TickSample, Verdict, judge, read_ticks_csv};

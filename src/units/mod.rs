@@ -11,7 +11,7 @@
 //! expected, a value in Hz is read as cycles per second (× 2π) here, at the one
 //! place a unit is read; nothing downstream converts between the two.
 //!
-//! Every kind has a plausible magnitude ([`Quantity::max_magnitude`]); larger values
+//! Every kind has a plausible magnitude ([`Kind::max_magnitude`]); larger values
 //! (and values that overflow on conversion) are refused, so no caller receives
 //! a value that makes a step loop or a matrix decomposition run away.
 
@@ -19,9 +19,7 @@ mod quantity;
 mod table;
 mod typed;
 
-pub use quantity::{
-    MAX_SPEED, Quantity, Sign, UnitError, parse_quantity, parse_signed, unit_scale,
-};
+pub use quantity::{Kind, MAX_SPEED, Sign, UnitError, parse_quantity, parse_signed, unit_scale};
 pub use table::{Dim, MAX_POWER};
 pub use typed::{Damping, Duration, Length, Rate, Speed};
 

@@ -4,7 +4,7 @@ use super::table::{Dim, MAX_POWER, parse_unit};
 
 /// A kind of quantity a configuration key expects.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Quantity {
+pub enum Kind {
     /// m
     Length,
     /// N
@@ -29,20 +29,20 @@ pub enum Quantity {
     Rate,
 }
 
-impl Quantity {
+impl Kind {
     fn dim(self) -> Dim {
         match self {
-            Quantity::Length => Dim::new(0, 1, 0, 0),
-            Quantity::Force => Dim::new(1, 1, -2, 0),
-            Quantity::Mass => Dim::new(1, 0, 0, 0),
-            Quantity::MassPerLength => Dim::new(1, -1, 0, 0),
-            Quantity::Stiffness => Dim::new(1, 0, -2, 0),
-            Quantity::DampingCoefficient => Dim::new(1, 0, -1, 0),
-            Quantity::Speed => Dim::new(0, 1, -1, 0),
-            Quantity::AngularFrequency => Dim::new(0, 0, -1, 1),
-            Quantity::Time => Dim::new(0, 0, 1, 0),
-            Quantity::ForceRate => Dim::new(1, 1, -3, 0),
-            Quantity::Rate => Dim::new(0, 0, -1, 0),
+            Kind::Length => Dim::new(0, 1, 0, 0),
+            Kind::Force => Dim::new(1, 1, -2, 0),
+            Kind::Mass => Dim::new(1, 0, 0, 0),
+            Kind::MassPerLength => Dim::new(1, -1, 0, 0),
+            Kind::Stiffness => Dim::new(1, 0, -2, 0),
+            Kind::DampingCoefficient => Dim::new(1, 0, -1, 0),
+            Kind::Speed => Dim::new(0, 1, -1, 0),
+            Kind::AngularFrequency => Dim::new(0, 0, -1, 1),
+            Kind::Time => Dim::new(0, 0, 1, 0),
+            Kind::ForceRate => Dim::new(1, 1, -3, 0),
+            Kind::Rate => Dim::new(0, 0, -1, 0),
         }
     }
 
@@ -52,38 +52,38 @@ impl Quantity {
     /// so the products the model forms stay far from overflow.
     pub fn max_magnitude(self) -> f64 {
         match self {
-            Quantity::Length => 1e3,
-            Quantity::Force => 1e7,
-            Quantity::Mass => 1e5,
-            Quantity::MassPerLength => 1e4,
-            Quantity::Stiffness => 1e10,
-            Quantity::DampingCoefficient => 1e8,
-            Quantity::Speed => MAX_SPEED,
-            Quantity::AngularFrequency => 1e5,
-            Quantity::Time => 1e6,
-            Quantity::ForceRate => 1e10,
-            Quantity::Rate => 1e6,
+            Kind::Length => 1e3,
+            Kind::Force => 1e7,
+            Kind::Mass => 1e5,
+            Kind::MassPerLength => 1e4,
+            Kind::Stiffness => 1e10,
+            Kind::DampingCoefficient => 1e8,
+            Kind::Speed => MAX_SPEED,
+            Kind::AngularFrequency => 1e5,
+            Kind::Time => 1e6,
+            Kind::ForceRate => 1e10,
+            Kind::Rate => 1e6,
         }
     }
 
     /// The SI unit values of this kind are stored in.
     pub fn si_unit(self) -> &'static str {
         match self {
-            Quantity::Length => "m",
-            Quantity::Force => "N",
-            Quantity::Mass => "kg",
-            Quantity::MassPerLength => "kg/m",
-            Quantity::Stiffness => "N/m",
-            Quantity::DampingCoefficient => "N*s/m",
-            Quantity::Speed => "m/s",
-            Quantity::AngularFrequency => "rad/s",
-            Quantity::Time => "s",
-            Quantity::ForceRate => "N/s",
-            Quantity::Rate => "Hz",
+            Kind::Length => "m",
+            Kind::Force => "N",
+            Kind::Mass => "kg",
+            Kind::MassPerLength => "kg/m",
+            Kind::Stiffness => "N/m",
+            Kind::DampingCoefficient => "N*s/m",
+            Kind::Speed => "m/s",
+            Kind::AngularFrequency => "rad/s",
+            Kind::Time => "s",
+            Kind::ForceRate => "N/s",
+            Kind::Rate => "Hz",
         }
     }
 
-    /// Check an SI value of this kind: finite, within [`Quantity::max_magnitude`], and of `sign`.
+    /// Check an SI value of this kind: finite, within [`Kind::max_magnitude`], and of `sign`.
     pub fn check(self, si: f64, sign: Sign) -> Result<f64, UnitError> {
         if !si.is_finite() {
             return Err(UnitError::NotFinite);
@@ -105,17 +105,17 @@ impl Quantity {
     /// What the kind is called in error messages, with example units.
     pub fn describe(self) -> &'static str {
         match self {
-            Quantity::Length => "a length (m, mm, in, ft)",
-            Quantity::Force => "a force (N, kN, lbf)",
-            Quantity::Mass => "a mass (kg, lbf*s^2/in)",
-            Quantity::MassPerLength => "a mass per length (kg/m, lbf*s^2/in^2)",
-            Quantity::Stiffness => "a spring rate (N/m, N/mm, lbf/in)",
-            Quantity::DampingCoefficient => "a damping coefficient (N*s/m, lbf*s/in)",
-            Quantity::Speed => "a speed (m/s, km/h, mph, ft/s)",
-            Quantity::AngularFrequency => "an angular frequency (rad/s, Hz)",
-            Quantity::Time => "a time (s, ms, us)",
-            Quantity::ForceRate => "a force rate (N/s, kN/s)",
-            Quantity::Rate => "a rate (Hz, kHz)",
+            Kind::Length => "a length (m, mm, in, ft)",
+            Kind::Force => "a force (N, kN, lbf)",
+            Kind::Mass => "a mass (kg, lbf*s^2/in)",
+            Kind::MassPerLength => "a mass per length (kg/m, lbf*s^2/in^2)",
+            Kind::Stiffness => "a spring rate (N/m, N/mm, lbf/in)",
+            Kind::DampingCoefficient => "a damping coefficient (N*s/m, lbf*s/in)",
+            Kind::Speed => "a speed (m/s, km/h, mph, ft/s)",
+            Kind::AngularFrequency => "an angular frequency (rad/s, Hz)",
+            Kind::Time => "a time (s, ms, us)",
+            Kind::ForceRate => "a force rate (N/s, kN/s)",
+            Kind::Rate => "a rate (Hz, kHz)",
         }
     }
 }
@@ -185,7 +185,7 @@ pub enum UnitError {
 }
 
 /// Read `"NUMBER UNIT"` as a quantity of `kind`, returning its SI value.
-pub fn parse_quantity(text: &str, kind: Quantity) -> Result<f64, UnitError> {
+pub fn parse_quantity(text: &str, kind: Kind) -> Result<f64, UnitError> {
     let text = text.trim();
     let split = text
         .char_indices()
@@ -210,7 +210,7 @@ pub fn parse_quantity(text: &str, kind: Quantity) -> Result<f64, UnitError> {
 
 /// The SI value of one `unit` of `kind` (`"mph"` → 0.44704), with no range check: a
 /// column header's unit may be larger than any plausible value (`mi/s`).
-pub fn unit_scale(unit: &str, kind: Quantity) -> Result<f64, UnitError> {
+pub fn unit_scale(unit: &str, kind: Kind) -> Result<f64, UnitError> {
     let unit_norm = match unit {
         "km/h" | "kmh" | "kph" => "kph",
         u => u,
@@ -222,7 +222,7 @@ pub fn unit_scale(unit: &str, kind: Quantity) -> Result<f64, UnitError> {
     }
     let scale = if dim == kind.dim() {
         scale
-    } else if kind == Quantity::AngularFrequency && dim == Quantity::Rate.dim() {
+    } else if kind == Kind::AngularFrequency && dim == Kind::Rate.dim() {
         // Hz where rad/s is expected: cycles per second.
         scale * std::f64::consts::TAU
     } else {
@@ -234,24 +234,24 @@ pub fn unit_scale(unit: &str, kind: Quantity) -> Result<f64, UnitError> {
     Ok(scale)
 }
 
-/// [`parse_quantity`], then the sign check of [`Quantity::check`].
-pub fn parse_signed(text: &str, kind: Quantity, sign: Sign) -> Result<f64, UnitError> {
+/// [`parse_quantity`], then the sign check of [`Kind::check`].
+pub fn parse_signed(text: &str, kind: Kind, sign: Sign) -> Result<f64, UnitError> {
     kind.check(parse_quantity(text, kind)?, sign)
 }
 
-fn example_unit(kind: Quantity) -> &'static str {
+fn example_unit(kind: Kind) -> &'static str {
     match kind {
-        Quantity::Length => "m",
-        Quantity::Force => "N",
-        Quantity::Mass => "kg",
-        Quantity::MassPerLength => "kg/m",
-        Quantity::Stiffness => "N/m",
-        Quantity::DampingCoefficient => "N*s/m",
-        Quantity::Speed => "km/h",
-        Quantity::AngularFrequency => "rad/s",
-        Quantity::Time => "s",
-        Quantity::ForceRate => "N/s",
-        Quantity::Rate => "Hz",
+        Kind::Length => "m",
+        Kind::Force => "N",
+        Kind::Mass => "kg",
+        Kind::MassPerLength => "kg/m",
+        Kind::Stiffness => "N/m",
+        Kind::DampingCoefficient => "N*s/m",
+        Kind::Speed => "km/h",
+        Kind::AngularFrequency => "rad/s",
+        Kind::Time => "s",
+        Kind::ForceRate => "N/s",
+        Kind::Rate => "Hz",
     }
 }
 
@@ -266,59 +266,56 @@ mod tests {
     #[test]
     fn report_units_convert() {
         assert!(close(
-            parse_quantity("200 lbf/in", Quantity::Stiffness).unwrap(),
+            parse_quantity("200 lbf/in", Kind::Stiffness).unwrap(),
             200.0 * LBF / INCH
         ));
         assert!(close(
-            parse_quantity("200 lb/inch", Quantity::Stiffness).unwrap(),
+            parse_quantity("200 lb/inch", Kind::Stiffness).unwrap(),
             200.0 * LBF / INCH
         ));
-        let rho_a = parse_quantity("0.0053 lb-sec^2/inch^2", Quantity::MassPerLength).unwrap();
+        let rho_a = parse_quantity("0.0053 lb-sec^2/inch^2", Kind::MassPerLength).unwrap();
         assert!(close(rho_a, 0.0053 * LBF / (INCH * INCH)));
         assert!(close(
-            parse_quantity("0.259 lbf*s^2/in", Quantity::Mass).unwrap(),
+            parse_quantity("0.259 lbf*s^2/in", Kind::Mass).unwrap(),
             0.259 * LBF / INCH
         ));
         assert!(close(
-            parse_quantity("300 mph", Quantity::Speed).unwrap(),
+            parse_quantity("300 mph", Kind::Speed).unwrap(),
             134.112
         ));
         assert!(close(
-            parse_quantity("100 km/h", Quantity::Speed).unwrap(),
+            parse_quantity("100 km/h", Kind::Speed).unwrap(),
             100.0 / 3.6
         ));
         assert!(close(
-            parse_quantity("12.5 ft", Quantity::Length).unwrap(),
+            parse_quantity("12.5 ft", Kind::Length).unwrap(),
             3.81
         ));
+        assert!(close(parse_quantity("0.1 ms", Kind::Time).unwrap(), 1e-4));
         assert!(close(
-            parse_quantity("0.1 ms", Quantity::Time).unwrap(),
-            1e-4
-        ));
-        assert!(close(
-            parse_quantity("1 Hz", Quantity::AngularFrequency).unwrap(),
+            parse_quantity("1 Hz", Kind::AngularFrequency).unwrap(),
             std::f64::consts::TAU
         ));
         assert!(close(
-            parse_quantity("1 rev/s", Quantity::AngularFrequency).unwrap(),
+            parse_quantity("1 rev/s", Kind::AngularFrequency).unwrap(),
             std::f64::consts::TAU
         ));
         // A rate is not an angle per time: Hz stay Hz, exactly.
-        assert_eq!(parse_quantity("1 kHz", Quantity::Rate).unwrap(), 1000.0);
+        assert_eq!(parse_quantity("1 kHz", Kind::Rate).unwrap(), 1000.0);
         assert!(close(
-            parse_quantity("100 rad/s", Quantity::AngularFrequency).unwrap(),
+            parse_quantity("100 rad/s", Kind::AngularFrequency).unwrap(),
             100.0
         ));
         assert!(close(
-            parse_quantity("5 N·s/m", Quantity::DampingCoefficient).unwrap(),
+            parse_quantity("5 N·s/m", Kind::DampingCoefficient).unwrap(),
             5.0
         ));
         assert!(close(
-            parse_quantity("1.5e3 N", Quantity::Force).unwrap(),
+            parse_quantity("1.5e3 N", Kind::Force).unwrap(),
             1500.0
         ));
         assert!(close(
-            parse_quantity("-2 mm", Quantity::Length).unwrap(),
+            parse_quantity("-2 mm", Kind::Length).unwrap(),
             -0.002
         ));
     }
@@ -326,27 +323,24 @@ mod tests {
     #[test]
     fn bad_quantities_are_named() {
         assert!(matches!(
-            parse_quantity("200", Quantity::Stiffness),
+            parse_quantity("200", Kind::Stiffness),
             Err(UnitError::MissingUnit(..))
         ));
         assert_eq!(
-            parse_quantity("200 furlong", Quantity::Length),
+            parse_quantity("200 furlong", Kind::Length),
             Err(UnitError::UnknownUnit("furlong".into()))
         );
         assert!(matches!(
-            parse_quantity("200 lbf", Quantity::Stiffness),
+            parse_quantity("200 lbf", Kind::Stiffness),
             Err(UnitError::WrongDimension { .. })
         ));
-        assert_eq!(
-            parse_quantity("lbf", Quantity::Force),
-            Err(UnitError::NoNumber)
-        );
+        assert_eq!(parse_quantity("lbf", Kind::Force), Err(UnitError::NoNumber));
         assert!(matches!(
-            parse_quantity("3 s^x", Quantity::Time),
+            parse_quantity("3 s^x", Kind::Time),
             Err(UnitError::BadPower(_))
         ));
         assert!(matches!(
-            parse_quantity("6283 rad/s", Quantity::Rate),
+            parse_quantity("6283 rad/s", Kind::Rate),
             Err(UnitError::WrongDimension { .. })
         ));
     }
@@ -360,12 +354,7 @@ mod tests {
             "1 m^100/m^100*m",
             "1 s^-128*s",
         ] {
-            let kinds = [
-                Quantity::Rate,
-                Quantity::AngularFrequency,
-                Quantity::Length,
-                Quantity::Time,
-            ];
+            let kinds = [Kind::Rate, Kind::AngularFrequency, Kind::Length, Kind::Time];
             for kind in kinds {
                 let r = parse_quantity(text, kind);
                 assert!(
@@ -378,40 +367,40 @@ mod tests {
             }
         }
         // Legitimate powers still work.
-        assert!(parse_quantity("1 lbf*s^2/in^2", Quantity::MassPerLength).is_ok());
+        assert!(parse_quantity("1 lbf*s^2/in^2", Kind::MassPerLength).is_ok());
     }
 
     /// Absurd finite values and SI overflow are refused.
     #[test]
     fn magnitudes_are_bounded() {
         assert!(matches!(
-            parse_quantity("1e30 mph", Quantity::Speed),
+            parse_quantity("1e30 mph", Kind::Speed),
             Err(UnitError::OutOfRange { .. })
         ));
         assert!(matches!(
-            parse_quantity("1e300 m", Quantity::Length),
+            parse_quantity("1e300 m", Kind::Length),
             Err(UnitError::OutOfRange { .. })
         ));
         // Finite as written, infinite in SI.
         assert!(matches!(
-            parse_quantity("1e308 mi", Quantity::Length),
+            parse_quantity("1e308 mi", Kind::Length),
             Err(UnitError::NotFinite)
         ));
         assert!(matches!(
-            parse_quantity("1e300 rad/s", Quantity::AngularFrequency),
+            parse_quantity("1e300 rad/s", Kind::AngularFrequency),
             Err(UnitError::OutOfRange { .. })
         ));
-        assert!(parse_quantity("300 mph", Quantity::Speed).is_ok());
+        assert!(parse_quantity("300 mph", Kind::Speed).is_ok());
         assert_eq!(
-            parse_signed("-1 s", Quantity::Time, Sign::Positive),
+            parse_signed("-1 s", Kind::Time, Sign::Positive),
             Err(UnitError::NotPositive)
         );
         assert_eq!(
-            parse_signed("0 s", Quantity::Time, Sign::Positive),
+            parse_signed("0 s", Kind::Time, Sign::Positive),
             Err(UnitError::NotPositive)
         );
         assert_eq!(
-            parse_signed("-10 mph", Quantity::Speed, Sign::NonNegative),
+            parse_signed("-10 mph", Kind::Speed, Sign::NonNegative),
             Err(UnitError::Negative)
         );
         assert_eq!("2 s".parse::<Duration>().unwrap().si(), 2.0);

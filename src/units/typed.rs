@@ -1,6 +1,6 @@
 //! Typed quantities for the command line (`FromStr`, so clap parses them).
 
-use super::{Quantity, Sign, UnitError, parse_quantity, parse_signed};
+use super::{Kind, Sign, UnitError, parse_quantity, parse_signed};
 
 /// Typed quantities for the command line (`FromStr`, so clap parses them).
 macro_rules! quantity_type {
@@ -11,7 +11,7 @@ macro_rules! quantity_type {
 
         impl $name {
             /// The kind of quantity.
-            pub const KIND: Quantity = $kind;
+            pub const KIND: Kind = $kind;
             /// The value in SI units.
             pub fn si(self) -> f64 {
                 self.0
@@ -38,25 +38,25 @@ macro_rules! quantity_type {
 quantity_type!(
     /// A speed, m/s.
     Speed,
-    Quantity::Speed
+    Kind::Speed
 );
 quantity_type!(
     /// A time span, s.
     Duration,
-    Quantity::Time
+    Kind::Time
 );
 quantity_type!(
     /// A rate of events (ticks, frames), Hz.
     Rate,
-    Quantity::Rate
+    Kind::Rate
 );
 quantity_type!(
     /// A damping coefficient, N·s/m.
     Damping,
-    Quantity::DampingCoefficient
+    Kind::DampingCoefficient
 );
 quantity_type!(
     /// A length, m.
     Length,
-    Quantity::Length
+    Kind::Length
 );

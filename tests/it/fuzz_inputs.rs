@@ -22,7 +22,7 @@ use collector_hil::config::Config;
 use collector_hil::controller::Observed;
 use collector_hil::hil::rt::plant::Plant;
 use collector_hil::model::SpeedProfile;
-use collector_hil::units::{MAX_SPEED, MM_PER_M, Quantity, parse_quantity};
+use collector_hil::units::{Kind, MAX_SPEED, MM_PER_M, parse_quantity};
 use proptest::prelude::*;
 use proptest::sample::select;
 use proptest::test_runner::{Config as RunConfig, RngSeed, TestCaseError, TestError, TestRunner};
@@ -118,18 +118,18 @@ const ATOMS: &[&str] = &[
     "m", "mm", "in", "ft", "mi", "N", "lbf", "kg", "s", "ms", "us", "rad", "Hz", "kHz", "mph",
     "km", "h", "lb", "sec", "inch", "furlong", "",
 ];
-const KINDS: &[Quantity] = &[
-    Quantity::Length,
-    Quantity::Force,
-    Quantity::Mass,
-    Quantity::MassPerLength,
-    Quantity::Stiffness,
-    Quantity::DampingCoefficient,
-    Quantity::Speed,
-    Quantity::AngularFrequency,
-    Quantity::Time,
-    Quantity::ForceRate,
-    Quantity::Rate,
+const KINDS: &[Kind] = &[
+    Kind::Length,
+    Kind::Force,
+    Kind::Mass,
+    Kind::MassPerLength,
+    Kind::Stiffness,
+    Kind::DampingCoefficient,
+    Kind::Speed,
+    Kind::AngularFrequency,
+    Kind::Time,
+    Kind::ForceRate,
+    Kind::Rate,
 ];
 
 /// Numbers as text: listed oddities, every float class (NaN and infinities included, as

@@ -8,7 +8,7 @@ use crate::hil::HilParams;
 use crate::hil::rt::OverrunPolicy;
 use crate::hil::rt::plant::{ActuatorParams, PlantParams, SpeedSource as PlantSpeed};
 use crate::model::{IntegrationParameters, ModelParams};
-use crate::units::Quantity;
+use crate::units::Kind;
 
 /// The `[hil]` table, checked against the model, its step and the run.
 pub(super) fn validate_hil(
@@ -19,7 +19,7 @@ pub(super) fn validate_hil(
     run: &RunParams,
 ) -> Result<HilParams, ConfigError> {
     let rate_hz = match &h.rate {
-        Some(v) => ctx.quantity("hil.rate", v, Quantity::Rate)?,
+        Some(v) => ctx.quantity("hil.rate", v, Kind::Rate)?,
         None => 1000.0,
     };
     if !(100.0..=10_000.0).contains(&rate_hz) {
@@ -114,7 +114,7 @@ pub(super) fn validate_hil(
     // The load is refused where a CAN interface is opened (`HilParams::check_bus_load`), not
     // here: the same config runs at 10 kHz on `--interface inprocess`.
     let watchdog = ctx
-        .opt_quantity("hil.watchdog", &h.watchdog, Quantity::Time)?
+        .opt_quantity("hil.watchdog", &h.watchdog, Kind::Time)?
         .unwrap_or(0.010);
     ctx.positive("hil.watchdog", &h.watchdog, watchdog)?;
     let resync = h.resync_commands.unwrap_or(2);
@@ -166,7 +166,7 @@ pub(super) fn validate_hil(
     let a = &h.actuator;
     let q = |key: &str,
              v: &Option<toml::Value>,
-             kind: Quantity,
+             kind: Kind,
              default: f64|
      -> Result<f64, ConfigError> {
         let full = format!("hil.actuator.{key}");
@@ -174,20 +174,20 @@ pub(super) fn validate_hil(
         ctx.non_negative(&full, v, x)
     };
     let actuator = ActuatorParams {
-        max_force: q("max_force", &a.max_force, Quantity::Force, 2000.0)?,
-        rate_limit: q("rate_limit", &a.rate_limit, Quantity::ForceRate, 1.0e6)?,
-        lag: q("lag", &a.lag, Quantity::Time, 0.0)?,
-        delay_ticks: (q("delay", &a.delay, Quantity::Time, 0.0)? * rate_hz).round() as u32,
+        max_force: q("max_force", &a.max_force, Kind::Force, 2000.0)?,
+        rate_limit: q("rate_limit", &a.rate_limit, Kind::ForceRate, 1.0e6)?,
+        lag: q("lag", &a.lag, Kind::Time, 0.0)?,
+        delay_ticks: (q("delay", &a.delay, Kind::Time, 0.0)? * rate_hz).round() as u32,
         max_coefficient: q(
             "max_coefficient",
             &a.max_coefficient,
-            Quantity::DampingCoefficient,
+            Kind::DampingCoefficient,
             65535.0,
         )?,
         command_force_limit: q(
             "command_force_limit",
             &a.command_force_limit,
-            Quantity::Force,
+            Kind::Force,
             10_000.0,
         )?,
     };
@@ -210,7 +210,7 @@ pub(super) fn validate_hil(
                 ));
             }
             let window = ctx
-                .opt_quantity("hil.overrun_window", &h.overrun_window, Quantity::Time)?
+                .opt_quantity("hil.overrun_window", &h.overrun_window, Kind::Time)?
                 .unwrap_or(1.0);
             ctx.positive("hil.overrun_window", &h.overrun_window, window)?;
             OverrunPolicy::Fault {

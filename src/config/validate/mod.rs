@@ -12,7 +12,7 @@ use crate::model::{
     BrushArrangement, BrushParams, CollectorInitial, IntegrationParameters, MAX_MODES, ModelParams,
     RailInitial, RailParams,
 };
-use crate::units::{G, Quantity};
+use crate::units::{G, Kind};
 use hil::validate_hil;
 
 /// Largest collector-brush damping ratio accepted (well overdamped).
@@ -31,11 +31,11 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
             ));
         }
         (Some(_), None) => {
-            let m = ctx.required("collector.mass", &c.mass, Quantity::Mass)?;
+            let m = ctx.required("collector.mass", &c.mass, Kind::Mass)?;
             ctx.positive("collector.mass", &c.mass, m)?
         }
         (None, Some(_)) => {
-            let w = ctx.required("collector.weight", &c.weight, Quantity::Force)?;
+            let w = ctx.required("collector.weight", &c.weight, Kind::Force)?;
             ctx.positive("collector.weight", &c.weight, w)? / G
         }
         (None, None) => {
@@ -62,18 +62,18 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
         }
     };
     let preload = ctx
-        .opt_quantity("collector.preload", &c.preload, Quantity::Force)?
+        .opt_quantity("collector.preload", &c.preload, Kind::Force)?
         .unwrap_or(0.0);
     ctx.non_negative("collector.preload", &c.preload, preload)?;
     let brush_mass = ctx
-        .opt_quantity("collector.brush_mass", &c.brush_mass, Quantity::Mass)?
+        .opt_quantity("collector.brush_mass", &c.brush_mass, Kind::Mass)?
         .unwrap_or(0.0);
     ctx.non_negative("collector.brush_mass", &c.brush_mass, brush_mass)?;
     let vehicle_damping = ctx
         .opt_quantity(
             "collector.vehicle_damping",
             &c.vehicle_damping,
-            Quantity::DampingCoefficient,
+            Kind::DampingCoefficient,
         )?
         .unwrap_or(0.0);
     ctx.non_negative(
@@ -85,7 +85,7 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
         None => CollectorInitial::Static,
         Some(toml::Value::String(s)) if s == "static" => CollectorInitial::Static,
         Some(v) => CollectorInitial::Displacement(
-            ctx.quantity("collector.initial", v, Quantity::Length)
+            ctx.quantity("collector.initial", v, Kind::Length)
                 .map_err(|mut e| {
                     e.problem = format!("expected \"static\" or a displacement: {}", e.problem);
                     e
@@ -105,7 +105,7 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
             Some(_) => (format!("collector.{side}.spring_rate"), &b.spring_rate),
             None => ("collector.spring_rate".to_string(), &c.spring_rate),
         };
-        let k = ctx.required(&k_key, k_raw, Quantity::Stiffness)?;
+        let k = ctx.required(&k_key, k_raw, Kind::Stiffness)?;
         let k = ctx.positive(&k_key, k_raw, k)?;
         let (ratio, coef, key) = if b.damping_ratio.is_some() || b.damping.is_some() {
             (b.damping_ratio, &b.damping, format!("collector.{side}"))
@@ -126,7 +126,7 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
             }
             (None, Some(_)) => {
                 let dk = format!("{key}.damping");
-                let d = ctx.required(&dk, coef, Quantity::DampingCoefficient)?;
+                let d = ctx.required(&dk, coef, Kind::DampingCoefficient)?;
                 ctx.non_negative(&dk, coef, d)?
             }
             (None, None) => 0.0,
@@ -138,7 +138,7 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
     }
 
     let r = &raw.rails;
-    let span = ctx.required("rails.span", &r.span, Quantity::Length)?;
+    let span = ctx.required("rails.span", &r.span, Kind::Length)?;
     let span = ctx.positive("rails.span", &r.span, span)?;
     if span < MIN_SPAN {
         return Err(ctx.err(
@@ -175,10 +175,10 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
             &r.natural_frequency,
             "natural_frequency",
         );
-        let omega1 = ctx.required(&wk, &wr, Quantity::AngularFrequency)?;
+        let omega1 = ctx.required(&wk, &wr, Kind::AngularFrequency)?;
         let omega1 = ctx.positive(&wk, &wr, omega1)?;
         let (mk, mr) = pick(&s.mass_per_length, &r.mass_per_length, "mass_per_length");
-        let rho_a = ctx.required(&mk, &mr, Quantity::MassPerLength)?;
+        let rho_a = ctx.required(&mk, &mr, Kind::MassPerLength)?;
         let rho_a = ctx.positive(&mk, &mr, rho_a)?;
         let (xk, xi) = match s.damping_ratio {
             Some(x) => (format!("rails.{side}.damping_ratio"), x),
@@ -203,7 +203,7 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
                 ));
             }
             for (n, v) in list.iter().enumerate() {
-                given[i].push(ctx.quantity(&format!("{key}[{n}]"), v, Quantity::Length)?);
+                given[i].push(ctx.quantity(&format!("{key}[{n}]"), v, Kind::Length)?);
             }
         }
     }
@@ -230,7 +230,7 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
 
     let i = &raw.integrator;
     let dt = ctx
-        .opt_quantity("integrator.step", &i.step, Quantity::Time)?
+        .opt_quantity("integrator.step", &i.step, Kind::Time)?
         .unwrap_or(1e-4);
     let dt = ctx.positive("integrator.step", &i.step, dt)?;
     if !(MIN_STEP..=MAX_STEP).contains(&dt) {
@@ -300,12 +300,12 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
         }
         (s, None) => {
             let v = ctx
-                .opt_quantity("run.speed", s, Quantity::Speed)?
+                .opt_quantity("run.speed", s, Kind::Speed)?
                 .unwrap_or(300.0 * crate::units::MPH);
             RunSpeed::Constant(ctx.non_negative("run.speed", s, v)?)
         }
     };
-    let duration = ctx.opt_quantity("run.duration", &run.duration, Quantity::Time)?;
+    let duration = ctx.opt_quantity("run.duration", &run.duration, Kind::Time)?;
     if let Some(d) = duration {
         ctx.positive("run.duration", &run.duration, d)?;
     }
@@ -315,19 +315,19 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
     let mph = crate::units::MPH;
     let sweep = SweepParams {
         from: ctx
-            .opt_quantity("sweep.from", &s.from, Quantity::Speed)?
+            .opt_quantity("sweep.from", &s.from, Kind::Speed)?
             .unwrap_or(5.0 * mph),
         to: ctx
-            .opt_quantity("sweep.to", &s.to, Quantity::Speed)?
+            .opt_quantity("sweep.to", &s.to, Kind::Speed)?
             .unwrap_or(300.0 * mph),
         step: ctx
-            .opt_quantity("sweep.step", &s.step, Quantity::Speed)?
+            .opt_quantity("sweep.step", &s.step, Kind::Speed)?
             .unwrap_or(0.5 * mph),
         duration: ctx
-            .opt_quantity("sweep.duration", &s.duration, Quantity::Time)?
+            .opt_quantity("sweep.duration", &s.duration, Kind::Time)?
             .unwrap_or(10.0),
         window: ctx
-            .opt_quantity("sweep.window", &s.window, Quantity::Time)?
+            .opt_quantity("sweep.window", &s.window, Kind::Time)?
             .unwrap_or(2.0),
     };
     validate_sweep(&sweep).map_err(|(key, problem)| ctx.err(key, "", problem))?;

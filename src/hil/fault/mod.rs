@@ -26,7 +26,7 @@ use std::fmt;
 use crate::can::{self, Ids, Message, PLANT_FORCES, PLANT_MOTION, PLANT_RAILS, PLANT_STATUS};
 pub use crate::model::{DefectShape, RailDefect};
 use crate::model::{ModelParams, rk4_stability_margin};
-use crate::units::Quantity as Kind;
+use crate::units::Kind;
 
 /// Most faults active at once (timeline and live together).
 pub const MAX_FAULTS: usize = 32;
@@ -430,7 +430,7 @@ pub enum Start {
 
 /// How long a fault lasts.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Duration {
+pub enum FaultDuration {
     /// Ticks.
     Ticks(u64),
     /// Seconds (rounded to the nearest tick).
@@ -442,8 +442,8 @@ pub enum Duration {
 pub struct TimedFault {
     /// Start.
     pub start: Start,
-    /// Duration.
-    pub duration: Option<Duration>,
+    /// How long the fault lasts.
+    pub duration: Option<FaultDuration>,
     /// What it does.
     pub spec: FaultSpec,
 }

@@ -199,11 +199,11 @@ impl TimedFault {
             (Some(t), None) if t <= 0.0 => {
                 return Err(FaultError::new("for", t, "must be greater than zero"));
             }
-            (Some(t), None) => Some(Duration::Time(t)),
+            (Some(t), None) => Some(FaultDuration::Time(t)),
             (None, Some(0)) => {
                 return Err(FaultError::new("for_ticks", 0, "must be at least 1"));
             }
-            (None, t) => t.map(Duration::Ticks),
+            (None, t) => t.map(FaultDuration::Ticks),
         };
         let spec = match kind {
             FaultKind::Drop => {
@@ -473,8 +473,8 @@ impl fmt::Display for TimedFault {
         }
         match self.duration {
             None => Ok(()),
-            Some(Duration::Ticks(n)) => write!(f, " for_ticks={n}"),
-            Some(Duration::Time(t)) => write!(f, " for={t:?}s"),
+            Some(FaultDuration::Ticks(n)) => write!(f, " for_ticks={n}"),
+            Some(FaultDuration::Time(t)) => write!(f, " for={t:?}s"),
         }
     }
 }

@@ -1,6 +1,6 @@
 //! A fault timeline resolved to ticks for one rate.
 
-use super::{Duration, FaultError, FaultKind, FaultSpec, MAX_TIMELINE, Start, TimedFault};
+use super::{FaultDuration, FaultError, FaultKind, FaultSpec, MAX_TIMELINE, Start, TimedFault};
 use crate::model::MAX_SPAN_CHANGES;
 
 /// A fault resolved to ticks: active for ticks `start..end`.
@@ -43,8 +43,8 @@ impl FaultTimeline {
                 let end = e.duration.map(|d| {
                     start
                         + match d {
-                            Duration::Ticks(n) => n,
-                            Duration::Time(t) => ticks_of(t, rate_hz).max(1),
+                            FaultDuration::Ticks(n) => n,
+                            FaultDuration::Time(t) => ticks_of(t, rate_hz).max(1),
                         }
                 });
                 Resolved {

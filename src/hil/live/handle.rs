@@ -5,10 +5,10 @@ use serde_json::{Value, json};
 use super::{Live, LiveError, LiveEventKind, Request, lock};
 use crate::hil::rt::link::{Action, Outcome};
 
-use crate::hil::fault::{Duration as FaultDuration, TimedFault};
+use crate::hil::fault::{FaultDuration, TimedFault};
 use crate::hil::faultlog::{BookEntry, text_of};
 use crate::hil::rt::plant::SpeedOverride;
-use crate::units::{Quantity, parse_quantity};
+use crate::units::{Kind, parse_quantity};
 
 /// Fastest speed `set-speed` accepts: the top of the `SpeedCommand` signal, so a live speed
 /// is one a bus could also command.
@@ -57,7 +57,7 @@ impl Live {
                 self.set_speed(o)
             }
             Request::SetSpeed { speed } => {
-                let v = parse_quantity(speed, Quantity::Speed)
+                let v = parse_quantity(speed, Kind::Speed)
                     .map_err(|e| LiveError::Invalid(format!("speed `{speed}`: {e}")))?;
                 if !(0.0..=MAX_SPEED_KMH / 3.6).contains(&v) {
                     return Err(LiveError::Invalid(format!(

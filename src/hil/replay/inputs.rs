@@ -49,7 +49,7 @@ pub(super) fn recorded_inputs(
     rate_hz: f64,
     validate: Option<SetValidator<'_>>,
 ) -> Result<(FaultTimeline, Vec<(u64, LiveInput)>), ReplayError> {
-    use crate::hil::fault::{Duration, TimedFault};
+    use crate::hil::fault::{FaultDuration, TimedFault};
     let manifest = rec.dir.join(crate::hil::recording::files::MANIFEST);
     let events_file = rec.dir.join(crate::hil::recording::files::EVENTS);
     let err = |file: &Path, fault: &str, problem: String| ReplayError::Fault {
@@ -81,8 +81,8 @@ pub(super) fn recorded_inputs(
                     .map_err(|x| err(&events_file, &e.value, x.to_string()))?;
                 let ticks = match t.duration {
                     None => None,
-                    Some(Duration::Ticks(n)) => Some(n),
-                    Some(Duration::Time(s)) => Some(((s * rate_hz).round() as u64).max(1)),
+                    Some(FaultDuration::Ticks(n)) => Some(n),
+                    Some(FaultDuration::Time(s)) => Some(((s * rate_hz).round() as u64).max(1)),
                 };
                 events.push((e.tick, LiveInput::FaultStart(t.spec, ticks)));
             }

@@ -10,7 +10,7 @@ use nalgebra::Complex;
 
 use super::RailError;
 use super::fft::fft;
-use crate::units::{Quantity, parse_quantity};
+use crate::units::{Kind, parse_quantity};
 
 /// Feet in metres (the FRA spectra are written in inches and rad/ft).
 const FOOT: f64 = 0.3048;
@@ -384,7 +384,7 @@ fn column_unit(name: &str) -> Option<String> {
 /// must strictly increase. Errors carry the 1-based line.
 pub fn parse_two_columns(
     text: &str,
-    kinds: [(Quantity, &str); 2],
+    kinds: [(Kind, &str); 2],
 ) -> Result<Vec<(f64, f64)>, (usize, String)> {
     let mut lines = text
         .lines()
@@ -449,10 +449,7 @@ pub fn parse_two_columns(
 
 /// A measured height profile from CSV text (`position_m,height_mm`; heights positive down).
 pub fn parse_measured(text: &str) -> Result<Track, (usize, String)> {
-    let p = parse_two_columns(
-        text,
-        [(Quantity::Length, "position"), (Quantity::Length, "height")],
-    )?;
+    let p = parse_two_columns(text, [(Kind::Length, "position"), (Kind::Length, "height")])?;
     if let Some((n, _)) = p.iter().enumerate().find(|(_, (_, h))| h.abs() > 0.1) {
         return Err((0, format!("data row {}: height beyond ±0.1 m", n + 1)));
     }

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
-use crate::units::{Quantity as Kind, parse_quantity};
+use crate::units::{Kind, parse_quantity};
 
 /// The device under test that `test` starts itself, if any.
 #[derive(Clone, Copy, Debug, PartialEq)]
