@@ -71,6 +71,8 @@ fn windows(span: f64) -> Vec<(&'static str, WindowParams)> {
             WindowParams {
                 joint_every: Some(3),
                 suspension_stiffness: 2e4,
+                // A second collector on continuous rail stays 3 spans from the rear end.
+                spans_behind: 6,
                 ..w(SupportKind::Continuous, Some(2.5 * span))
             },
         ),
