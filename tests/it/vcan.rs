@@ -429,20 +429,20 @@ fn lockstep_on_vcan(
         reference_on_thread: false,
     };
     let run = run_scenario(&sc, &opts, None).unwrap();
-    // The per-tick round trip (plant frames out, the command back) and the plant's share of
-    // it, for BENCHMARKS.md: printed, not asserted (the VM's speed is not the code's).
+    // The per-tick round trip (plant frames out, the command back), for BENCHMARKS.md:
+    // printed, not asserted (the VM's speed is not the code's). The loop's compute time is
+    // on the simulated clock here (zero), so the plant's share is read against the run
+    // with the built-in controller, whose round trip bounds the plant's part.
     let per_tick_us = run.info.wall_seconds * 1e6 / run.info.ticks.max(1) as f64;
-    let compute_us = run.timing.compute.value_at_quantile(0.5) as f64 / 1e3;
     println!(
         "vcan0 lock-step ({}): {} ticks, {:.1} s plant time in {:.1} s wall, real-time factor {:.2}, misses {}\n\
-         per tick: {per_tick_us:.0} us wall (the round trip), plant compute p50 {compute_us:.1} us ({:.1} % of it)\n{}",
+         per tick: {per_tick_us:.0} us wall (the round trip)\n{}",
         run.info.controller,
         run.info.ticks,
         run.info.sim_seconds,
         run.info.wall_seconds,
         run.info.realtime_factor,
         run.info.lockstep_misses,
-        100.0 * compute_us / per_tick_us,
         run.verdict.table()
     );
     (sc, run)
