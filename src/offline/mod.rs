@@ -1,6 +1,7 @@
 //! Offline research: the report's closed-form analysis, single runs, the batched
 //! sweep kernel and its window statistics, speed sweeps and the Table 2 study, and
-//! the rail comparisons of the window model (`rails`: compare-rails, Monte Carlo) and
+//! the rail comparisons of the window model (`rails`: compare-rails, Monte Carlo; their
+//! cases and points in `rail_case`, shared with the lane runners `rail_lanes`) and
 //! the convergence checks of its window (`converge`).
 //!
 //! May import: `model`, `report`, `units`. Never the real-time layers or `config`.
@@ -8,6 +9,7 @@
 pub mod analysis;
 pub mod batch;
 pub mod converge;
+pub mod rail_case;
 pub mod rail_lanes;
 pub mod rails;
 pub mod simulate;

@@ -11,7 +11,7 @@
 
 use std::sync::Arc;
 
-use super::rails::{RailCase, RailPoint};
+use super::rail_case::{RailCase, RailPoint};
 use super::window::{SweepPoint, SweepWindow, sweep_steps};
 use crate::model::rail::{
     LANES, RailError, RailProfile, RailSetup, VehicleHeave, WindowLanes, WindowParams,
