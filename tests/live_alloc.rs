@@ -29,7 +29,7 @@ fn poll_tick_publish_do_not_allocate() {
     let params = Box::new(LiveParams {
         model: damped.model.clone(),
         actuator: damped.hil.plant.actuator,
-        watchdog_ticks: damped.hil.plant.watchdog_ticks,
+        watchdog_periods: damped.hil.plant.watchdog_periods,
         resync_commands: damped.hil.plant.resync_commands,
     });
     client

@@ -109,7 +109,7 @@ impl From<ParameterArg> for Parameter {
 
 /// `--config`: a file, or a name looked up in `.`, `./hil-config/`, `/etc/collector-hil/`
 /// and the presets embedded in the binary.
-pub fn config_path(s: &str) -> Result<PathBuf, String> {
+pub fn config_path(s: &str) -> Result<PathBuf, collector_hil::config::presets::NotFound> {
     collector_hil::config::presets::locate(s)
 }
 

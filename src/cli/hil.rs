@@ -118,9 +118,9 @@ pub fn check_config(args: CheckConfigArgs) -> Result<()> {
     row(
         "watchdog",
         format!(
-            "{} ticks ({:.1} ms), resync after {} commands",
-            p.watchdog_ticks,
-            p.watchdog_ticks as f64 / p.rate_hz * 1e3,
+            "{} tick periods ({:.1} ms), resync after {} commands",
+            p.watchdog_periods,
+            p.watchdog_periods as f64 / p.rate_hz * 1e3,
             p.resync_commands
         ),
     );

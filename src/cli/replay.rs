@@ -189,7 +189,7 @@ fn run_replay(rec: &recording::Recording, args: &ReplayArgs) -> Result<replay::R
 /// criteria, once the files verify and the replay reproduces them; the verdict files go
 /// to the output folder.
 fn rejudge(args: &ReplayArgs, scenario: &std::path::Path) -> Result<()> {
-    use collector_hil::scenario::{Scenario, judge, output::write_outputs, run::RunInfo};
+    use collector_hil::scenario::{Scenario, judge, output::write_outputs, run::ScenarioRunInfo};
     let sc = Scenario::load(scenario)?;
     let rec = load(args)?;
     let m = &rec.manifest;
@@ -229,7 +229,7 @@ fn rejudge(args: &ReplayArgs, scenario: &std::path::Path) -> Result<()> {
     }
     let out = output_dir(args);
     let ticks = rec.ticks.last().map_or(0, |t| t.tick);
-    let info = RunInfo {
+    let info = ScenarioRunInfo {
         scenario: sc.name.clone(),
         interface: m.interface.clone(),
         controller: format!("recorded in {} (re-judged)", args.dir.display()),

@@ -113,7 +113,7 @@ fn time_arg(text: &str, name: &str) -> Result<f64> {
 /// `test`.
 pub fn test(a: TestArgs) -> Result<()> {
     let controller = match &a.controller {
-        Some(c) => Controller::parse(c).map_err(anyhow::Error::msg)?,
+        Some(c) => Controller::parse(c)?,
         None => Controller::External,
     };
     let timeout = time_arg(&a.lockstep_timeout, "lockstep-timeout")?;

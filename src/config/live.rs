@@ -139,7 +139,7 @@ impl LiveValidator {
         Ok(LiveParams {
             model: c.model,
             actuator: c.hil.plant.actuator,
-            watchdog_ticks: c.hil.plant.watchdog_ticks,
+            watchdog_periods: c.hil.plant.watchdog_periods,
             resync_commands: c.hil.plant.resync_commands,
         })
     }

@@ -231,7 +231,7 @@ impl Config {
                     "give either `{other}` or `{key}`, not both"
                 )));
             }
-            apply_override(&mut table, o).map_err(set_err)?;
+            apply_override(&mut table, o).map_err(|e| set_err(e.to_string()))?;
             set_keys.push(key);
         }
         let raw: RawConfig = match table.try_into() {

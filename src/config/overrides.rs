@@ -1,10 +1,19 @@
 //! `--set key=value` overrides, applied to the TOML table before validation.
 
+/// Why a `--set` could not be applied to the table.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OverrideError {
+    /// No `=` in the text.
+    #[error("expected KEY=VALUE")]
+    NoEquals,
+    /// A dotted key goes through a value that is not a table.
+    #[error("`{0}` is not a table")]
+    NotATable(String),
+}
+
 /// Set a dotted key in a TOML table from `key=value`.
-pub(super) fn apply_override(table: &mut toml::Table, text: &str) -> Result<(), String> {
-    let (key, value) = text
-        .split_once('=')
-        .ok_or_else(|| "expected KEY=VALUE".to_string())?;
+pub(super) fn apply_override(table: &mut toml::Table, text: &str) -> Result<(), OverrideError> {
+    let (key, value) = text.split_once('=').ok_or(OverrideError::NoEquals)?;
     let value_text = value.trim();
     let value: toml::Value = format!("v = {value_text}")
         .parse::<toml::Table>()
@@ -19,7 +28,7 @@ pub(super) fn apply_override(table: &mut toml::Table, text: &str) -> Result<(), 
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         cur = entry
             .as_table_mut()
-            .ok_or_else(|| format!("`{part}` is not a table"))?;
+            .ok_or_else(|| OverrideError::NotATable(part.to_string()))?;
     }
     let leaf = parts[parts.len() - 1];
     // A `--set` of one of two alternatives (the preset's `mass`, the user's `weight`)

@@ -53,11 +53,23 @@ pub fn embedded_text(path: &Path) -> Option<&'static str> {
         .or_else(|| FILES.iter().find(|(n, _)| *n == name).map(|(_, t)| *t))
 }
 
+/// No configuration of that name: the paths tried and the embedded presets.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("no configuration `{name}`: tried {}; embedded presets: {}", tried.join(", "), presets.join(", "))]
+pub struct NotFound {
+    /// The name asked for.
+    pub name: String,
+    /// The paths looked at, in order.
+    pub tried: Vec<String>,
+    /// The presets built into the binary.
+    pub presets: Vec<&'static str>,
+}
+
 /// Resolve `--config NAME`: an existing path as given; else, for a bare name,
 /// `./NAME[.toml]`, `./hil-config/NAME.toml`, `/etc/collector-hil/NAME[.toml]`,
 /// then the embedded preset. `hil-config/PRESET.toml` outside the repository
 /// also finds the embedded preset. The error lists what was tried.
-pub fn locate(name: &str) -> Result<PathBuf, String> {
+pub fn locate(name: &str) -> Result<PathBuf, NotFound> {
     let given = Path::new(name);
     if given.is_file() {
         return Ok(given.to_path_buf());
@@ -93,11 +105,11 @@ pub fn locate(name: &str) -> Result<PathBuf, String> {
         .map(|p| p.display().to_string())
         .filter(|p| seen.insert(p.clone()))
         .collect();
-    Err(format!(
-        "no configuration `{name}`: tried {}; embedded presets: {}",
-        tried.join(", "),
-        names.join(", ")
-    ))
+    Err(NotFound {
+        name: name.to_string(),
+        tried,
+        presets: names,
+    })
 }
 
 /// Read a config or profile file, or its embedded text.
@@ -143,7 +155,7 @@ mod tests {
 
     #[test]
     fn unknown_names_list_what_was_tried() {
-        let e = locate("no-such-preset").unwrap_err();
+        let e = locate("no-such-preset").unwrap_err().to_string();
         assert!(
             e.contains("/etc/collector-hil") && e.contains("tacrv-1972"),
             "{e}"

@@ -7,7 +7,24 @@
 //! ```
 //! Lines starting with `#` and blank lines are skipped. Times must increase.
 
-use crate::units::{Kind, Sign, unit_scale};
+use crate::units::{Kind, Sign, UnitError, unit_scale};
+
+/// Why points do not make a profile.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PointsError {
+    /// No points at all.
+    #[error("no points")]
+    Empty,
+    /// A time out of range (s).
+    #[error("time {0} s: {1}")]
+    Time(f64, UnitError),
+    /// A speed out of range (m/s).
+    #[error("speed {0} m/s: {1}")]
+    Speed(f64, UnitError),
+    /// A time not after the one before it (s).
+    #[error("time {0} does not increase after {1}")]
+    NotIncreasing(f64, f64),
+}
 
 /// A piecewise-linear speed profile, SI (s, m/s).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -34,24 +51,21 @@ fn column_unit(name: &str) -> Option<String> {
 
 impl SpeedProfile {
     /// Build from (time s, speed m/s) points; times must strictly increase.
-    pub fn from_points(points: Vec<(f64, f64)>) -> Result<SpeedProfile, String> {
+    pub fn from_points(points: Vec<(f64, f64)>) -> Result<SpeedProfile, PointsError> {
         if points.is_empty() {
-            return Err("no points".into());
+            return Err(PointsError::Empty);
         }
         for &(t, v) in &points {
             Kind::Time
                 .check(t, Sign::Any)
-                .map_err(|e| format!("time {t} s: {e}"))?;
+                .map_err(|e| PointsError::Time(t, e))?;
             Kind::Speed
                 .check(v, Sign::NonNegative)
-                .map_err(|e| format!("speed {v} m/s: {e}"))?;
+                .map_err(|e| PointsError::Speed(v, e))?;
         }
         for w in points.windows(2) {
             if w[1].0 <= w[0].0 {
-                return Err(format!(
-                    "time {} does not increase after {}",
-                    w[1].0, w[0].0
-                ));
+                return Err(PointsError::NotIncreasing(w[1].0, w[0].0));
             }
         }
         Ok(SpeedProfile { points })

@@ -194,7 +194,7 @@ impl Scenario {
         } else if bare_name {
             // `config = "aerotrain-preload"`: a preset, found as `--config` finds it.
             crate::config::presets::locate(config_rel)
-                .map_err(|e| ctx.err("config", format!("\"{config_rel}\""), e))?
+                .map_err(|e| ctx.err("config", format!("\"{config_rel}\""), e.to_string()))?
         } else {
             let names: Vec<&str> = crate::config::presets::PRESETS
                 .iter()
@@ -270,7 +270,10 @@ impl Scenario {
                     }
                     pts.push((time, sp));
                 }
-                points = Some(SpeedProfile::from_points(pts).map_err(|p| ctx.err("speed", "", p))?);
+                points = Some(
+                    SpeedProfile::from_points(pts)
+                        .map_err(|p| ctx.err("speed", "", p.to_string()))?,
+                );
                 SpeedInput::Points
             }
             (Some(v), None) => {

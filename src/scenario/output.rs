@@ -9,7 +9,7 @@ use std::path::Path;
 use super::Scenario;
 use super::judge::{TickSample, Verdict, write_ticks_csv};
 use super::outcome::{Inconclusive, Outcome};
-use super::run::RunInfo;
+use super::run::ScenarioRunInfo;
 use crate::report::output::write_atomically;
 
 pub use super::report::report_html;
@@ -129,7 +129,7 @@ pub fn junit_xml(verdict: &Verdict, wall_seconds: f64) -> String {
 
 /// `summary.json`: scenario, outcome (machine-readable, with its reason), the run's timing
 /// figures as numbers, the verdict (every row), run facts.
-pub fn summary_json(sc: &Scenario, verdict: &Verdict, info: &RunInfo) -> serde_json::Value {
+pub fn summary_json(sc: &Scenario, verdict: &Verdict, info: &ScenarioRunInfo) -> serde_json::Value {
     serde_json::json!({
         "scenario": sc.name,
         "source": sc.source.display().to_string(),
@@ -155,7 +155,7 @@ pub fn write_outputs(
     dir: &Path,
     sc: &Scenario,
     verdict: &Verdict,
-    info: &RunInfo,
+    info: &ScenarioRunInfo,
     samples: &[TickSample],
 ) -> std::io::Result<()> {
     // A recorded run's `ticks.csv` is the recording's (a superset of these columns).

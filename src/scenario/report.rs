@@ -9,7 +9,7 @@ use super::criteria::{Brush, Quantity, fmt_num};
 use super::fault_span::FaultSpan;
 use super::judge::{TickSample, Verdict};
 use super::output::xml_escape;
-use super::run::RunInfo;
+use super::run::ScenarioRunInfo;
 use crate::report::plot::{Chart, Series, ShadedBand, Style};
 
 /// Min and max per bucket, so peaks survive decimation to about `buckets` × 2 points.
@@ -92,7 +92,7 @@ struct Plot {
 pub fn report_html(
     sc: &Scenario,
     verdict: &Verdict,
-    info: &RunInfo,
+    info: &ScenarioRunInfo,
     samples: &[TickSample],
 ) -> String {
     let end = samples.last().map(|s| s.time_s).unwrap_or(sc.duration);

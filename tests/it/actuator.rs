@@ -91,11 +91,11 @@ fn bare_plant(overrides: &[&str], set: impl FnOnce(&mut PlantParams)) -> (Plant,
 }
 
 #[test]
-fn the_command_watchdog_expires_exactly_watchdog_ticks_after_the_last_command() {
+fn the_command_watchdog_expires_exactly_watchdog_periods_after_the_last_command() {
     for w in [1u32, 2, 7] {
         let (mut plant, id) = bare_plant(&[], |p| {
             p.actuator.lag = 0.0;
-            p.watchdog_ticks = w;
+            p.watchdog_periods = w;
         });
         // Commands before ticks 0, 1, 2, then silence: the last one arrived at tick 2.
         for k in 0..3u8 {

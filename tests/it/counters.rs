@@ -5,8 +5,8 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use collector_hil::hil::live::{Live, RunInfo as LiveInfo, metrics};
-use collector_hil::hil::recording::{self, ConfigSource, Recorder, RunInfo};
+use collector_hil::hil::live::{Live, StatusInfo as LiveInfo, metrics};
+use collector_hil::hil::recording::{self, ConfigSource, Recorder, RecordingHeader};
 use collector_hil::hil::ring::RecordSink;
 use collector_hil::hil::rt::link::link;
 use collector_hil::hil::rt::plant::{COUNTER_COUNT, COUNTERS, Counters, Metric, ValueKind};
@@ -89,7 +89,7 @@ fn every_counter_reaches_metrics_stats_ticks_csv_mdf_manifest_and_summary_with_i
     let dir = tmp.path().join("rec");
     let mut rec = Recorder::create(
         &dir,
-        RunInfo {
+        RecordingHeader {
             command: "test".into(),
             interface: "inprocess".into(),
             can_fd: false,

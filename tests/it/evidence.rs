@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use collector_hil::hil::recording::{self, ConfigSource, Recorder, RunInfo};
+use collector_hil::hil::recording::{self, ConfigSource, Recorder, RecordingHeader};
 use collector_hil::hil::replay;
 
 use super::recording::record_closed_loop;
@@ -431,8 +431,8 @@ fn the_mdf_channels_carry_their_units_as_asammdf_reads_them() {
     }
 }
 
-fn run_info(cfg: &collector_hil::config::Config) -> RunInfo {
-    RunInfo {
+fn recording_header(cfg: &collector_hil::config::Config) -> RecordingHeader {
+    RecordingHeader {
         command: "test".into(),
         interface: "inprocess".into(),
         can_fd: false,
@@ -457,7 +457,7 @@ fn create_within(dir: &Path, fresh: bool) -> Result<Recorder, String> {
     let (tx, rx) = std::sync::mpsc::channel();
     let d = dir.to_path_buf();
     std::thread::spawn(move || {
-        let info = run_info(&cfg);
+        let info = recording_header(&cfg);
         let r = if fresh {
             Recorder::create_new(&d, info)
         } else {

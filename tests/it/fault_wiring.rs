@@ -14,7 +14,7 @@ use collector_hil::can::{Bus, InProcessBus};
 use collector_hil::controller::SkyhookController;
 use collector_hil::hil::fault::TimedFault;
 use collector_hil::hil::faultlog::text_of;
-use collector_hil::hil::recording::{self, ConfigSource, EventRow, Recorder, RunInfo};
+use collector_hil::hil::recording::{self, ConfigSource, EventRow, Recorder, RecordingHeader};
 use collector_hil::hil::replay;
 use collector_hil::hil::ring;
 use collector_hil::hil::rt::link::{self, Action, LinkClient, Outcome};
@@ -261,7 +261,7 @@ fn a_scenario_fault_timeline_and_a_live_fault_record_and_replay_byte_identical()
     let (mut tx, rx) = ring::ring(64 * ticks as usize / 10 + 1024);
     let mut recorder = Recorder::create(
         dir.path(),
-        RunInfo {
+        RecordingHeader {
             command: "test".into(),
             interface: "inprocess".into(),
             can_fd: false,

@@ -112,7 +112,7 @@ fn skyhook_controller_removes_the_resonance_seen_in_passive_mode() {
 #[test]
 fn watchdog_falls_back_to_passive_and_recovers() {
     let cfg = resonant();
-    let watchdog = cfg.hil.plant.watchdog_ticks as u64;
+    let watchdog = cfg.hil.plant.watchdog_periods as u64;
     let ids = cfg.hil.plant.ids;
     // Commands for ticks < 1000, silence until 1500, commands again.
     let (plant, bench, _) = run(
@@ -379,7 +379,7 @@ fn watchdog_counts_skipped_ticks_as_wall_time() {
     // tick is w/2 + 1 periods of wall time. Six executed ticks exceed the w-period watchdog:
     // by wall time it falls back; by executed ticks (6 ≤ w) it would not.
     let cfg = resonant();
-    assert_eq!(cfg.hil.plant.watchdog_ticks, 10);
+    assert_eq!(cfg.hil.plant.watchdog_periods, 10);
     let ids = cfg.hil.plant.ids;
     let period = period_ns(cfg.hil.plant.rate_hz);
     let (plant, _, timing) = run(
@@ -405,7 +405,7 @@ fn skipped_ticks_alone_expire_the_watchdog_of_the_plant() {
     let h = &cfg.hil;
     let mut p = h.plant.clone();
     p.resync_commands = 1;
-    let w = p.watchdog_ticks as u64;
+    let w = p.watchdog_periods as u64;
     let id = p.ids.damper_command;
     let mut plant = Plant::new(cfg.model.clone(), h.integration, p);
     plant.on_frame(&damper_command(

@@ -10,7 +10,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use collector_hil::hil::live::control;
-use collector_hil::hil::live::{Live, Request, RunInfo};
+use collector_hil::hil::live::{Live, Request, StatusInfo};
 use collector_hil::hil::rt::link::{self, LiveParams, link};
 use collector_hil::hil::rt::plant::{Plant, SpeedOverride};
 use serde_json::Value;
@@ -514,7 +514,7 @@ fn live_params(cfg: &collector_hil::config::Config) -> LiveParams {
     LiveParams {
         model: cfg.model.clone(),
         actuator: cfg.hil.plant.actuator,
-        watchdog_ticks: cfg.hil.plant.watchdog_ticks,
+        watchdog_periods: cfg.hil.plant.watchdog_periods,
         resync_commands: cfg.hil.plant.resync_commands,
     }
 }
@@ -577,7 +577,7 @@ fn requests_reach_a_running_loop_through_the_rings() {
     let live = Arc::new(Live::new(
         client,
         stats,
-        RunInfo {
+        StatusInfo {
             rate_hz: 1000.0,
             ..Default::default()
         },

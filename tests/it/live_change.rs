@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use collector_hil::hil::live::{Live, Request, RunInfo, control};
+use collector_hil::hil::live::{Live, Request, StatusInfo, control};
 use collector_hil::hil::rt::link;
 use collector_hil::hil::rt::plant::{Plant, SpeedOverride};
 use collector_hil::hil::rt::{LoopParams, SimClock, run_loop};
@@ -78,7 +78,7 @@ fn a_live_set_through_the_hub_holds_over_many_spans() {
         Live::new(
             client,
             stats,
-            RunInfo {
+            StatusInfo {
                 rate_hz: 1000.0,
                 ..Default::default()
             },

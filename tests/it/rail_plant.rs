@@ -412,7 +412,7 @@ fn heave_velocity_from_the_bus_enters_the_vehicle_damper_and_goes_to_zero_when_s
         [None, None],
     )
     .unwrap();
-    let watchdog = c.hil.plant.watchdog_ticks as u64;
+    let watchdog = c.hil.plant.watchdog_periods as u64;
     let (sent, ticks) = (500u64, 700u64);
     let mut moved = 0.0f64;
     for t in 0..ticks {

@@ -620,6 +620,7 @@ fn controller_argument_parses_gains_with_and_without_units() {
     assert!(
         Controller::parse("pid")
             .unwrap_err()
+            .to_string()
             .contains("expected `reference`")
     );
 }

@@ -207,14 +207,14 @@ fn start_python_controller(ticks: u64) -> KillOnDrop {
 #[test]
 #[ignore = "needs vcan0, python-can and cantools: run scripts/vcan-test"]
 fn vcan_python_controller_run_recorded_replays_byte_identical() {
-    use collector_hil::hil::recording::{self, ConfigSource, Recorder, RunInfo};
+    use collector_hil::hil::recording::{self, ConfigSource, Recorder, RecordingHeader};
     let ticks = 3000;
     let dir = tempfile::tempdir().unwrap();
     let cfg = preset("tacrv-1972.toml", &["run.speed=\"52.5 mph\""]);
     let (mut tx, rx) = collector_hil::hil::ring::ring(1 << 16);
     let recorder = Recorder::create(
         dir.path(),
-        RunInfo {
+        RecordingHeader {
             command: "test".into(),
             interface: IFACE.into(),
             can_fd: false,

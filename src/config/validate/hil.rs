@@ -278,7 +278,7 @@ pub(super) fn validate_hil(
             rate_hz,
             ids,
             status_every: status_every as u32,
-            watchdog_ticks: (watchdog * rate_hz).round().max(1.0) as u32,
+            watchdog_periods: (watchdog * rate_hz).round().max(1.0) as u32,
             resync_commands: resync as u32,
             actuator,
             speed,

@@ -72,7 +72,9 @@ impl Live {
                     .clone()
                     .ok_or_else(|| LiveError::Unavailable("no recorder in this run".into()))?;
                 let tick = self.request(Action::Ping)?.tick();
-                let dir = r.start(dir.as_deref(), tick).map_err(LiveError::Invalid)?;
+                let dir = r
+                    .start(dir.as_deref(), tick)
+                    .map_err(|e| LiveError::Invalid(e.to_string()))?;
                 *lock(&self.recording) = Some(dir.clone());
                 self.emit(tick, LiveEventKind::RecordStart { dir: dir.clone() });
                 Ok(json!({"tick": tick, "dir": dir}))
@@ -83,7 +85,9 @@ impl Live {
                     .ok_or_else(|| LiveError::Unavailable("no recorder in this run".into()))?;
                 let tick = self.request(Action::Ping)?.tick();
                 self.emit(tick, LiveEventKind::RecordStop);
-                let dir = r.stop(tick).map_err(LiveError::Invalid)?;
+                let dir = r
+                    .stop(tick)
+                    .map_err(|e| LiveError::Invalid(e.to_string()))?;
                 *lock(&self.recording) = None;
                 Ok(json!({"tick": tick, "dir": dir}))
             }

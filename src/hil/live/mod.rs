@@ -20,8 +20,8 @@ pub mod web;
 pub use handle::{MAX_SPEED_KMH, overrides_with};
 pub use history::{HISTORY_RATE_HZ, HISTORY_SECONDS, History, LiveSink, Sample};
 pub use requests::{
-    FaultCheck, LiveError, LiveEvent, LiveEventKind, ParamValidator, RecorderControl, Request,
-    SetRefused, Validator,
+    FaultCheck, LiveError, LiveEvent, LiveEventKind, ParamValidator, RecordRefused,
+    RecorderControl, Request, SetRefused, Validator,
 };
 
 use std::path::PathBuf;
@@ -39,7 +39,7 @@ pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// Fixed facts of the run the status reports.
 #[derive(Clone, Debug, Default, Serialize)]
-pub struct RunInfo {
+pub struct StatusInfo {
     /// Tick rate, Hz.
     pub rate_hz: f64,
     /// The bus, as `Bus::describe` says.
@@ -53,7 +53,7 @@ pub struct Live {
     client: Mutex<LinkClient>,
     stats: Arc<LiveStats>,
     history: Mutex<History>,
-    info: RunInfo,
+    info: StatusInfo,
     validator: Option<Validator>,
     overrides: Mutex<Vec<(String, String)>>,
     subscribers: Mutex<Vec<crossbeam_channel::Sender<LiveEvent>>>,
@@ -70,7 +70,7 @@ pub(super) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 
 impl Live {
     /// The hub for a loop: the client end of its link and its counters.
-    pub fn new(client: LinkClient, stats: Arc<LiveStats>, info: RunInfo) -> Live {
+    pub fn new(client: LinkClient, stats: Arc<LiveStats>, info: StatusInfo) -> Live {
         Live {
             client: Mutex::new(client),
             stats,
@@ -122,7 +122,7 @@ impl Live {
     }
 
     /// Facts of the run.
-    pub fn info(&self) -> &RunInfo {
+    pub fn info(&self) -> &StatusInfo {
         &self.info
     }
 

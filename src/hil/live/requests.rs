@@ -66,10 +66,13 @@ pub enum LiveEventKind {
 /// Start and stop recordings on request (implemented by the recorder).
 pub trait RecorderControl: Send + Sync {
     /// Start recording at `tick` (into `dir`, or a folder of the recorder's choice); returns the folder.
-    fn start(&self, dir: Option<&Path>, tick: u64) -> Result<PathBuf, String>;
+    fn start(&self, dir: Option<&Path>, tick: u64) -> Result<PathBuf, RecordRefused>;
     /// Stop the recording at `tick`; returns its folder.
-    fn stop(&self, tick: u64) -> Result<PathBuf, String>;
+    fn stop(&self, tick: u64) -> Result<PathBuf, RecordRefused>;
 }
+
+/// Why a recording request was refused: the recorder's own error, which names the folder.
+pub type RecordRefused = Box<dyn std::error::Error + Send + Sync>;
 
 /// Why a live parameter change was refused: the validator's own error (the layer that
 /// knows the config keys defines it), which names the key and value.

@@ -171,7 +171,7 @@ pub(super) fn load_with(
             row: Some(k as u64 + 2),
             problem,
         };
-        f.frame().map_err(bad)?;
+        f.frame().map_err(|e| bad(e.to_string()))?;
         if f.tick > last {
             return Err(bad(format!(
                 "tick {} after the recording's last tick {last}",

@@ -12,7 +12,7 @@
 
 use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use mf4_rs::blocks::common::DataType;
 use mf4_rs::writer::MdfWriter;
@@ -108,27 +108,71 @@ fn whole_lines_len(f: &mut File) -> std::io::Result<u64> {
     Ok(0)
 }
 
+/// Why `ticks.mf4` was not written (`ticks.csv` still holds the same data).
+#[derive(Debug, thiserror::Error)]
+pub enum MdfError {
+    /// The tick table could not be read.
+    #[error("{}: {source}", file.display())]
+    Table {
+        /// `ticks.csv`.
+        file: PathBuf,
+        /// What reading it said.
+        source: std::io::Error,
+    },
+    /// A row of the tick table does not parse.
+    #[error("{}: {source}", file.display())]
+    Row {
+        /// `ticks.csv`.
+        file: PathBuf,
+        /// The row's error.
+        source: csv::Error,
+    },
+    /// The temporary MDF file could not be created.
+    #[error(transparent)]
+    Create(#[from] super::RecordError),
+    /// The finished file could not be moved into place.
+    #[error("{}: {source}", file.display())]
+    Rename {
+        /// `ticks.mf4`.
+        file: PathBuf,
+        /// What the rename said.
+        source: std::io::Error,
+    },
+    /// The MDF writer failed.
+    #[error("writing MDF 4 with mf4-rs: {0}")]
+    Writer(#[source] mf4_rs::error::MdfError),
+}
+
 /// Write `out` (MDF 4) from the per-tick table `ticks_csv`, streaming it in chunks of
 /// [`CHUNK_ROWS`] rows.
-pub fn write_from_table(ticks_csv: &Path, out: &Path) -> Result<(), String> {
-    let name = |e: &dyn std::fmt::Display| format!("{}: {e}", ticks_csv.display());
-    let mut f = File::open(ticks_csv).map_err(|e| name(&e))?;
-    let len = whole_lines_len(&mut f).map_err(|e| name(&e))?;
-    f.seek(SeekFrom::Start(0)).map_err(|e| name(&e))?;
+pub fn write_from_table(ticks_csv: &Path, out: &Path) -> Result<(), MdfError> {
+    let table = |source| MdfError::Table {
+        file: ticks_csv.to_path_buf(),
+        source,
+    };
+    let mut f = File::open(ticks_csv).map_err(table)?;
+    let len = whole_lines_len(&mut f).map_err(table)?;
+    f.seek(SeekFrom::Start(0)).map_err(table)?;
     let mut rows = csv::Reader::from_reader(BufReader::new(f.take(len)));
     let rows = rows.deserialize::<TickRow>();
     let tmp = out.with_extension("mf4.tmp");
-    let file = super::lines::create_new(&tmp).map_err(|e| e.to_string())?;
+    let file = super::lines::create_new(&tmp)?;
     let written = write_rows(rows, file);
     match written {
-        Ok(Ok(())) => std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display())),
-        Ok(Err(e)) => {
+        Ok(Ok(())) => std::fs::rename(&tmp, out).map_err(|source| MdfError::Rename {
+            file: out.to_path_buf(),
+            source,
+        }),
+        Ok(Err(source)) => {
             let _ = std::fs::remove_file(&tmp);
-            Err(name(&e))
+            Err(MdfError::Row {
+                file: ticks_csv.to_path_buf(),
+                source,
+            })
         }
         Err(e) => {
             let _ = std::fs::remove_file(&tmp);
-            Err(format!("writing MDF 4 with mf4-rs: {e}"))
+            Err(MdfError::Writer(e))
         }
     }
 }

@@ -164,7 +164,7 @@ pub struct ScenarioSource {
 
 /// What a recording needs to know before the first record.
 #[derive(Clone, Debug)]
-pub struct RunInfo {
+pub struct RecordingHeader {
     /// The command that records (`run`, `test`, …).
     pub command: String,
     /// Interface name as candump prints it (`vcan0`; `inprocess` for the in-process bus).
@@ -187,7 +187,7 @@ pub struct RunInfo {
     pub ring_capacity: usize,
 }
 
-impl RunInfo {
+impl RecordingHeader {
     /// Wall-clock now and the monotonic clock now, read together (for `start_unix_ns`
     /// and `clock_origin_ns` of a run on `MonotonicClock`).
     pub fn now_pair() -> (u64, u64) {

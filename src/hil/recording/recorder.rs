@@ -12,8 +12,8 @@ use super::manifest::{
 };
 use super::table::{FRAME_COLUMNS, FrameRow, TICK_COLUMNS, TickRow};
 use super::{
-    EventSource, FLUSH_BYTES, FLUSH_INTERVAL, InputFile, MANIFEST_INTERVAL, RecordError, RunInfo,
-    candump, files, mdf,
+    EventSource, FLUSH_BYTES, FLUSH_INTERVAL, InputFile, MANIFEST_INTERVAL, RecordError,
+    RecordingHeader, candump, files, mdf,
 };
 use crate::hil::ring::RecordSink;
 use crate::hil::rt::plant::Counters;
@@ -160,7 +160,7 @@ impl Recorder {
 
     /// As [`Recorder::create`], but refuse a folder that holds a recording already:
     /// a `run --record` or `ctl record-start` never overwrites evidence.
-    pub fn create_new(dir: &Path, info: RunInfo) -> Result<Recorder, RecordError> {
+    pub fn create_new(dir: &Path, info: RecordingHeader) -> Result<Recorder, RecordError> {
         let manifest = dir.join(files::MANIFEST);
         if let Ok(m) = std::fs::symlink_metadata(&manifest) {
             let problem = if m.is_file() {
@@ -181,13 +181,13 @@ impl Recorder {
     /// and the copies of the config, the scenario and their input files. A recording
     /// already in `dir` is replaced (its regular files removed; anything else under a
     /// recording's file names is refused).
-    pub fn create(dir: &Path, info: RunInfo) -> Result<Recorder, RecordError> {
+    pub fn create(dir: &Path, info: RecordingHeader) -> Result<Recorder, RecordError> {
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
         tidy(dir)?;
         Recorder::open(dir, info)
     }
 
-    fn open(dir: &Path, info: RunInfo) -> Result<Recorder, RecordError> {
+    fn open(dir: &Path, info: RecordingHeader) -> Result<Recorder, RecordError> {
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
         // First, so a disk too full for it fails here, before the run.
         lines::write_new(&dir.join(files::RESERVE), &[0u8; RESERVE_BYTES])?;

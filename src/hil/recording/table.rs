@@ -205,24 +205,34 @@ impl FrameRow {
         }
     }
 
-    /// The frame back, or a description of what is wrong with the row.
-    pub fn frame(&self) -> Result<Frame, String> {
+    /// The frame back, or what is wrong with the row.
+    pub fn frame(&self) -> Result<Frame, FrameRowError> {
         let id = u16::from_str_radix(&self.id, 16)
             .ok()
             .filter(|&i| i <= 0x7FF)
-            .ok_or_else(|| format!("id `{}` is not an 11-bit hex id", self.id))?;
-        let data =
-            unhex(&self.data).ok_or_else(|| format!("data `{}` is not hex bytes", self.data))?;
+            .ok_or_else(|| FrameRowError::Id(self.id.clone()))?;
+        let data = unhex(&self.data).ok_or_else(|| FrameRowError::NotHex(self.data.clone()))?;
         if data.len() > 8 || data.len() != (self.len as usize).min(8) {
-            return Err(format!(
-                "data `{}` does not match len {}",
-                self.data, self.len
-            ));
+            return Err(FrameRowError::Length(self.data.clone(), self.len));
         }
         let mut f = Frame::received(id as u32, &data);
         f.len = self.len;
         Ok(f)
     }
+}
+
+/// What is wrong with a `frames.csv` row.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FrameRowError {
+    /// The id column.
+    #[error("id `{0}` is not an 11-bit hex id")]
+    Id(String),
+    /// The data column.
+    #[error("data `{0}` is not hex bytes")]
+    NotHex(String),
+    /// Data and len columns disagree.
+    #[error("data `{0}` does not match len {1}")]
+    Length(String, u8),
 }
 
 #[cfg(test)]

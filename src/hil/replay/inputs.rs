@@ -25,19 +25,26 @@ pub(super) enum LiveInput {
 /// recording's config).
 pub type SetValidator<'a> = &'a dyn live::ParamValidator;
 
+/// Why a `speed` row's value was refused.
+#[derive(Debug, thiserror::Error)]
+enum SpeedRowError {
+    #[error("`{0}` is not a speed in m/s (a finite number >= 0)")]
+    NotASpeed(String),
+    #[error("expected `config`, `bus` or `constant <speed> m/s`")]
+    Form,
+}
+
 /// A `speed` row's value as `event_row` writes it: `config`, `bus` or `constant V m/s`.
-fn parse_speed(value: &str) -> Result<SpeedOverride, String> {
+fn parse_speed(value: &str) -> Result<SpeedOverride, SpeedRowError> {
     let words: Vec<&str> = value.split_whitespace().collect();
     match words.as_slice() {
         ["config"] => Ok(SpeedOverride::Config),
         ["bus"] => Ok(SpeedOverride::Bus),
         ["constant", v, "m/s"] => match v.parse::<f64>() {
             Ok(v) if v.is_finite() && v >= 0.0 => Ok(SpeedOverride::Constant(v)),
-            _ => Err(format!(
-                "`{v}` is not a speed in m/s (a finite number >= 0)"
-            )),
+            _ => Err(SpeedRowError::NotASpeed(v.to_string())),
         },
-        _ => Err("expected `config`, `bus` or `constant <speed> m/s`".into()),
+        _ => Err(SpeedRowError::Form),
     }
 }
 
@@ -97,7 +104,7 @@ pub(super) fn recorded_inputs(
             }
             "speed" => events.push((
                 e.tick,
-                LiveInput::Speed(parse_speed(&e.value).map_err(bad)?),
+                LiveInput::Speed(parse_speed(&e.value).map_err(|x| bad(x.to_string()))?),
             )),
             "set" => {
                 let (key, value) = e

@@ -171,7 +171,7 @@ pub enum ReplayError {
         /// Tick of the row.
         tick: u64,
         /// What is wrong.
-        problem: String,
+        problem: crate::hil::recording::table::FrameRowError,
     },
     /// Nothing to replay.
     #[error("{0}: the recording has no ticks")]

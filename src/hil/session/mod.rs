@@ -27,7 +27,7 @@ use crate::hil::fault::{FaultError, FaultTimeline};
 use crate::hil::faultlog::{FaultBook, FaultLogSink};
 use crate::hil::live::Live;
 use crate::hil::qos::{CpuDmaLatency, QosOutcome};
-use crate::hil::recording::{Manifest, RecordError, Recorder, RunInfo};
+use crate::hil::recording::{Manifest, RecordError, Recorder, RecordingHeader};
 use crate::hil::ring::{self, RecordSink};
 use crate::hil::rt::plant::Plant;
 use crate::hil::rt::record::Dropped;
@@ -212,7 +212,7 @@ impl<'s> Session<'s> {
 
     /// Record the run into `req.dir`.
     pub fn record(self, req: RecordRequest) -> Result<Self, SessionError> {
-        let info = self.run_info(&req);
+        let info = self.recording_header(&req);
         let mut r = if req.replace {
             Recorder::create(&req.dir, info)?
         } else {
@@ -241,7 +241,7 @@ impl<'s> Session<'s> {
         let mut hub = Live::new(
             client,
             stats,
-            crate::hil::live::RunInfo {
+            crate::hil::live::StatusInfo {
                 rate_hz: h.plant.rate_hz,
                 bus,
                 config: opts.config_name.clone(),
@@ -263,7 +263,7 @@ impl<'s> Session<'s> {
         // (which holds the recordings) avoids a cycle.
         let (base, refusal) = match std::mem::take(&mut opts.record) {
             LiveRecording::Allowed(config) => (
-                Some(self.run_info(&RecordRequest {
+                Some(self.recording_header(&RecordRequest {
                     dir: PathBuf::new(),
                     command: "run (ctl record-start)".into(),
                     config,
@@ -286,10 +286,10 @@ impl<'s> Session<'s> {
         Ok((self, hub))
     }
 
-    fn run_info(&self, req: &RecordRequest) -> RunInfo {
+    fn recording_header(&self, req: &RecordRequest) -> RecordingHeader {
         let h = &self.setup.hil;
-        let (start_unix_ns, monotonic_ns) = RunInfo::now_pair();
-        RunInfo {
+        let (start_unix_ns, monotonic_ns) = RecordingHeader::now_pair();
+        RecordingHeader {
             command: req.command.clone(),
             interface: h.interface.clone(),
             can_fd: h.data_bitrate.is_some(),

@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard, Weak};
 
-use crate::hil::live::{Live, RecorderControl};
-use crate::hil::recording::{ConfigSource, Recorder, RunInfo, ScenarioSource};
+use crate::hil::live::{Live, RecordRefused, RecorderControl};
+use crate::hil::recording::{ConfigSource, RecordError, Recorder, RecordingHeader, ScenarioSource};
 use crate::hil::ring::RecordSink;
 use crate::hil::rt::record::Record;
 
@@ -29,12 +29,12 @@ pub struct RecordRequest {
     pub simulated_clock: bool,
 }
 
-type Factory = Box<dyn Fn() -> (RunInfo, crate::hil::recording::EventSource) + Send + Sync>;
+type Factory = Box<dyn Fn() -> (RecordingHeader, crate::hil::recording::EventSource) + Send + Sync>;
 
 /// The slot (see the module docs).
 pub(super) struct Recordings {
     slot: Mutex<Option<Recorder>>,
-    /// Makes the `RunInfo` and event feed of a recording started now (`None`: refused).
+    /// Makes the `RecordingHeader` and event feed of a recording started now (`None`: refused).
     new: Option<Factory>,
     /// Why a live start is refused, when it is.
     refusal: String,
@@ -72,20 +72,20 @@ impl Recordings {
     /// `refusal`).
     pub(super) fn with_live_start(
         &self,
-        base: Option<RunInfo>,
+        base: Option<RecordingHeader>,
         hub: Weak<Live>,
         refusal: String,
     ) -> Recordings {
         let new: Option<Factory> = match base {
             None => None,
             Some(base) => Some(Box::new(move || {
-                let (start_unix_ns, clock_origin_ns) = RunInfo::now_pair();
+                let (start_unix_ns, clock_origin_ns) = RecordingHeader::now_pair();
                 let feed = match hub.upgrade() {
                     Some(h) => super::live::event_feed(&h),
                     None => Box::new(|| None),
                 };
                 (
-                    RunInfo {
+                    RecordingHeader {
                         start_unix_ns,
                         clock_origin_ns,
                         ..base.clone()
@@ -103,11 +103,31 @@ impl Recordings {
     }
 }
 
+/// Why a live `record-start`/`record-stop` was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingsError {
+    /// This run cannot start recordings (why, from its assembly).
+    #[error("{0}")]
+    Unavailable(String),
+    /// A recording is already going.
+    #[error("already recording into {}", .0.display())]
+    AlreadyRecording(PathBuf),
+    /// `record-stop` with no recording going.
+    #[error("not recording")]
+    NotRecording,
+    /// The recorder's own error (its folder, the file).
+    #[error(transparent)]
+    Recorder(#[from] RecordError),
+}
+
 impl RecorderControl for Recordings {
-    fn start(&self, dir: Option<&Path>, tick: u64) -> Result<PathBuf, String> {
-        let new = self.new.as_ref().ok_or_else(|| self.refusal.clone())?;
+    fn start(&self, dir: Option<&Path>, tick: u64) -> Result<PathBuf, RecordRefused> {
+        let new = self
+            .new
+            .as_ref()
+            .ok_or_else(|| RecordingsError::Unavailable(self.refusal.clone()))?;
         if let Some(r) = self.slot().as_ref() {
-            return Err(format!("already recording into {}", r.dir().display()));
+            return Err(RecordingsError::AlreadyRecording(r.dir().to_path_buf()).into());
         }
         let dir = match dir {
             Some(d) => d.to_path_buf(),
@@ -116,27 +136,27 @@ impl RecorderControl for Recordings {
         // Made without the lock: the telemetry thread takes it for every record, and the
         // file system may be slow.
         let (info, events) = new();
-        let mut r = Recorder::create_new(&dir, info).map_err(|e| e.to_string())?;
+        let mut r = Recorder::create_new(&dir, info).map_err(RecordingsError::from)?;
         r.set_faults(self.faults.clone())
-            .map_err(|e| e.to_string())?;
-        r.add_event_source(events).map_err(|e| e.to_string())?;
+            .map_err(RecordingsError::from)?;
+        r.add_event_source(events).map_err(RecordingsError::from)?;
         let mut slot = self.slot();
         if let Some(cur) = slot.as_ref() {
-            let msg = format!("already recording into {}", cur.dir().display());
+            let busy = RecordingsError::AlreadyRecording(cur.dir().to_path_buf());
             drop(slot);
             let _ = r.close_now("record-start refused: already recording");
-            return Err(msg);
+            return Err(busy.into());
         }
         *slot = Some(r);
         Ok(dir)
     }
 
-    fn stop(&self, tick: u64) -> Result<PathBuf, String> {
-        let r = self.slot().take().ok_or("not recording")?;
+    fn stop(&self, tick: u64) -> Result<PathBuf, RecordRefused> {
+        let r = self.slot().take().ok_or(RecordingsError::NotRecording)?;
         let dir = r.dir().to_path_buf();
         let m = r
             .close_now(&format!("record-stop at tick {tick}"))
-            .map_err(|e| e.to_string())?;
+            .map_err(RecordingsError::from)?;
         if let Some(why) = &m.incomplete_reason {
             tracing::warn!(dir = %dir.display(), "recording incomplete: {why}");
         }

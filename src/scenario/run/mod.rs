@@ -35,7 +35,7 @@ const RING_CAPACITY: usize = 1 << 16;
 
 /// How a run went, beyond the samples.
 #[derive(Clone, Debug, Serialize)]
-pub struct RunInfo {
+pub struct ScenarioRunInfo {
     /// Scenario name.
     pub scenario: String,
     /// Bus it ran on.
@@ -78,7 +78,7 @@ pub struct RunOutcome {
     /// One per tick.
     pub samples: Vec<TickSample>,
     /// Run facts.
-    pub info: RunInfo,
+    pub info: ScenarioRunInfo,
     /// The verdict.
     pub verdict: Verdict,
     /// Lock-step only: every frame the plant read, with the 0-based tick it was read before.
@@ -408,7 +408,7 @@ pub fn run_scenario(
     if out.ended == Ended::Stopped {
         verdict.set_aborted("a signal (SIGINT, SIGTERM or SIGHUP)");
     }
-    let info = RunInfo {
+    let info = ScenarioRunInfo {
         scenario: sc.name.clone(),
         interface: interface.clone(),
         controller: opts.controller.describe(),

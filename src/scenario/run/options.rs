@@ -19,12 +19,26 @@ pub enum Controller {
     },
 }
 
+/// Why a `--controller` argument was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControllerArgError {
+    /// The gain after `reference:` is not a damping coefficient.
+    #[error("--controller reference:{0}: {1}")]
+    Gain(String, crate::units::UnitError),
+    /// A negative or non-finite gain.
+    #[error("--controller reference:{0}: the gain must be a non-negative N*s/m")]
+    NegativeGain(String),
+    /// Not a controller this build knows.
+    #[error("--controller {0}: expected `reference`, `reference:GAIN` (N*s/m) or `none`")]
+    Unknown(String),
+}
+
 /// Skyhook gain of `--controller reference` without `:GAIN`, N·s/m (the demo's).
 pub const DEFAULT_REFERENCE_GAIN: f64 = 2000.0;
 
 impl Controller {
     /// `reference`, `reference:3000` (N·s/m) or `reference:3 kN*s/m`; `none`/`external`.
-    pub fn parse(s: &str) -> Result<Controller, String> {
+    pub fn parse(s: &str) -> Result<Controller, ControllerArgError> {
         match s.split_once(':') {
             None if s == "reference" => Ok(Controller::Reference {
                 gain: DEFAULT_REFERENCE_GAIN,
@@ -35,18 +49,14 @@ impl Controller {
                 let gain = match g.parse::<f64>() {
                     Ok(x) => x,
                     Err(_) => parse_quantity(g, Kind::DampingCoefficient)
-                        .map_err(|e| format!("--controller reference:{g}: {e}"))?,
+                        .map_err(|e| ControllerArgError::Gain(g.to_string(), e))?,
                 };
                 if !(gain.is_finite() && gain >= 0.0) {
-                    return Err(format!(
-                        "--controller reference:{g}: the gain must be a non-negative N*s/m"
-                    ));
+                    return Err(ControllerArgError::NegativeGain(g.to_string()));
                 }
                 Ok(Controller::Reference { gain })
             }
-            _ => Err(format!(
-                "--controller {s}: expected `reference`, `reference:GAIN` (N*s/m) or `none`"
-            )),
+            _ => Err(ControllerArgError::Unknown(s.to_string())),
         }
     }
 

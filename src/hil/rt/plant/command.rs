@@ -109,11 +109,11 @@ impl Plant {
 
     /// The command watchdog, once per tick at `now` (executed plus skipped ticks).
     pub(super) fn watch_commands(&mut self, now: u64) {
-        // Watchdog: a valid command within the last `watchdog_ticks` periods of wall time
+        // Watchdog: a valid command within the last `watchdog_periods` periods of wall time
         // (executed and skipped ticks) keeps active mode.
         let fresh = self
             .last_valid_tick
-            .is_some_and(|t| now.saturating_sub(t) <= self.params.watchdog_ticks as u64);
+            .is_some_and(|t| now.saturating_sub(t) <= self.params.watchdog_periods as u64);
         if !fresh && !self.stale {
             self.stale = true;
             self.streak = 0;

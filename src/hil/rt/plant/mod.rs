@@ -361,7 +361,7 @@ impl Plant {
                     // As the command watchdog: a bench that stopped sending must not
                     // keep pushing the collector at its last heave velocity.
                     let fresh = self.last_heave_tick.is_some_and(|t| {
-                        now.saturating_sub(t) <= self.params.watchdog_ticks as u64
+                        now.saturating_sub(t) <= self.params.watchdog_periods as u64
                     });
                     if !fresh && !self.heave_stale {
                         self.heave_stale = true;
@@ -430,7 +430,7 @@ impl Plant {
         let delay = self.params.actuator.delay_ticks;
         std::mem::swap(&mut self.params.actuator, &mut p.actuator);
         self.params.actuator.delay_ticks = delay;
-        std::mem::swap(&mut self.params.watchdog_ticks, &mut p.watchdog_ticks);
+        std::mem::swap(&mut self.params.watchdog_periods, &mut p.watchdog_periods);
         std::mem::swap(&mut self.params.resync_commands, &mut p.resync_commands);
     }
 

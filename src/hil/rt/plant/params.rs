@@ -63,8 +63,9 @@ pub struct PlantParams {
     pub ids: Ids,
     /// `PlantStatus` every this many ticks.
     pub status_every: u32,
-    /// Ticks without a valid command before falling back to passive.
-    pub watchdog_ticks: u32,
+    /// Tick periods of wall time (executed plus skipped ticks) without a valid command
+    /// before falling back to passive.
+    pub watchdog_periods: u32,
     /// Consecutive advancing commands that restore active mode after a fallback.
     pub resync_commands: u32,
     /// Actuator model.
@@ -91,8 +92,8 @@ pub struct LiveParams {
     pub model: ModelParams,
     /// The actuator (same transport delay as at the start).
     pub actuator: ActuatorParams,
-    /// Watchdog, ticks.
-    pub watchdog_ticks: u32,
+    /// Watchdog, tick periods of wall time.
+    pub watchdog_periods: u32,
     /// Advancing commands that restore active mode after a fallback.
     pub resync_commands: u32,
 }
