@@ -2,9 +2,10 @@
 //! temporary in the target folder, sync, rename over the target.
 //!
 //! The temporary is created by the `tempfile` crate with `O_CREAT | O_EXCL` and a
-//! random name, so a symlink planted at a predictable name is never followed
-//! (a hostile user cannot redirect the write), and two writers never share a temporary. It is opened with
-//! mode `0666 & !umask`, so the result is readable as any new file of the user's is.
+//! random name, so a symlink planted at a predictable name is never followed (a
+//! hostile user cannot redirect the write), and two writers never share a temporary.
+//! It is opened with mode `0666 & !umask`, so the result is readable as any new file
+//! of the user's is.
 
 use std::io::Write;
 use std::os::unix::fs::PermissionsExt;
