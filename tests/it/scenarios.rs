@@ -1,7 +1,8 @@
 //! Scenarios end to end: verdicts (reference passes, passive fails, the failing criterion
 //! named in the table, junit.xml and exit code), lock-step (ticks, misses, outputs equal
-//! to a replay of the same commands), re-judging a run folder, and named errors for bad
-//! scenario files. Everything on the in-process bus; the vcan variants are in `vcan.rs`.
+//! to a replay of the same commands), re-judging a run folder, a full recording that
+//! replays identical. Everything on the in-process bus; the vcan variants are in `vcan.rs`,
+//! bad scenario files in `scenario_files.rs`, the operator's part in `scenario_live.rs`.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -9,27 +10,25 @@ use std::time::Duration;
 
 use collector_hil::scenario::output::write_outputs;
 use collector_hil::scenario::run::{Controller, TestOptions, replay_frames, run_scenario};
-use collector_hil::scenario::{
-    Inconclusive, Outcome, Scenario, ScenarioError, judge, read_ticks_csv,
-};
+use collector_hil::scenario::{Inconclusive, Outcome, Scenario, judge, read_ticks_csv};
 
-fn bin() -> Command {
+pub(super) fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_collector-hil"));
     c.current_dir(env!("CARGO_MANIFEST_DIR"));
     c
 }
 
-fn scenario_path(name: &str) -> PathBuf {
+pub(super) fn scenario_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("hil-config/scenarios")
         .join(name)
 }
 
-fn shipped(name: &str) -> Scenario {
+pub(super) fn shipped(name: &str) -> Scenario {
     Scenario::load(&scenario_path(name)).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn lockstep(controller: Controller) -> TestOptions {
+pub(super) fn lockstep(controller: Controller) -> TestOptions {
     TestOptions {
         interface: Some("inprocess".into()),
         lockstep: true,
@@ -49,13 +48,13 @@ fn lockstep(controller: Controller) -> TestOptions {
     }
 }
 
-const REFERENCE: Controller = Controller::Reference { gain: 2000.0 };
+pub(super) const REFERENCE: Controller = Controller::Reference { gain: 2000.0 };
 
 /// Lock-step wait per tick in tests with a controller: far above any scheduling delay of a
 /// loaded machine (a late answer at 500 ms was seen), so a miss never depends on host speed.
-const GENEROUS_LOCKSTEP_TIMEOUT: Duration = Duration::from_secs(10);
+pub(super) const GENEROUS_LOCKSTEP_TIMEOUT: Duration = Duration::from_secs(10);
 /// The same, as `--lockstep-timeout` takes it.
-const GENEROUS_LOCKSTEP_ARG: &str = "10 s";
+pub(super) const GENEROUS_LOCKSTEP_ARG: &str = "10 s";
 
 #[test]
 fn every_shipped_scenario_passes_with_the_reference_controller_and_fails_passive() {
@@ -424,472 +423,4 @@ fn test_keeps_a_full_recording_that_replays_identical_and_rejudges() {
         stdout.contains(&format!("({ticks} ticks)")) && stdout.contains("PASS"),
         "{stdout}"
     );
-}
-
-fn parse_err(body: &str) -> ScenarioError {
-    let path = scenario_path("bad.toml");
-    match Scenario::parse(body, &path) {
-        Ok(_) => panic!("accepted:\n{body}"),
-        Err(e) => {
-            println!("{e}");
-            e
-        }
-    }
-}
-
-const HEAD: &str =
-    "config = \"../closed-loop-demo.toml\"\nspeed = \"52.5 mph\"\nduration = \"10 s\"\n";
-const CRIT: &str = "[[criterion]]\nquantity = \"overruns\"\nlimit = 0\n";
-
-#[test]
-fn bad_scenario_files_give_errors_naming_file_key_and_value() {
-    let cases: &[(&str, &str, &str)] = &[
-        (
-            &format!("{HEAD}[[criterion]]\nquantity = \"oscillation_amplitude\"\nlimit = 5\n"),
-            "criterion[0].limit",
-            "missing unit",
-        ),
-        (
-            &format!(
-                "{HEAD}[[criterion]]\nquantity = \"oscillation_amplitude\"\nlimit = \"5 N\"\n"
-            ),
-            "criterion[0].limit",
-            "expected a length",
-        ),
-        (
-            &format!("{HEAD}[[criterion]]\nquantity = \"wobble\"\nlimit = \"5 mm\"\n"),
-            "criterion[0].quantity",
-            "unknown quantity",
-        ),
-        (
-            &format!(
-                "{HEAD}{CRIT}[[criterion]]\nquantity = \"oscillation_amplitude\"\nto = \"12 s\"\nlimit = \"5 mm\"\n"
-            ),
-            "criterion[1].to",
-            "past the scenario's duration",
-        ),
-        (
-            &format!(
-                "{HEAD}[[criterion]]\nquantity = \"brush_force_min\"\ncompare = \"=<\"\nlimit = \"0 N\"\n"
-            ),
-            "criterion[0].compare",
-            "expected",
-        ),
-        (
-            &format!(
-                "{HEAD}[[criterion]]\nquantity = \"overruns\"\nbrush = \"upper\"\nlimit = 0\n"
-            ),
-            "criterion[0].brush",
-            "not a brush quantity",
-        ),
-        (
-            &format!("{HEAD}[[criterion]]\nquantity = \"overruns\"\nlimit = 0\nlimmit = 3\n"),
-            "criterion[0].limmit",
-            "unknown key",
-        ),
-        (
-            &format!("{HEAD}[[criterion]]\nquantity = \"rejected_commands\"\nlimit = \"2 N\"\n"),
-            "criterion[0].limit",
-            "count",
-        ),
-        (HEAD, "criterion", "at least one"),
-        (
-            &format!("config = \"../nope.toml\"\nduration = \"1 s\"\n{CRIT}"),
-            "config",
-            "or name a preset: tacrv-1972",
-        ),
-        (
-            &format!("config = \"no-such-preset\"\nduration = \"1 s\"\n{CRIT}"),
-            "config",
-            "embedded presets",
-        ),
-        (&format!("duration = \"1 s\"\n{CRIT}"), "config", "missing"),
-        (
-            &format!("config = \"../closed-loop-demo.toml\"\nspeed = \"52.5 mph\"\n{CRIT}"),
-            "",
-            "",
-        ),
-        (
-            &format!("{HEAD}{CRIT}[[fault]]\nkind = \"bus-off\"\n"),
-            "fault[0].kind",
-            "unknown fault kind",
-        ),
-        (
-            &format!("{HEAD}{CRIT}[actuator]\nlag = \"1 kg\"\n"),
-            "actuator.lag",
-            "expected a time",
-        ),
-        (
-            &format!(
-                "config = \"../closed-loop-demo.toml\"\nduration = \"5 s\"\n[[speed]]\ntime = \"0 s\"\nspeed = \"10 mph\"\n[[speed]]\ntime = 3\nspeed = \"20 mph\"\n{CRIT}"
-            ),
-            "speed[1].time",
-            "missing unit",
-        ),
-        (
-            &format!(
-                "config = \"../closed-loop-demo.toml\"\nspeed = \"fast\"\nduration = \"5 s\"\n{CRIT}"
-            ),
-            "speed",
-            "expected a speed",
-        ),
-        (
-            &format!("{HEAD}{CRIT}colour = \"red\"\n"),
-            "criterion[0].colour",
-            "unknown key",
-        ),
-        (
-            &format!(
-                "config = \"../closed-loop-demo.toml\"\nspeed = \"52.5 mph\"\nduration = \"-1 s\"\n{CRIT}"
-            ),
-            "duration",
-            "must be within",
-        ),
-    ];
-    for (body, key, problem) in cases {
-        if key.is_empty() && problem.is_empty() {
-            // No duration: the config's run.duration (20 s in the demo config) is taken.
-            let sc = Scenario::parse(body, &scenario_path("ok.toml")).unwrap();
-            assert_eq!(sc.duration, 20.0);
-            continue;
-        }
-        let e = parse_err(body);
-        assert!(e.file.ends_with("bad.toml"), "{e}");
-        assert_eq!(e.key, *key, "{e}");
-        assert!(
-            e.to_string().contains(problem),
-            "expected `{problem}` in: {e}"
-        );
-    }
-}
-
-/// `config = "PRESET"` names a built-in preset, so a scenario file works from any folder.
-#[test]
-fn a_scenario_may_name_a_preset_as_its_config() {
-    let dir = tempfile::tempdir().unwrap();
-    let body =
-        format!("config = \"closed-loop-demo\"\nspeed = \"52.5 mph\"\nduration = \"1 s\"\n{CRIT}");
-    let sc = Scenario::parse(&body, &dir.path().join("s.toml")).unwrap();
-    assert!(
-        sc.config_path.ends_with("closed-loop-demo.toml"),
-        "{:?}",
-        sc.config_path
-    );
-    assert_eq!(sc.duration, 1.0);
-}
-
-#[test]
-fn a_bad_scenario_exits_2_before_running_anything() {
-    let dir = tempfile::tempdir().unwrap();
-    let bad = dir.path().join("bad.toml");
-    std::fs::write(&bad, format!("config = \"{}/hil-config/closed-loop-demo.toml\"\nduration = \"1 s\"\n[[criterion]]\nquantity = \"overruns\"\nlimit = -1\n", env!("CARGO_MANIFEST_DIR"))).unwrap();
-    let out = bin()
-        .args(["test", "hil-config/scenarios/resonance-crossing.toml"])
-        .arg(&bad)
-        .args(["--interface", "inprocess", "-o"])
-        .arg(dir.path().join("out"))
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("bad.toml") && stderr.contains("criterion[0].limit"),
-        "{stderr}"
-    );
-    assert!(
-        !dir.path().join("out").exists(),
-        "nothing may run before every scenario loaded"
-    );
-}
-
-#[test]
-fn controller_argument_parses_gains_with_and_without_units() {
-    assert_eq!(
-        Controller::parse("reference"),
-        Ok(Controller::Reference { gain: 2000.0 })
-    );
-    assert_eq!(
-        Controller::parse("reference:3000"),
-        Ok(Controller::Reference { gain: 3000.0 })
-    );
-    assert_eq!(
-        Controller::parse("reference:3 kN*s/m"),
-        Ok(Controller::Reference { gain: 3000.0 })
-    );
-    assert!(Controller::parse("reference:-5").is_err());
-    assert!(
-        Controller::parse("pid")
-            .unwrap_err()
-            .to_string()
-            .contains("expected `reference`")
-    );
-}
-
-#[test]
-fn replay_with_a_scenario_rejudges_a_run_folder_and_exits_1_on_a_tighter_limit() {
-    let dir = tempfile::tempdir().unwrap();
-    let sc = "hil-config/scenarios/resonance-dwell.toml";
-    let run = bin()
-        .args([
-            "test",
-            sc,
-            "--interface",
-            "inprocess",
-            "--controller",
-            "reference",
-            "--lockstep",
-            "--lockstep-timeout",
-            GENEROUS_LOCKSTEP_ARG,
-            "-o",
-        ])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert_eq!(
-        run.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&run.stdout)
-    );
-    let folder = dir.path().join("resonance-dwell");
-    let same = bin()
-        .arg("replay")
-        .arg(&folder)
-        .args(["--scenario", sc])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&same.stdout);
-    assert_eq!(same.status.code(), Some(0), "{stdout}");
-    assert!(stdout.contains("PASS"), "{stdout}");
-    let strict = dir.path().join("strict.toml");
-    let text = std::fs::read_to_string(scenario_path("resonance-dwell.toml"))
-        .unwrap()
-        .replace(
-            "config = \"../",
-            &format!("config = \"{}/hil-config/", env!("CARGO_MANIFEST_DIR")),
-        )
-        .replace("limit = \"2 mm\"", "limit = \"0.01 mm\"");
-    std::fs::write(&strict, text).unwrap();
-    let tighter = bin()
-        .arg("replay")
-        .arg(&folder)
-        .arg("--scenario")
-        .arg(&strict)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&tighter.stdout);
-    assert_eq!(tighter.status.code(), Some(1), "{stdout}");
-    assert!(
-        stdout
-            .lines()
-            .any(|l| l.starts_with("oscillation_amplitude 10–20 s") && l.ends_with("FAIL")),
-        "{stdout}"
-    );
-}
-
-/// Issue 10: `test` serves live operation while a scenario runs (as `run` does): the
-/// control socket answers with the running scenario's tick.
-#[test]
-fn test_serves_the_control_socket_while_a_scenario_runs() {
-    let dir = tempfile::tempdir().unwrap();
-    let sock = dir.path().join("c.sock");
-    let mut child = bin()
-        .args(["test", "hil-config/scenarios/resonance-dwell.toml"])
-        .args([
-            "--interface",
-            "inprocess",
-            "--controller",
-            "reference",
-            "-o",
-        ])
-        .arg(dir.path().join("out"))
-        .arg("--control-socket")
-        .arg(&sock)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let start = std::time::Instant::now();
-    let tick = loop {
-        let out = bin()
-            .args(["ctl", "--json", "--socket"])
-            .arg(&sock)
-            .arg("status")
-            .output()
-            .unwrap();
-        if out.status.success() {
-            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-            if let Some(t) = v["tick"].as_u64().filter(|t| *t > 0) {
-                break t;
-            }
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "no status from the control socket of `test`"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    let _ = child.kill();
-    let _ = child.wait();
-    assert!(tick > 0);
-}
-
-/// Issue 10: over `test`'s control socket a live `set` and a live fault are taken and
-/// recorded into the scenario's folder (events.csv), so `replay FOLDER` stays identical
-/// (and differs without the fault's row); the verdict notes the live inputs; record-start
-/// is refused with the reason (the folder already is the recording). Lock-step, so no
-/// tick depends on how the machine schedules the plant and the controller.
-#[test]
-fn test_takes_live_set_and_faults_into_its_recording_and_replays_identical() {
-    let _cpu = super::cpu_heavy();
-    let dir = tempfile::tempdir().unwrap();
-    let sock = dir.path().join("c.sock");
-    let scenario = dir.path().join("live-dwell.toml");
-    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/closed-loop-demo.toml");
-    std::fs::write(
-        &scenario,
-        format!(
-            "config = {:?}\nspeed = \"52.5 mph\"\nduration = \"60 s\"\n\n[[criterion]]\nquantity = \"collector_displacement_max\"\nlimit = \"500 mm\"\n",
-            config.display().to_string()
-        ),
-    )
-    .unwrap();
-    let out = dir.path().join("out");
-    let child = bin()
-        .arg("test")
-        .arg(&scenario)
-        .args(["--interface", "inprocess", "--controller", "reference"])
-        // Lock-step: no tick depends on how the machine schedules the threads (60 s of
-        // plant time take a few seconds, time enough for the requests below).
-        .args([
-            "--lockstep",
-            "--lockstep-timeout",
-            GENEROUS_LOCKSTEP_ARG,
-            "-o",
-        ])
-        .arg(&out)
-        .arg("--control-socket")
-        .arg(&sock)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let ctl = |args: &[&str]| {
-        let o = bin()
-            .args(["ctl", "--json", "--socket"])
-            .arg(&sock)
-            .args(args)
-            .output()
-            .unwrap();
-        let v: serde_json::Value =
-            serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null);
-        (o.status.success(), v)
-    };
-    let start = std::time::Instant::now();
-    let wait_past = |tick: u64| loop {
-        let (ok, v) = ctl(&["status"]);
-        if ok && v["tick"].as_u64().is_some_and(|t| t > tick) {
-            break;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "the scenario did not reach tick {tick}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    wait_past(500);
-    let (ok, v) = ctl(&["set", "collector.damping_ratio=0.2"]);
-    assert!(ok, "set: {v}");
-    let set_at = v["tick"].as_u64().unwrap();
-    let (ok, v) = ctl(&[
-        "fault",
-        "start",
-        "noise signal=PlantMotion.CollectorVel sigma=5 seed=2 for_ticks=400",
-    ]);
-    assert!(ok, "fault start: {v}");
-    let fault_at = v["tick"].as_u64().unwrap();
-    let (ok, v) = ctl(&[
-        "record-start",
-        dir.path().join("elsewhere").to_str().unwrap(),
-    ]);
-    assert!(!ok, "record-start taken in test: {v}");
-    assert!(
-        v["error"]
-            .as_str()
-            .is_some_and(|e| e.contains("records every scenario run into its folder")),
-        "{v}"
-    );
-    let done = child.wait_with_output().unwrap();
-    let stdout = String::from_utf8_lossy(&done.stdout);
-    assert!(done.status.success(), "{stdout}");
-    assert!(
-        stdout.contains("live inputs over the control socket changed this run")
-            && stdout.contains("set collector.damping_ratio=0.2")
-            && stdout.contains("fault-start noise"),
-        "{stdout}"
-    );
-    let folder = out.join("live-dwell");
-    let events = std::fs::read_to_string(folder.join("events.csv")).unwrap();
-    assert!(
-        events.contains(&format!("{set_at},set,collector.damping_ratio=0.2"))
-            && events.contains(&format!(
-                "{fault_at},fault-start,noise signal=PlantMotion.CollectorVel sigma=5.0 seed=2 at_tick={fault_at} for_ticks=400"
-            )),
-        "{events}"
-    );
-    let replay = |events: &str| {
-        std::fs::write(folder.join("events.csv"), events).unwrap();
-        // The inputs are edited on purpose (a what-if on events.csv): past the hash check.
-        let o = bin()
-            .args(["replay", "--no-verify"])
-            .arg(&folder)
-            .output()
-            .unwrap();
-        (
-            o.status.code(),
-            format!(
-                "{}{}",
-                String::from_utf8_lossy(&o.stdout),
-                String::from_utf8_lossy(&o.stderr)
-            ),
-        )
-    };
-    let (code, text) = replay(&events);
-    assert_eq!(code, Some(0), "{text}");
-    assert!(text.contains("identical: 60000 ticks"), "{text}");
-    let without_fault: String = events
-        .lines()
-        .filter(|l| !l.contains(",fault-start,"))
-        .map(|l| format!("{l}\n"))
-        .collect();
-    let (code, text) = replay(&without_fault);
-    assert_eq!(code, Some(1), "{text}");
-    assert!(text.contains("differs: first at tick"), "{text}");
-}
-
-/// `test` into a log: the progress line redrawn in place (`\r`) only on a terminal, so a
-/// log file gets lines, not one 4 KB line per scenario.
-#[test]
-fn progress_is_not_redrawn_with_carriage_returns_into_a_pipe() {
-    let _cpu = super::cpu_heavy();
-    let out_dir = tempfile::tempdir().unwrap();
-    let out = bin()
-        .args(["test", "hil-config/scenarios/aerotrain-single-sided.toml"])
-        .args(["--interface", "inprocess", "--controller", "reference"])
-        .args([
-            "--lockstep",
-            "--lockstep-timeout",
-            GENEROUS_LOCKSTEP_ARG,
-            "-o",
-        ])
-        .arg(out_dir.path())
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
-    assert!(stdout.contains("aerotrain-single-sided — PASS"), "{stdout}");
-    // The progress goes to stderr; neither stream may carry it redrawn in place.
-    assert!(!stdout.contains('\r'), "{stdout:?}");
-    assert!(!stderr.contains('\r'), "{stderr:?}");
 }
