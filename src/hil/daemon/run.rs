@@ -15,6 +15,7 @@ use crate::hil::session::{ClosedRecording, LiveOptions, RealTime, Session};
 use crate::hil::signals;
 use std::io::Write;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use tracing::{info, warn};
 
 /// The telemetry consumer: periodic logs and systemd STATUS, and the `--telemetry` CSV.
@@ -142,6 +143,70 @@ pub struct RunExtras {
     pub round_trip: bool,
 }
 
+/// The plant's bus and, with [`RunExtras::controller`], the built-in controller's thread
+/// at its other end (stopped by the flag returned with it).
+struct Buses {
+    plant: Box<dyn crate::can::Bus>,
+    controller: Option<std::thread::JoinHandle<super::sender::SenderReport>>,
+    controller_stop: Arc<AtomicBool>,
+}
+
+impl Buses {
+    fn open(cfg: &Setup, extras: &RunExtras) -> Result<Buses> {
+        let h = &cfg.hil;
+        let (mut plant, ctl_bus) = match extras.controller {
+            Some(_) if h.interface == "inprocess" => {
+                let (a, b) = crate::can::InProcessBus::pair(1 << 16);
+                (
+                    Box::new(a) as Box<dyn crate::can::Bus>,
+                    Some(Box::new(b) as Box<dyn crate::can::Bus>),
+                )
+            }
+            Some(_) => {
+                let mut b = open_bus(h)?;
+                b.set_receive_filter(&super::controller_filter(&h.plant.ids))?;
+                (open_bus(h)?, Some(b))
+            }
+            None => (open_bus(h)?, None),
+        };
+        plant.set_receive_filter(&plant_filter(cfg))?;
+        let controller_stop = Arc::new(AtomicBool::new(false));
+        let period = rt::period_ns(h.plant.rate_hz);
+        let controller = match (ctl_bus, extras.controller) {
+            (Some(mut b), Some(c)) => {
+                let (ids, max_force, stop) = (
+                    h.plant.ids,
+                    h.plant.actuator.max_force,
+                    controller_stop.clone(),
+                );
+                let t = std::thread::Builder::new()
+                    .name("controller".into())
+                    .spawn(move || {
+                        let mut ctl = crate::controller::SkyhookController::new(c, max_force);
+                        super::answer_on(b.as_mut(), ids, &mut ctl, period, None, &stop)
+                    })
+                    .map_err(io("starting the controller thread"))?;
+                Some(t)
+            }
+            _ => None,
+        };
+        Ok(Buses {
+            plant,
+            controller,
+            controller_stop,
+        })
+    }
+
+    /// Stop the built-in controller and take its report.
+    fn join_controller(&mut self) -> Result<Option<super::sender::SenderReport>> {
+        self.controller_stop.store(true, Ordering::Relaxed);
+        self.controller
+            .take()
+            .map(|t| t.join().map_err(|_| DaemonError::Panicked("controller")))
+            .transpose()
+    }
+}
+
 /// Run the plant on the configured bus with `faults` until SIGINT/SIGTERM/SIGHUP or
 /// `max_ticks`; print the summary. With `record`, the run is recorded into a folder
 /// (`hil::recording`).
@@ -156,39 +221,8 @@ pub fn run(
 ) -> Result<()> {
     let h = &cfg.hil;
     let stop = signals::stop_flag()?;
-    let (mut bus, ctl_bus) = match extras.controller {
-        Some(_) if h.interface == "inprocess" => {
-            let (a, b) = crate::can::InProcessBus::pair(1 << 16);
-            (
-                Box::new(a) as Box<dyn crate::can::Bus>,
-                Some(Box::new(b) as Box<dyn crate::can::Bus>),
-            )
-        }
-        Some(_) => {
-            let mut b = open_bus(h)?;
-            b.set_receive_filter(&super::controller_filter(&h.plant.ids))?;
-            (open_bus(h)?, Some(b))
-        }
-        None => (open_bus(h)?, None),
-    };
-    bus.set_receive_filter(&plant_filter(cfg))?;
-    let ctl_stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let period = rt::period_ns(h.plant.rate_hz);
-    let ctl = match (ctl_bus, extras.controller) {
-        (Some(mut b), Some(c)) => {
-            let (ids, max_force, stop) =
-                (h.plant.ids, h.plant.actuator.max_force, ctl_stop.clone());
-            let t = std::thread::Builder::new()
-                .name("controller".into())
-                .spawn(move || {
-                    let mut ctl = crate::controller::SkyhookController::new(c, max_force);
-                    super::answer_on(b.as_mut(), ids, &mut ctl, period, None, &stop)
-                })
-                .map_err(io("starting the controller thread"))?;
-            Some(t)
-        }
-        _ => None,
-    };
+    let mut buses = Buses::open(cfg, &extras)?;
+    let bus = &mut buses.plant;
     let rate = h.plant.rate_hz;
     let mut log = TelemetryLog::new(telemetry_csv, rate).map_err(io(format!(
         "creating the telemetry file {}",
@@ -213,16 +247,40 @@ pub fn run(
     ]);
     let watchdog = Watchdog::start(progress);
     let out = session.run(bus.as_mut(), &mut MonotonicClock, max_ticks, &mut hook);
-    ctl_stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    let ctl = ctl
-        .map(|t| t.join().map_err(|_| DaemonError::Panicked("controller")))
-        .transpose()?;
+    let ctl = buses.join_controller()?;
     let out = out?;
     notify::notify(&[NotifyState::Stopping]);
     if let Some(w) = watchdog {
         w.finish();
     }
-    let recording_error = match out.recording {
+    let recording_error = print_recording(out.recording);
+    let timing = out.timing?;
+    print_summary(
+        cfg,
+        &out.plant,
+        &timing,
+        out.wall_s,
+        out.qos.as_ref(),
+        ctl.as_ref(),
+        &extras,
+    );
+    print_telemetry(&log, timing.telemetry_dropped);
+    // The summary is out first: a failed recording write still ends the run with an error.
+    if let Some(e) = recording_error {
+        return Err(e);
+    }
+    if let Some(e) = out.sink_error {
+        return Err(DaemonError::Io {
+            what: "writing the recording".into(),
+            cause: e,
+        });
+    }
+    Ok(())
+}
+
+/// How the recording closed; its error, if it did not close complete.
+fn print_recording(recording: Option<ClosedRecording>) -> Option<DaemonError> {
+    match recording {
         Some(ClosedRecording { dir, manifest }) => match manifest {
             Ok(m) => {
                 println!(
@@ -243,10 +301,21 @@ pub fn run(
             }
         },
         None => None,
-    };
-    let timing = out.timing?;
-    let plant = out.plant;
-    let wall = out.wall_s;
+    }
+}
+
+/// The end-of-run summary: ticks, timing, frames, counters, faults, bus, brushes.
+fn print_summary(
+    cfg: &Setup,
+    plant: &crate::hil::rt::plant::Plant,
+    timing: &rt::Timing,
+    wall: f64,
+    qos: Option<&impl std::fmt::Display>,
+    ctl: Option<&super::sender::SenderReport>,
+    extras: &RunExtras,
+) {
+    let rate = cfg.hil.plant.rate_hz;
+    let period = rt::period_ns(rate);
     let c = plant.counters();
     let [up, lo] = plant.contact_summary();
     println!("ran {} ticks in {wall:.1} s at {rate:.0} Hz", plant.ticks());
@@ -256,10 +325,10 @@ pub fn run(
         println!("{w}");
     }
     println!("timing: {}", timing.summary());
-    if let Some(qos) = &out.qos {
+    if let Some(qos) = qos {
         println!("real-time: {qos}");
     }
-    println!("{}", frames_summary(c, &timing));
+    println!("{}", frames_summary(c, timing));
     println!("{}", counters_summary(c));
     if plant.reads_vehicle_motion() {
         println!(
@@ -273,7 +342,7 @@ pub fn run(
         f.started, f.tx_dropped, f.tx_delay_discarded, f.rx_dropped, f.signal_saturations
     );
     println!("{}", timing.bus_summary());
-    if let Some(r) = &ctl {
+    if let Some(r) = ctl {
         println!(
             "built-in controller (answers each tick, Counter = Tick): {}",
             r.summary()
@@ -284,19 +353,21 @@ pub fn run(
     }
     println!("upper brush: {up}");
     println!("lower brush: {lo}");
+}
+
+/// What became of the `--telemetry` CSV.
+fn print_telemetry(log: &TelemetryLog, ring_dropped: u64) {
     match (&log.csv, &log.failed) {
         (None, _) => println!(
-            "telemetry: no file (--telemetry not given); {} ring records dropped",
-            timing.telemetry_dropped
+            "telemetry: no file (--telemetry not given); {ring_dropped} ring records dropped"
         ),
         (Some((path, _)), None) => println!(
-            "telemetry: {} records written to {}, {} ring records dropped",
+            "telemetry: {} records written to {}, {ring_dropped} ring records dropped",
             log.written,
             path.display(),
-            timing.telemetry_dropped
         ),
         (Some((path, _)), Some((tick, e))) => println!(
-            "telemetry: WRITE FAILED on {} ({e}{}); {} of {} records written, {} not written, {} ring records dropped",
+            "telemetry: WRITE FAILED on {} ({e}{}); {} of {} records written, {} not written, {ring_dropped} ring records dropped",
             path.display(),
             if *tick == u64::MAX {
                 String::from(", at the final flush")
@@ -306,18 +377,6 @@ pub fn run(
             log.written,
             log.records,
             log.records - log.written,
-            timing.telemetry_dropped
         ),
     }
-    // The summary is out first: a failed recording write still ends the run with an error.
-    if let Some(e) = recording_error {
-        return Err(e);
-    }
-    if let Some(e) = out.sink_error {
-        return Err(DaemonError::Io {
-            what: "writing the recording".into(),
-            cause: e,
-        });
-    }
-    Ok(())
 }

@@ -3,31 +3,31 @@
 //! the loop through the telemetry channel, then the verdict.
 
 mod controller;
+mod finish;
 mod options;
 mod samples;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::Instant;
+use std::sync::atomic::{AtomicBool, AtomicU64};
 
 use serde::Serialize;
 
 use super::Scenario;
-use super::judge::{TickSample, Verdict, judge};
-use super::lockstep::LockStepBus;
+use super::judge::{TickSample, Verdict};
 use crate::can::{Bus, Frame, InProcessBus};
 use crate::controller::SkyhookController;
 use crate::hil::recording::{ConfigSource, Manifest, RecordError, ScenarioSource};
 use crate::hil::rt::plant::Counters;
-use crate::hil::rt::{LoopError, MonotonicClock, SimClock, Timing};
+use crate::hil::rt::{LoopError, Timing};
 use crate::hil::session::{
-    BusOpenError, ClosedRecording, Ended, LiveOptions, LiveRecording, RealTime, RecordRequest,
-    Session, SessionError, open_bus_on,
+    BusOpenError, Ended, LiveOptions, LiveRecording, RealTime, RecordRequest, Session,
+    SessionError, open_bus_on,
 };
-use controller::{InTickController, controller_loop};
+use controller::InTickController;
+use finish::Driven;
 pub use options::{Controller, DEFAULT_REFERENCE_GAIN, LiveServe, TestOptions};
-use samples::{Backpressure, SampleSink};
+use samples::SampleSink;
 pub use samples::{Progress, ProgressFn, replay_frames, sample_of};
 
 /// Records in the ring between the loop and the judge's consumer.
@@ -198,6 +198,69 @@ fn live_note(events: impl Iterator<Item = crate::hil::live::LiveEvent>) -> Optio
     })
 }
 
+/// The plant's bus, the built-in controller's end of it when the controller runs on a
+/// thread, and that controller.
+type Buses = (
+    Box<dyn Bus>,
+    Option<Box<dyn Bus>>,
+    Option<SkyhookController>,
+);
+
+/// The buses of a run on `interface`.
+fn open_buses(sc: &Scenario, opts: &TestOptions, interface: &str) -> Result<Buses, RunError> {
+    let h = &sc.config.hil;
+    let ids = h.plant.ids;
+    let reference = match opts.controller {
+        Controller::Reference { gain } => {
+            Some(SkyhookController::new(gain, h.plant.actuator.max_force))
+        }
+        Controller::External => None,
+    };
+    // Lock-step with the built-in controller on the in-process bus: the controller is a
+    // function call in the tick, not a thread the tick hands off to and waits for.
+    let in_tick = opts.lockstep && interface == "inprocess" && !opts.reference_on_thread;
+    Ok(if let (true, Some(ctl)) = (in_tick, &reference) {
+        (
+            Box::new(InTickController::new(ids, ctl.clone())),
+            None,
+            None,
+        )
+    } else if interface == "inprocess" {
+        let (a, b) = InProcessBus::pair(1 << 16);
+        (Box::new(a), Some(Box::new(b)), reference)
+    } else {
+        let p = open_bus_on(h, interface)?;
+        let c = match opts.controller {
+            Controller::Reference { .. } => Some(open_bus_on(h, interface)?),
+            Controller::External => None,
+        };
+        (p, c, reference)
+    })
+}
+
+/// Live operation as `run` serves it, for a scenario: parameter changes, speed changes and
+/// faults go into the recording's events.csv, so `replay FOLDER` re-applies them.
+fn live_options(sc: &Scenario, opts: &TestOptions, l: &LiveServe) -> LiveOptions {
+    let refusal = match &opts.record_dir {
+        Some(d) => format!(
+            "`test` records every scenario run into its folder ({}): record-start/record-stop are for `run`",
+            d.display()
+        ),
+        None => "this scenario run is not recorded: record-start/record-stop are for `run`".into(),
+    };
+    LiveOptions {
+        control_socket: l.control_socket.clone(),
+        control_socket_required: true,
+        http: l.http,
+        metrics: l.metrics,
+        allow_remote: l.allow_remote,
+        http_limits: Default::default(),
+        validator: Some(Box::new(sc.config.live_validator())),
+        config_name: sc.source.display().to_string(),
+        record: LiveRecording::Refused(refusal),
+    }
+}
+
 /// Run one scenario and judge it. `progress` is called a few times per second.
 pub fn run_scenario(
     sc: &Scenario,
@@ -206,92 +269,27 @@ pub fn run_scenario(
 ) -> Result<RunOutcome, RunError> {
     let cfg = &sc.config;
     let h = &cfg.hil;
-    let rate = h.plant.rate_hz;
-    let ids = h.plant.ids;
-    let ticks = sc.ticks();
+    let (rate, ids, ticks, lockstep) = (h.plant.rate_hz, h.plant.ids, sc.ticks(), opts.lockstep);
     let interface = opts
         .interface
         .clone()
         .unwrap_or_else(|| h.interface.clone());
     let mut setup = cfg.setup();
     setup.hil.interface = interface.clone();
-    let reference = match opts.controller {
-        Controller::Reference { gain } => {
-            Some(SkyhookController::new(gain, h.plant.actuator.max_force))
-        }
-        Controller::External => None,
-    };
-    let lockstep = opts.lockstep;
-    // Lock-step with the built-in controller on the in-process bus: the controller is a
-    // function call in the tick, not a thread the tick hands off to and waits for.
-    let in_tick = lockstep && interface == "inprocess" && !opts.reference_on_thread;
-    let (mut plant_bus, controller_bus, reference): (Box<dyn Bus>, Option<Box<dyn Bus>>, _) =
-        if let (true, Some(ctl)) = (in_tick, &reference) {
-            (
-                Box::new(InTickController::new(ids, ctl.clone())),
-                None,
-                None,
-            )
-        } else if interface == "inprocess" {
-            let (a, b) = InProcessBus::pair(1 << 16);
-            (Box::new(a), Some(Box::new(b)), reference)
-        } else {
-            let p = open_bus_on(h, &interface)?;
-            let c = match opts.controller {
-                Controller::Reference { .. } => Some(open_bus_on(h, &interface)?),
-                Controller::External => None,
-            };
-            (p, c, reference)
-        };
+    let (mut plant_bus, controller_bus, reference) = open_buses(sc, opts, &interface)?;
     let stop = opts
         .stop
         .clone()
         .unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
     let consumed = AtomicU64::new(0);
-    let mut samples = SampleSink {
-        rate,
-        ticks,
-        name: sc.name.clone(),
-        duration: sc.duration,
-        started: Instant::now(),
-        out: Vec::with_capacity(ticks as usize),
-        max_disp: 0.0,
-        last_report: Instant::now(),
-        progress,
-        consumed: &consumed,
-    };
+    let mut samples = SampleSink::new(sc, rate, progress, &consumed);
     let mut session = Session::new(&setup, sc.faults.clone(), stop)?.ring_capacity(RING_CAPACITY);
     if !lockstep {
         session = session.realtime(RealTime::of(&setup));
     }
-    // Live operation, as `run` serves it: parameter changes, speed changes and faults go
-    // into the recording's events.csv, so `replay FOLDER` re-applies them.
     let mut live_inputs = None;
     if let Some(l) = &opts.live {
-        let validator = Box::new(cfg.live_validator());
-        let refusal = match &opts.record_dir {
-            Some(d) => format!(
-                "`test` records every scenario run into its folder ({}): record-start/record-stop are for `run`",
-                d.display()
-            ),
-            None => {
-                "this scenario run is not recorded: record-start/record-stop are for `run`".into()
-            }
-        };
-        let (s, hub) = session.serve_live(
-            LiveOptions {
-                control_socket: l.control_socket.clone(),
-                control_socket_required: true,
-                http: l.http,
-                metrics: l.metrics,
-                allow_remote: l.allow_remote,
-                http_limits: Default::default(),
-                validator: Some(validator),
-                config_name: sc.source.display().to_string(),
-                record: LiveRecording::Refused(refusal),
-            },
-            plant_bus.describe(),
-        )?;
+        let (s, hub) = session.serve_live(live_options(sc, opts, l), plant_bus.describe())?;
         live_inputs = Some(hub.subscribe());
         session = s;
     }
@@ -301,144 +299,18 @@ pub fn run_scenario(
     let book = session.fault_book().clone();
     let session = session.sink(&mut samples);
     let timeout = opts.lockstep_timeout;
-    let controller_stop = AtomicBool::new(false);
-    let (out, misses, matched, rx_log, ctl) = std::thread::scope(|s| {
-        let controller = controller_bus.map(|mut bus| {
-            let stop = &controller_stop;
-            let spin = if lockstep { 5000 } else { 20 };
-            s.spawn(move || controller_loop(bus.as_mut(), ids, reference, stop, spin))
-        });
-        let run = if lockstep {
-            let mut bus = LockStepBus::new(plant_bus.as_mut(), ids.damper_command, timeout);
-            let mut clock = SimClock::new(|_| 0);
-            let mut hook = Backpressure {
-                consumed: &consumed,
-            };
-            session
-                .run(&mut bus, &mut clock, Some(ticks), &mut hook)
-                .map(|o| (o, bus.misses, bus.matched, std::mem::take(&mut bus.log)))
-        } else {
-            session
-                .run(
-                    plant_bus.as_mut(),
-                    &mut MonotonicClock,
-                    Some(ticks),
-                    &mut (),
-                )
-                .map(|o| (o, 0, 0, Vec::new()))
-        };
-        controller_stop.store(true, Ordering::Relaxed);
-        let ctl = controller.map(|c| c.join().map_err(|_| RunError::Panicked("controller")));
-        run.map(|(o, m, k, l)| (o, m, k, l, ctl))
-    })?;
-    let controller_outages = match ctl {
-        Some(c) => c?,
-        None => 0,
-    };
-    let plant = out.plant;
-    let mut recording_problem = out
-        .sink_error
-        .as_ref()
-        .map(|e| format!("a write to the recording failed ({e})"));
-    let manifest = match out.recording {
-        Some(ClosedRecording { manifest, .. }) => match manifest {
-            Ok(m) => Some(m),
-            Err(e) => {
-                recording_problem
-                    .get_or_insert(format!("the recording could not be closed complete ({e})"));
-                None
-            }
-        },
-        None => None,
-    };
-    let timing = out.timing?;
-    let wall = out.wall_s;
-    let sim = plant.ticks() as f64 / rate;
-    let samples = samples.out;
-    let mut verdict = judge(sc, &samples, rate);
-    verdict.set_timing(crate::scenario::RunTiming::of(
-        &timing,
-        plant.ticks(),
-        lockstep,
-        misses,
-    ));
+    let driven = Driven::run(
+        session,
+        plant_bus.as_mut(),
+        controller_bus,
+        reference,
+        ids,
+        if lockstep { Some(timeout) } else { None },
+        ticks,
+        &consumed,
+    )?;
     let live_events: Vec<_> = live_inputs
         .map(|rx| rx.try_iter().collect())
         .unwrap_or_default();
-    if let Some(note) = live_note(live_events.iter().cloned()) {
-        verdict.notes.push(note);
-    }
-    if let Controller::External = opts.controller
-        && interface == "inprocess"
-    {
-        verdict.notes.insert(
-            0,
-            "no controller on the bus (--interface inprocess without --controller): the plant ran passive after its watchdog".into(),
-        );
-    }
-    if lockstep && misses > 0 {
-        verdict.notes.push(format!(
-            "lock-step: {misses} of {} ticks got no command within {:.0} ms (counted as misses)",
-            plant.ticks(),
-            timeout.as_secs_f64() * 1e3
-        ));
-    }
-    if timing.bus_outages > 0 || controller_outages > 0 {
-        verdict.notes.push(format!(
-            "the bus went down {} time{} during the run ({} ticks passive with the bus down, {} reopens){}; the outage is in the recording and `replay` reproduces it",
-            timing.bus_outages,
-            if timing.bus_outages == 1 { "" } else { "s" },
-            timing.bus_down_ticks,
-            timing.bus_reconnects,
-            if controller_outages > 0 {
-                format!("; the reference controller's end saw {controller_outages}")
-            } else {
-                String::new()
-            }
-        ));
-    }
-    if let Some(f) = manifest.as_ref().and_then(|m| m.write_failure.as_ref()) {
-        recording_problem.get_or_insert(format!(
-            "{f}; the recording ends at the last whole row before it"
-        ));
-    }
-    if let Some(p) = &recording_problem {
-        verdict.set_evidence_incomplete(p.clone());
-    }
-    if out.ended == Ended::Stopped {
-        verdict.set_aborted("a signal (SIGINT, SIGTERM or SIGHUP)");
-    }
-    let info = ScenarioRunInfo {
-        scenario: sc.name.clone(),
-        interface: interface.clone(),
-        controller: opts.controller.describe(),
-        lockstep,
-        rate_hz: rate,
-        ticks: plant.ticks(),
-        sim_seconds: sim,
-        wall_seconds: wall,
-        realtime_factor: if wall > 0.0 {
-            sim / wall
-        } else {
-            f64::INFINITY
-        },
-        lockstep_misses: misses,
-        lockstep_matched: matched,
-        samples_dropped: out.dropped.ticks,
-        timing: timing.summary(),
-        counters: *plant.counters(),
-        tx_dropped: timing.tx_dropped,
-        recording: manifest.as_ref().and(opts.record_dir.clone()),
-        faults: super::fault_span::FaultSpan::of_run(&book.entries(), &live_events, rate),
-    };
-    Ok(RunOutcome {
-        samples,
-        info,
-        verdict,
-        rx_log,
-        manifest,
-        ended: out.ended,
-        recording_problem,
-        timing,
-    })
+    finish::finish(sc, opts, interface, driven, samples.out, live_events, &book)
 }

@@ -88,6 +88,30 @@ pub(super) struct SampleSink<'a> {
     pub(super) consumed: &'a AtomicU64,
 }
 
+impl<'a> SampleSink<'a> {
+    /// The judge's sink for a run of `sc` at `rate`; stores the last tick taken in `consumed`.
+    pub(super) fn new(
+        sc: &crate::scenario::Scenario,
+        rate: f64,
+        progress: Option<ProgressFn<'a>>,
+        consumed: &'a AtomicU64,
+    ) -> SampleSink<'a> {
+        let ticks = sc.ticks();
+        SampleSink {
+            rate,
+            ticks,
+            name: sc.name.clone(),
+            duration: sc.duration,
+            started: Instant::now(),
+            out: Vec::with_capacity(ticks as usize),
+            max_disp: 0.0,
+            last_report: Instant::now(),
+            progress,
+            consumed,
+        }
+    }
+}
+
 impl RecordSink for SampleSink<'_> {
     fn record(&mut self, r: &Record) -> std::io::Result<()> {
         let Record::Tick(r) = r else {
