@@ -450,6 +450,24 @@ fn ctl_starts_and_stops_a_recording_with_a_mark() {
         "the recording starts mid-run, not at tick {first}"
     );
     assert!(ticks.lines().count() > 400);
+    // The recording holds every tick up to the stop (the consumer polls the ring up to
+    // 20 ms late; the stop waits for it).
+    let stop: u64 = m["exit_reason"].as_str().unwrap()["record-stop at tick ".len()..]
+        .parse()
+        .unwrap();
+    let last: u64 = ticks
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        last >= stop,
+        "the recording ends at tick {last}, the stop was at {stop}"
+    );
     let events = std::fs::read_to_string(rec.join("events.csv")).unwrap();
     assert!(
         events.lines().any(|l| l.ends_with(",mark,bump")),

@@ -3,7 +3,9 @@
 //! feeds whatever recorder is in it (a lock on the consumer side only, never in the tick).
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, Weak};
+use std::time::{Duration, Instant};
 
 use crate::hil::live::{Live, RecordRefused, RecorderControl};
 use crate::hil::recording::{ConfigSource, RecordError, Recorder, RecordingHeader, ScenarioSource};
@@ -40,7 +42,15 @@ pub(super) struct Recordings {
     refusal: String,
     /// The fault timeline's texts, for every recording's manifest.
     pub(super) faults: Vec<String>,
+    /// The last tick the consumer has handed to the slot (`u64::MAX` once it finished):
+    /// a `record-stop` at tick T waits for it to reach T, so the recording holds every
+    /// tick up to the stop although the consumer polls the ring up to 20 ms late.
+    drained: AtomicU64,
 }
+
+/// How long a `record-stop` waits for the consumer to reach its tick (it is at most one
+/// poll behind, 20 ms; far more only when the host is starved).
+const STOP_WAIT: Duration = Duration::from_secs(2);
 
 impl Recordings {
     /// An empty slot that refuses live starts.
@@ -50,6 +60,7 @@ impl Recordings {
             new: None,
             refusal: "this run cannot start recordings (no config source)".into(),
             faults,
+            drained: AtomicU64::new(0),
         }
     }
 
@@ -98,6 +109,7 @@ impl Recordings {
             slot: Mutex::new(self.take()),
             new,
             refusal,
+            drained: AtomicU64::new(self.drained.load(Ordering::Acquire)),
             faults: self.faults.clone(),
         }
     }
@@ -152,6 +164,10 @@ impl RecorderControl for Recordings {
     }
 
     fn stop(&self, tick: u64) -> Result<PathBuf, RecordRefused> {
+        let deadline = Instant::now() + STOP_WAIT;
+        while self.drained.load(Ordering::Acquire) < tick && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(1));
+        }
         let r = self.slot().take().ok_or(RecordingsError::NotRecording)?;
         let dir = r.dir().to_path_buf();
         let m = r
@@ -169,10 +185,14 @@ pub(super) struct RecordingsSink(pub(super) Arc<Recordings>);
 
 impl RecordSink for RecordingsSink {
     fn record(&mut self, r: &Record) -> std::io::Result<()> {
-        match self.0.slot().as_mut() {
+        let written = match self.0.slot().as_mut() {
             Some(rec) => rec.record(r),
             None => Ok(()),
+        };
+        if let Record::Tick(t) = r {
+            self.0.drained.store(t.tick, Ordering::Release);
         }
+        written
     }
     fn idle(&mut self) -> std::io::Result<()> {
         match self.0.slot().as_mut() {
@@ -181,6 +201,7 @@ impl RecordSink for RecordingsSink {
         }
     }
     fn finish(&mut self) -> std::io::Result<()> {
+        self.0.drained.store(u64::MAX, Ordering::Release);
         match self.0.slot().as_mut() {
             Some(rec) => rec.finish(),
             None => Ok(()),
