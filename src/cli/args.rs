@@ -113,7 +113,7 @@ pub fn config_path(s: &str) -> Result<PathBuf, String> {
     collector_hil::config::presets::locate(s)
 }
 
-#[derive(Args)]
+#[derive(Args, Debug)]
 pub struct ConfigArgs {
     /// Configuration: a file, or a name looked up in the current folder, ./hil-config/,
     /// /etc/collector-hil/, then the presets built in (tacrv-1972, closed-loop-demo,
@@ -140,7 +140,7 @@ impl ConfigArgs {
     }
 }
 
-#[derive(Args)]
+#[derive(Args, Debug)]
 pub struct GridArgs {
     /// Lowest speed, with unit (default from the config's [sweep]).
     #[arg(long, value_parser = positive_speed)]
@@ -230,7 +230,7 @@ pub struct SimulateArgs {
 }
 
 /// Arguments of `sweep`.
-#[derive(Args)]
+#[derive(Args, Debug)]
 pub struct SweepArgs {
     #[command(flatten)]
     pub config: ConfigArgs,
@@ -242,10 +242,12 @@ pub struct SweepArgs {
     /// Write SI columns instead of the report's units.
     #[arg(long)]
     pub si: bool,
+    #[command(flatten)]
+    pub shard: super::shard::ShardArgs,
 }
 
 /// Arguments of `study`.
-#[derive(Args)]
+#[derive(Args, Debug)]
 pub struct StudyArgs {
     #[command(flatten)]
     pub config: ConfigArgs,
@@ -257,6 +259,8 @@ pub struct StudyArgs {
     /// Output folder.
     #[arg(long, short, default_value = "out/study")]
     pub output: PathBuf,
+    #[command(flatten)]
+    pub shard: super::shard::ShardArgs,
 }
 
 /// Arguments of `run`.

@@ -4,10 +4,14 @@
 mod args;
 mod ctl;
 mod hil;
+mod merge;
 mod offline;
 mod rails;
 mod replay;
 mod scenario;
+mod shard;
+mod study_out;
+mod sweep_out;
 
 use std::process::ExitCode;
 
@@ -70,6 +74,9 @@ pub enum Command {
     /// Monte Carlo over random rail irregularity: N seeds per speed, bands of the
     /// contact-force statistics versus speed (CSV, SVG, summary), parallel over cores.
     MonteCarlo(rails::MonteCarloArgs),
+    /// Join the parts of a sharded sweep, study, compare-rails or monte-carlo (`--shard
+    /// K/N`) into the files the unsharded run writes (docs/cluster.md).
+    Merge(merge::MergeArgs),
 }
 
 /// Where and how logs are written.
@@ -149,7 +156,8 @@ impl Command {
             | Command::CheckConfig(_)
             | Command::Dbc(_)
             | Command::CompareRails(_)
-            | Command::MonteCarlo(_) => true,
+            | Command::MonteCarlo(_)
+            | Command::Merge(_) => true,
             // `ctl` talks to the plant first and restores the default itself before it
             // prints (see `ctl::ctl`).
             Command::Ctl(_) => false,
@@ -196,6 +204,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Test(a) => scenario::test(a),
         Command::CompareRails(a) => rails::compare_rails(a),
         Command::MonteCarlo(a) => rails::monte_carlo_cmd(a),
+        Command::Merge(a) => merge::merge(a),
     }
 }
 

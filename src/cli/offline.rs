@@ -4,24 +4,49 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
 
 use collector_hil::config::{Config, RunSpeed, SweepParams};
 use collector_hil::model::SpeedProfile;
+use collector_hil::model::rail::LANES;
 use collector_hil::offline::window::SweepPoint;
-use collector_hil::offline::{analysis, converge, simulate, study, sweep};
+use collector_hil::offline::{analysis, converge, simulate, study};
 use collector_hil::report::output::write_atomically;
-use collector_hil::report::plot;
-use collector_hil::units::to_mph;
 
 use super::args::*;
+use super::shard::{self, ShardArgs};
+use super::study_out::{self, overrides_note, run_study};
+use super::sweep_out::{self, CheckText, offline_rail, run_sweep};
 
-/// `" (--set a=1, b=2)"` for a plot title, or nothing: a plot says what it was run with.
-fn overrides_note(overrides: &[String]) -> String {
-    if overrides.is_empty() {
-        String::new()
-    } else {
-        format!(" (--set {})", overrides.join(", "))
-    }
+/// What `merge` needs of a sharded `sweep` beyond its points.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepPlan {
+    /// Highest speed of the grid, m/s (the charts' bands).
+    pub to: f64,
+    /// File stem.
+    pub stem: String,
+    /// Chart title.
+    pub title: String,
+    /// SI columns.
+    pub si: bool,
+}
+
+/// A `sweep` part's data.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepData {
+    /// The shard's speeds' runs.
+    pub points: Vec<SweepPoint>,
+    /// The convergence check (first shard, window model).
+    pub check: Option<CheckText>,
+}
+
+/// What `merge` needs of a sharded `study` beyond its units' results.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StudyPlan {
+    /// Highest speed of the grid, m/s.
+    pub to: f64,
+    /// The parameters studied, by name, in order.
+    pub parameters: Vec<String>,
 }
 
 /// `analyze`.
@@ -161,55 +186,106 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
 }
 
 /// `sweep`.
-pub fn sweep(args: SweepArgs) -> Result<()> {
+pub fn sweep(mut args: SweepArgs) -> Result<()> {
+    let shard = shard::resolve(&args.shard)?;
+    let output = std::mem::take(&mut args.output);
+    args.shard = ShardArgs::default();
+    let arguments = shard::arguments(&args);
     let SweepArgs {
-        config,
-        grid,
-        output,
-        si,
+        config, grid, si, ..
     } = args;
     let cfg = config.load()?;
     let grid = grid.apply(cfg.sweep)?;
     check_out_dir(&output)?;
-    run_sweep(
-        &cfg,
-        &grid,
-        &output,
-        "sweep",
-        &format!(
+    let plan = SweepPlan {
+        to: grid.to,
+        stem: "sweep".into(),
+        title: format!(
             "Speed sweep, {}{}",
             cfg.source.display(),
             overrides_note(&config.overrides)
         ),
         si,
-    )?;
-    println!(
-        "wrote {}/sweep.csv, sweep.svg, sweep-dc.svg, sweep-acceleration.svg",
-        output.display()
-    );
-    Ok(())
+    };
+    let Some(shard) = shard else {
+        run_sweep(&cfg, &grid, &output, &plan.stem, &plan.title, si)?;
+        println!(
+            "wrote {}/sweep.csv, sweep.svg, sweep-dc.svg, sweep-acceleration.svg",
+            output.display()
+        );
+        return Ok(());
+    };
+    let speeds = grid.speeds();
+    let range = shard.block_range(speeds.len(), LANES);
+    let points = sweep_out::compute(&cfg, &grid, &speeds[range.clone()], "sweep")?;
+    // The first shard runs the convergence check: its speeds' runs are the same bits
+    // in any shard (a lane's result does not depend on its neighbours).
+    let check = match sweep_out::offline_rail(&cfg)? {
+        Some(setup) if shard.index == 1 => {
+            let runs = converge::sweep_check_runs(setup, &speeds);
+            let at = if runs > 0 {
+                sweep_out::compute(&cfg, &grid, &converge::check_speeds(&speeds), "sweep")?
+            } else {
+                Vec::new()
+            };
+            sweep_out::convergence(&cfg, &grid, &at, &speeds)?
+        }
+        _ => None,
+    };
+    let job = shard::Job {
+        command: "sweep",
+        arguments,
+        cfg: &cfg,
+        shard,
+        units: speeds.len(),
+        range,
+    };
+    shard::write_part(&output, &job, &plan, &SweepData { points, check })
 }
 
 /// `study`.
-pub fn study(args: StudyArgs) -> Result<()> {
+pub fn study(mut args: StudyArgs) -> Result<()> {
+    let shard = shard::resolve(&args.shard)?;
+    let output = std::mem::take(&mut args.output);
+    args.shard = ShardArgs::default();
+    let arguments = shard::arguments(&args);
     let StudyArgs {
         config,
         grid,
         parameter,
-        output,
+        ..
     } = args;
-    let grid = grid.apply(config.load()?.sweep)?;
+    let cfg = config.load()?;
+    let grid = grid.apply(cfg.sweep)?;
     check_out_dir(&output)?;
     let params = match parameter {
         Some(p) => vec![p.into()],
         None => study::Parameter::ALL.to_vec(),
     };
-    run_study(&config, &grid, &params, &output)?;
-    println!(
-        "wrote {}/study.csv and one SVG per parameter",
-        output.display()
-    );
-    Ok(())
+    let Some(shard) = shard else {
+        run_study(&config, &grid, &params, &output)?;
+        println!(
+            "wrote {}/study.csv and one SVG per parameter",
+            output.display()
+        );
+        return Ok(());
+    };
+    let units = study_out::units(&params);
+    let range = shard.range(units.len());
+    let results = study_out::compute(&config, &grid, &units[range.clone()])?;
+    let plan = StudyPlan {
+        to: grid.to,
+        parameters: params.iter().map(|p| p.name().to_string()).collect(),
+    };
+    let job = shard::Job {
+        command: "study",
+        arguments,
+        cfg: &cfg,
+        shard,
+        units: units.len(),
+        range,
+    };
+    shard::write_part(&output, &job, &plan, &results)
 }
 
 /// `reproduce`.
@@ -225,50 +301,6 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
     check_out_dir(&output)?;
     reproduce_all(&config, &cfg, &grid, &output, no_study)?;
     Ok(())
-}
-
-pub fn run_study(
-    config: &ConfigArgs,
-    grid: &SweepParams,
-    params: &[study::Parameter],
-    output: &Path,
-) -> Result<Vec<study::StudyRow>> {
-    let mut rows = Vec::new();
-    for &param in params {
-        for &value in param.values() {
-            let mut overrides = config.overrides.clone();
-            overrides.push(param.override_for(value));
-            let cfg = Config::load_with_overrides(&config.config, &overrides)?;
-            let stem = format!("{}-{}", param.name(), value);
-            let points = run_sweep(
-                &cfg,
-                grid,
-                &output.join("sweeps"),
-                &stem,
-                &format!(
-                    "Sweep, {} = {} {}{}",
-                    param.name(),
-                    value,
-                    param.unit(),
-                    overrides_note(&config.overrides)
-                ),
-                false,
-            )?;
-            rows.push(study::StudyRow::new(
-                param, value, &cfg.model, &points, grid.to,
-            ));
-        }
-        let [frequency, speed] = study::charts(param, &rows);
-        let name = param.name();
-        write_text(
-            &output.join(format!("{name}-frequency.svg")),
-            &frequency.to_svg(),
-        )?;
-        write_text(&output.join(format!("{name}-speed.svg")), &speed.to_svg())?;
-    }
-    write_atomically(&output.join("study.csv"), |w| study::write_csv(w, &rows))
-        .context("writing study.csv")?;
-    Ok(rows)
 }
 
 pub fn reproduce_all(
@@ -335,205 +367,4 @@ pub fn reproduce_all(
         started.elapsed().as_secs_f64()
     );
     Ok(())
-}
-
-/// The config's window model for an offline run, refusing heave from the bus (there is
-/// no bus offline).
-fn offline_rail(cfg: &Config) -> Result<Option<&collector_hil::model::rail::RailSetup>> {
-    match &cfg.rail_model {
-        Some(r) if r.heave_from_bus => anyhow::bail!(
-            "{}: rail_model.heave_from_bus = true: heave from VehicleMotion frames needs the \
-             real-time loop (run/test); offline, give rail_model.heave_profile",
-            cfg.source.display()
-        ),
-        r => Ok(r.as_ref()),
-    }
-}
-
-/// Run one sweep with a progress bar; write CSV and SVG under `dir` with file stem `stem`.
-pub fn run_sweep(
-    cfg: &Config,
-    grid: &SweepParams,
-    dir: &Path,
-    stem: &str,
-    title: &str,
-    si: bool,
-) -> Result<Vec<SweepPoint>> {
-    let speeds = grid.speeds();
-    let pb = progress(speeds.len(), stem);
-    let started = Instant::now();
-    let points = match offline_rail(cfg)? {
-        None => sweep::sweep(
-            &cfg.model,
-            cfg.integration,
-            &speeds,
-            grid.duration,
-            grid.window,
-            &|| pb.inc(1),
-        ),
-        Some(setup) => sweep::sweep_window(
-            &cfg.model,
-            cfg.integration,
-            setup,
-            &speeds,
-            grid.duration,
-            grid.window,
-            &|| pb.inc(1),
-        )
-        .with_context(|| format!("[rail_model] in {}", cfg.source.display()))?,
-    };
-    pb.finish_and_clear();
-    if let Some(p) = points.iter().find(|p| {
-        ![
-            p.collector_osc,
-            p.collector_dc,
-            p.rail_midspan_osc[0],
-            p.rail_midspan_osc[1],
-        ]
-        .iter()
-        .all(|x| x.is_finite())
-    }) {
-        anyhow::bail!(
-            "{stem}: the sweep went non-finite (NaN or infinity) at {:.2} mph — the inputs \
-             are outside the model's range; nothing written",
-            to_mph(p.speed)
-        );
-    }
-    let steps = speeds.len() as f64 * (grid.duration / cfg.integration.dt).round();
-    let secs = started.elapsed().as_secs_f64();
-    eprintln!(
-        "{stem}: {} speeds × {:.0} s in {:.3} s wall ({:.2e} steps/s, {:.0}× real time)",
-        speeds.len(),
-        grid.duration,
-        secs,
-        steps / secs,
-        speeds.len() as f64 * grid.duration / secs
-    );
-    if let Some(setup) = offline_rail(cfg)? {
-        let pb = progress(
-            converge::sweep_check_runs(setup, &speeds),
-            "convergence check",
-        );
-        let check = converge::check_sweep(
-            &cfg.model,
-            cfg.integration,
-            setup,
-            &points,
-            &speeds,
-            grid.duration,
-            grid.window,
-            &|| pb.inc(1),
-        )
-        .with_context(|| format!("[rail_model] in {}", cfg.source.display()))?;
-        pb.finish_and_clear();
-        let text = check.summary();
-        write_text(&dir.join(format!("{stem}-convergence.txt")), &text)?;
-        eprint!("{stem}: {text}");
-        if check.exceeds_bound() {
-            eprintln!(
-                "warning: {stem}: the convergence check differs by more than the bound ({stem}-convergence.txt)"
-            );
-        }
-    }
-    let csv = dir.join(format!("{stem}.csv"));
-    write_atomically(&csv, |w| sweep::write_sweep_csv(w, &points, si))
-        .with_context(|| format!("writing {}", csv.display()))?;
-    let a = analysis::analyze(&cfg.model, grid.to, grid.to);
-    // The eq 28a collector band and its 1/n (the order-n resonances, n = 2..6).
-    let bands = || -> Vec<plot::ShadedBand> {
-        a.bands
-            .iter()
-            .filter(|b| b.mode == "collector")
-            .flat_map(|b| {
-                (1..=6).map(move |n| plot::ShadedBand {
-                    name: if n == 1 {
-                        "eq 28a collector band and its 1/n".to_string()
-                    } else {
-                        format!("eq 28a band / {n}")
-                    },
-                    from: b.speed_mph.0 / n as f64,
-                    to: b.speed_mph.1 / n as f64,
-                })
-            })
-            .collect()
-    };
-    let to_in = collector_hil::units::INCH;
-    let chart = plot::Chart {
-        title: title.to_string(),
-        x_label: "speed (mph)".into(),
-        y_label: "oscillatory amplitude, half peak-to-peak (in)".into(),
-        log_y: true,
-        series: vec![
-            plot::Series {
-                name: "collector displacement".into(),
-                points: points
-                    .iter()
-                    .map(|p| (to_mph(p.speed), p.collector_osc / to_in))
-                    .collect(),
-                markers: false,
-            },
-            plot::Series {
-                name: "upper rail midspan".into(),
-                points: points
-                    .iter()
-                    .map(|p| (to_mph(p.speed), p.rail_midspan_osc[0] / to_in))
-                    .collect(),
-                markers: false,
-            },
-        ],
-        bands: bands(),
-    };
-    let svg = dir.join(format!("{stem}.svg"));
-    write_text(&svg, &chart.to_svg())?;
-    let dc_chart = plot::Chart {
-        title: format!("{title}: dc offset"),
-        x_label: "speed (mph)".into(),
-        y_label: "dc offset over the window (in)".into(),
-        log_y: false,
-        series: vec![
-            plot::Series {
-                name: "collector displacement".into(),
-                points: points
-                    .iter()
-                    .map(|p| (to_mph(p.speed), p.collector_dc / to_in))
-                    .collect(),
-                markers: false,
-            },
-            plot::Series {
-                name: "upper rail midspan".into(),
-                points: points
-                    .iter()
-                    .map(|p| (to_mph(p.speed), p.rail_midspan_dc[0] / to_in))
-                    .collect(),
-                markers: false,
-            },
-        ],
-        bands: bands(),
-    };
-    write_text(&dir.join(format!("{stem}-dc.svg")), &dc_chart.to_svg())?;
-    let acc_chart = plot::Chart {
-        title: format!("{title}: collector acceleration"),
-        x_label: "speed (mph)".into(),
-        y_label: "collector acceleration, half peak-to-peak (g)".into(),
-        log_y: true,
-        series: vec![plot::Series {
-            name: "collector acceleration".into(),
-            points: points
-                .iter()
-                .map(|p| {
-                    (
-                        to_mph(p.speed),
-                        p.collector_acc_osc / collector_hil::units::G,
-                    )
-                })
-                .collect(),
-            markers: false,
-        }],
-        bands: vec![],
-    };
-    write_text(
-        &dir.join(format!("{stem}-acceleration.svg")),
-        &acc_chart.to_svg(),
-    )?;
-    Ok(points)
 }

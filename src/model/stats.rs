@@ -1,6 +1,6 @@
 //! Running statistics: contact-force summary and min/max/mean windows.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Welford mean/variance with min, max and a count of non-positive samples.
 #[derive(Clone, Copy, Debug, Default)]
@@ -92,7 +92,7 @@ impl Running {
 }
 
 /// Brush contact-force statistics over a run.
-#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ContactSummary {
     /// Samples (steps).
     pub samples: u64,

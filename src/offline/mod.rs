@@ -2,16 +2,19 @@
 //! sweep kernel and its window statistics, speed sweeps and the Table 2 study, and
 //! the rail comparisons of the window model (`rails`: compare-rails, Monte Carlo; their
 //! cases and points in `rail_case`, shared with the lane runners `rail_lanes`) and
-//! the convergence checks of its window (`converge`).
+//! the convergence checks of its window (`converge`); sharded studies (`shard`) and
+//! the parts they write for `merge` (`part`).
 //!
 //! May import: `model`, `report`, `units`. Never the real-time layers or `config`.
 
 pub mod analysis;
 pub mod batch;
 pub mod converge;
+pub mod part;
 pub mod rail_case;
 pub mod rail_lanes;
 pub mod rails;
+pub mod shard;
 pub mod simulate;
 pub mod study;
 pub mod sweep;

@@ -2,7 +2,7 @@
 //! statistics of one run of it: what the scalar runners (`rails`) and the lane runners
 //! (`rail_lanes`) both take and give.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::model::rail::{SupportKind, WindowParams};
 use crate::model::{ContactSummary, LOWER, UPPER};
@@ -63,7 +63,7 @@ pub fn standard_cases(
 }
 
 /// Amplitudes and contact statistics of one constant-speed run, over its final window.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct RailPoint {
     /// Case name.
     pub case: String,

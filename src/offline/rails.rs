@@ -8,7 +8,7 @@ use std::io::Write;
 use std::sync::Arc;
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 pub use super::rail_case::{RailCase, RailPoint, standard_cases};
 use super::rail_lanes::run_points;
@@ -240,7 +240,7 @@ fn rb_in(m: f64) -> f64 {
 }
 
 /// Quantiles of one statistic over the seeds at one speed.
-#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Bands {
     /// Smallest.
     pub min: f64,
@@ -275,7 +275,7 @@ impl Bands {
 }
 
 /// Monte Carlo result at one speed for one case.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct MonteCarloPoint {
     /// Case name.
     pub case: String,

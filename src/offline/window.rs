@@ -1,12 +1,12 @@
 //! The final-window statistics of a sweep run (amplitudes, offsets, minimum brush
 //! pressure), generic over `Real` so the scalar sweep and the batch kernel share them.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::model::{IntegrationParameters, LOWER, Lanes, Real, UPPER};
 
 /// Result of one constant-speed run of a sweep: amplitudes over the final window.
-#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SweepPoint {
     /// Vehicle speed, m/s.
     pub speed: f64,

@@ -99,7 +99,7 @@ fn correlation(s: &str) -> Result<f64, String> {
 }
 
 /// The window shared by both commands.
-#[derive(Args)]
+#[derive(Args, Debug)]
 pub struct WindowArgs {
     /// Spans kept behind the collector's span (default: the config's [rail_model], else
     /// the continuous-rail default, 23).
@@ -122,7 +122,7 @@ pub struct WindowArgs {
 }
 
 /// The speed grid shared by both commands.
-#[derive(Args)]
+#[derive(Args, Debug)]
 pub struct RailGridArgs {
     /// Lowest speed, with unit.
     #[arg(long, default_value = "5 mph", value_parser = positive_speed)]
@@ -164,7 +164,7 @@ impl RailGridArgs {
 }
 
 /// Arguments of `compare-rails`.
-#[derive(Args)]
+#[derive(Args, Debug)]
 pub struct CompareRailsArgs {
     #[command(flatten)]
     pub config: ConfigArgs,
@@ -179,10 +179,12 @@ pub struct CompareRailsArgs {
     /// Output folder: compare.csv, compare.svg, summary.txt.
     #[arg(long, short, default_value = "out/compare-rails")]
     pub output: PathBuf,
+    #[command(flatten)]
+    pub shard: crate::cli::shard::ShardArgs,
 }
 
 /// Arguments of `monte-carlo`.
-#[derive(Args)]
+#[derive(Args, Debug)]
 pub struct MonteCarloArgs {
     #[command(flatten)]
     pub config: ConfigArgs,
@@ -222,4 +224,6 @@ pub struct MonteCarloArgs {
     /// Output folder: monte-carlo.csv, monte-carlo.svg, summary.txt.
     #[arg(long, short, default_value = "out/monte-carlo")]
     pub output: PathBuf,
+    #[command(flatten)]
+    pub shard: crate::cli::shard::ShardArgs,
 }

@@ -8,5 +8,5 @@ mod compare;
 mod monte_carlo;
 
 pub use args::{CompareRailsArgs, MonteCarloArgs};
-pub use compare::compare_rails;
-pub use monte_carlo::monte_carlo_cmd;
+pub use compare::{CompareData, ComparePlan, compare_rails, write_compare};
+pub use monte_carlo::{McPlan, monte_carlo_cmd, write_mc};

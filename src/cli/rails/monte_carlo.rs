@@ -1,8 +1,13 @@
 //! `monte-carlo`: the cases over seeded random track, percentiles per speed.
 
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Result, bail};
+use serde::{Deserialize, Serialize};
+
+use collector_hil::config::Config;
+use collector_hil::model::rail::LANES;
 
 use collector_hil::model::rail::IrregularitySpec;
 use collector_hil::model::rail::irregularity::{Band, Psd};
@@ -14,9 +19,14 @@ use super::args::MonteCarloArgs;
 use super::charts::{band_shading, mc_charts};
 use super::common::{bar, cases, describe, write_csv_file};
 use crate::cli::args::{check_out_dir, write_text};
+use crate::cli::shard;
 
 /// `monte-carlo`.
-pub fn monte_carlo_cmd(args: MonteCarloArgs) -> Result<()> {
+pub fn monte_carlo_cmd(mut args: MonteCarloArgs) -> Result<()> {
+    let shard = shard::resolve(&args.shard)?;
+    let output = std::mem::take(&mut args.output);
+    args.shard = Default::default();
+    let arguments = shard::arguments(&args);
     let cfg = args.config.load()?;
     let speeds = args.grid.speeds(10.0)?;
     let cases = cases(&cfg, &args.window, &args.cases)?;
@@ -40,30 +50,37 @@ pub fn monte_carlo_cmd(args: MonteCarloArgs) -> Result<()> {
                 "--psd/--min-wavelength/--max-wavelength/--dx/--support-sigma/--correlation: {e}"
             )
         })?;
-    check_out_dir(&args.output)?;
+    check_out_dir(&output)?;
+    // By whole lane blocks of speeds, every seed of a speed in one shard: the
+    // percentiles over the seeds are the unsharded run's.
+    let all_speeds = speeds;
+    let range = match shard {
+        Some(s) => s.block_range(all_speeds.len(), LANES),
+        None => 0..all_speeds.len(),
+    };
+    let speeds = &all_speeds[range.clone()];
     let runs = cases.len() * speeds.len() * args.seeds;
     let pb = bar(runs, "monte-carlo");
     let started = Instant::now();
-    let points = monte_carlo(
-        &cfg.model,
-        cfg.integration,
-        &cases,
-        &spec,
-        &speeds,
-        args.seeds,
-        args.seed,
-        args.grid.duration.si(),
-        args.grid.window.si(),
-        &|| pb.inc(1),
-    )?;
+    let points = if speeds.is_empty() {
+        Vec::new()
+    } else {
+        monte_carlo(
+            &cfg.model,
+            cfg.integration,
+            &cases,
+            &spec,
+            speeds,
+            args.seeds,
+            args.seed,
+            args.grid.duration.si(),
+            args.grid.window.si(),
+            &|| pb.inc(1),
+        )?
+    };
     pb.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
     let names: Vec<String> = cases.iter().map(|c| c.name.clone()).collect();
-    let (shade, _) = band_shading(&cfg, args.grid.to.si());
-    let out = &args.output;
-    write_csv_file(&out.join("monte-carlo.csv"), |w| {
-        write_monte_carlo_csv(w, &points)
-    })?;
     let psd_name = match args.psd {
         Psd::FraClass(c) => format!("FRA class {c}"),
         Psd::PowerLaw {
@@ -89,15 +106,60 @@ pub fn monte_carlo_cmd(args: MonteCarloArgs) -> Result<()> {
         },
         describe(&cases)
     );
+    let plan = McPlan {
+        title,
+        names,
+        to: args.grid.to.si(),
+    };
+    eprintln!(
+        "monte-carlo: {} cases × {} speeds × {} seeds × {} s in {:.1} s wall",
+        cases.len(),
+        speeds.len(),
+        args.seeds,
+        args.grid.duration.si(),
+        secs
+    );
+    if let Some(shard) = shard {
+        let job = shard::Job {
+            command: "monte-carlo",
+            arguments,
+            cfg: &cfg,
+            shard,
+            units: all_speeds.len(),
+            range,
+        };
+        return shard::write_part(&output, &job, &plan, &points);
+    }
+    write_mc(&cfg, &output, &plan, &points)
+}
+
+/// What the files of `monte-carlo` need beyond the points (a sharded run's plan).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct McPlan {
+    /// Title of the chart and the summary.
+    pub title: String,
+    /// Case names, in order.
+    pub names: Vec<String>,
+    /// Highest speed of the grid, m/s (the bands).
+    pub to: f64,
+}
+
+/// Write `monte-carlo.csv`, `monte-carlo.svg` and `summary.txt` (and print the summary).
+pub fn write_mc(cfg: &Config, out: &Path, plan: &McPlan, points: &[MonteCarloPoint]) -> Result<()> {
+    let (title, names) = (&plan.title, &plan.names);
+    let (shade, _) = band_shading(cfg, plan.to);
+    write_csv_file(&out.join("monte-carlo.csv"), |w| {
+        write_monte_carlo_csv(w, points)
+    })?;
     write_text(
         &out.join("monte-carlo.svg"),
-        &panels(&title, &mc_charts(&points, &names, &shade), 1),
+        &panels(&title, &mc_charts(points, names, &shade), 1),
     )?;
     let mut summary = format!(
         "{title}\n\n{:<15} {:>28} {:>28} {:>16}\n",
         "case", "largest median σ (N) @ mph", "largest p90 σ (N) @ mph", "max contact lost"
     );
-    for n in &names {
+    for n in names {
         let of: Vec<&MonteCarloPoint> = points.iter().filter(|p| &p.case == n).collect();
         let peak = |f: &dyn Fn(&MonteCarloPoint) -> f64| {
             of.iter()
@@ -117,14 +179,6 @@ pub fn monte_carlo_cmd(args: MonteCarloArgs) -> Result<()> {
     }
     write_text(&out.join("summary.txt"), &summary)?;
     print!("{summary}");
-    eprintln!(
-        "monte-carlo: {} cases × {} speeds × {} seeds × {} s in {:.1} s wall",
-        cases.len(),
-        speeds.len(),
-        args.seeds,
-        args.grid.duration.si(),
-        secs
-    );
     println!(
         "wrote {}/monte-carlo.csv, monte-carlo.svg, summary.txt",
         out.display()
