@@ -224,4 +224,44 @@ mod tests {
             assert!(Shard::parse(bad).is_err(), "{bad}");
         }
     }
+
+    fn env<'a>(vars: &'a [(&'a str, &'a str)]) -> impl Fn(&str) -> Option<String> + 'a {
+        move |k| vars.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string())
+    }
+
+    #[test]
+    fn slurm_arrays_from_zero_or_one_give_shards_from_one() {
+        let zero = [
+            ("SLURM_ARRAY_TASK_ID", "0"),
+            ("SLURM_ARRAY_TASK_MIN", "0"),
+            ("SLURM_ARRAY_TASK_MAX", "3"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ];
+        assert_eq!(
+            Shard::from_slurm(env(&zero)),
+            Ok(Some(Shard { index: 1, count: 4 }))
+        );
+        let one = [
+            ("SLURM_ARRAY_TASK_ID", "4"),
+            ("SLURM_ARRAY_TASK_MIN", "1"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ];
+        assert_eq!(
+            Shard::from_slurm(env(&one)),
+            Ok(Some(Shard { index: 4, count: 4 }))
+        );
+        assert_eq!(Shard::from_slurm(env(&[])), Ok(None));
+        let flag = Some(Shard { index: 2, count: 4 });
+        assert!(matches!(
+            Shard::resolve(flag, env(&one)),
+            Err(ShardError::Conflict { .. })
+        ));
+        assert_eq!(Shard::resolve(flag, env(&[])), Ok(flag));
+        let past = [
+            ("SLURM_ARRAY_TASK_ID", "5"),
+            ("SLURM_ARRAY_TASK_MIN", "1"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ];
+        assert!(Shard::from_slurm(env(&past)).is_err());
+    }
 }

@@ -33,6 +33,7 @@ mod report_numbers;
 mod round_trip;
 mod scenarios;
 mod signals;
+mod shard;
 mod signals_test;
 mod soak;
 mod span_and_order;
