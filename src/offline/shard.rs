@@ -182,9 +182,10 @@ impl Shard {
     }
 
     /// This shard's part of `0..units`: the `count` parts are contiguous, in order, and
-    /// differ in length by at most one.
+    /// differ in length by at most one, the longer first (with fewer units than shards,
+    /// the last shards are empty).
     pub fn range(self, units: usize) -> Range<usize> {
-        let at = |k: usize| k * units / self.count;
+        let at = |k: usize| (k * units).div_ceil(self.count);
         at(self.index - 1)..at(self.index)
     }
 
@@ -209,10 +210,18 @@ mod tests {
                 for index in 1..=count {
                     let r = Shard { index, count }.block_range(units, 8);
                     assert_eq!(r.start, next, "{units} {count} {index}");
-                    assert!(r.start % 8 == 0 || r.is_empty());
+                    assert!(r.start.is_multiple_of(8) || r.is_empty());
                     next = r.end;
                 }
                 assert_eq!(next, units);
+                let first = Shard { index: 1, count }.range(units).len();
+                let last = Shard {
+                    index: count,
+                    count,
+                }
+                .range(units)
+                .len();
+                assert!(first >= last && first - last <= 1, "{units} {count}");
             }
         }
     }
@@ -226,7 +235,11 @@ mod tests {
     }
 
     fn env<'a>(vars: &'a [(&'a str, &'a str)]) -> impl Fn(&str) -> Option<String> + 'a {
-        move |k| vars.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string())
+        move |k| {
+            vars.iter()
+                .find(|(n, _)| *n == k)
+                .map(|(_, v)| v.to_string())
+        }
     }
 
     #[test]

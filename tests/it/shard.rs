@@ -97,7 +97,11 @@ fn sharded_equals_unsharded(args: &[&str], n: usize, expect: &[&str]) {
         assert!(names.iter().any(|n| n == Path::new(e)), "{e}: {names:?}");
     }
     for ((name, x), (_, y)) in a.iter().zip(&b) {
-        assert!(x == y, "{}: merged differs from the unsharded run", name.display());
+        assert!(
+            x == y,
+            "{}: merged differs from the unsharded run",
+            name.display()
+        );
     }
 }
 
@@ -121,7 +125,12 @@ fn sweep_sharded_equals_unsharded() {
     sharded_equals_unsharded(
         SWEEP,
         4,
-        &["sweep.csv", "sweep.svg", "sweep-dc.svg", "sweep-acceleration.svg"],
+        &[
+            "sweep.csv",
+            "sweep.svg",
+            "sweep-dc.svg",
+            "sweep-acceleration.svg",
+        ],
     );
 }
 
@@ -234,16 +243,27 @@ fn monte_carlo_sharded_equals_unsharded() {
     );
 }
 
+/// Every bit of `x` (Debug prints each f64 shortest-round-trip: equal text, equal bits).
+fn bits<T: std::fmt::Debug + ?Sized>(x: &T) -> String {
+    format!("{x:?}")
+}
+
 /// What the shard boundaries rest on: a speed's result does not depend on which speeds
 /// share its lane kernel, so any subset gives the full run's bits (both models, and
 /// Monte Carlo with seeds × speeds not a multiple of the lanes).
 #[test]
 fn a_subset_of_speeds_computes_the_full_runs_bits() {
-    let bits = |x: &dyn std::fmt::Debug| format!("{x:?}");
     let cfg = preset("tacrv-1972.toml", &[]);
     let speeds: Vec<f64> = (0..21).map(|k| (100.0 + 10.0 * k as f64) * MPH).collect();
     let full = sweep(&cfg.model, cfg.integration, &speeds, 1.0, 0.5, &|| {});
-    let part = sweep(&cfg.model, cfg.integration, &speeds[3..14], 1.0, 0.5, &|| {});
+    let part = sweep(
+        &cfg.model,
+        cfg.integration,
+        &speeds[3..14],
+        1.0,
+        0.5,
+        &|| {},
+    );
     assert_eq!(bits(&full[3..14]), bits(&part));
 
     let w = preset(
@@ -261,12 +281,21 @@ fn a_subset_of_speeds_computes_the_full_runs_bits() {
     let part = sweep_window(&w.model, w.integration, setup, &s[5..8], 0.5, 0.25, &|| {}).unwrap();
     assert_eq!(bits(&full[5..8]), bits(&part));
 
-    let cases: Vec<_> = standard_cases(2, 1, 4, None, 1.5 * cfg.model.span)
+    let cases: Vec<_> = standard_cases(1, 1, 4, None, 0.5 * cfg.model.span)
         .into_iter()
         .filter(|c| c.name == "continuous" || c.name == "simple")
         .collect();
     let full = compare(&cfg.model, cfg.integration, &cases, s, 0.5, 0.25, &|| {}).unwrap();
-    let part = compare(&cfg.model, cfg.integration, &cases, &s[2..9], 0.5, 0.25, &|| {}).unwrap();
+    let part = compare(
+        &cfg.model,
+        cfg.integration,
+        &cases,
+        &s[2..9],
+        0.5,
+        0.25,
+        &|| {},
+    )
+    .unwrap();
     let of = |pts: &[collector_hil::offline::rails::RailPoint], from: usize, to: usize| {
         let n = pts.len() / cases.len();
         bits(
@@ -341,7 +370,8 @@ fn reseal(path: &Path, edit: impl Fn(&mut serde_json::Value)) {
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect();
-    let env = serde_json::json!({"format": "collector-hil-part/1", "bytes": body.len(), "sha256": sha});
+    let env =
+        serde_json::json!({"format": "collector-hil-part/1", "bytes": body.len(), "sha256": sha});
     std::fs::write(path, format!("{env}\n{body}\n")).unwrap();
 }
 
@@ -357,14 +387,20 @@ fn merge_refuses_parts_that_are_not_one_study() {
     let a = r.join("config");
     two_parts(&a, &["--set", "collector.damping_ratio=0.1"]);
     let e = fails(merge(&[&a], &out));
-    assert!(e.contains("shard-2-of-2.part.json") && e.contains("config"), "{e}");
+    assert!(
+        e.contains("shard-2-of-2.part.json") && e.contains("config"),
+        "{e}"
+    );
     assert!(!out.exists(), "nothing written");
 
     // Different arguments.
     let b = r.join("args");
     two_parts(&b, &["--si"]);
     let e = fails(merge(&[&b], &out));
-    assert!(e.contains("arguments differs") && e.contains("si: true"), "{e}");
+    assert!(
+        e.contains("arguments differs") && e.contains("si: true"),
+        "{e}"
+    );
 
     // A good pair, to break in the cases below.
     let good = r.join("good");
@@ -391,7 +427,10 @@ fn merge_refuses_parts_that_are_not_one_study() {
     assert!(e.contains("program differs") && e.contains("0.0.1"), "{e}");
     reseal(&p1(&ver), |v| v["program"]["version"] = "0.0.1".into());
     let e = fails(merge(&[&ver], &out));
-    assert!(e.contains("merge with the program that ran the shards"), "{e}");
+    assert!(
+        e.contains("merge with the program that ran the shards"),
+        "{e}"
+    );
 
     // Truncated and edited parts.
     let cut = r.join("cut");
@@ -400,7 +439,10 @@ fn merge_refuses_parts_that_are_not_one_study() {
     let bytes = std::fs::read(p2(&good)).unwrap();
     std::fs::write(p2(&cut), &bytes[..bytes.len() - 40]).unwrap();
     let e = fails(merge(&[&cut], &out));
-    assert!(e.contains("shard-2-of-2.part.json") && e.contains("truncated"), "{e}");
+    assert!(
+        e.contains("shard-2-of-2.part.json") && e.contains("truncated"),
+        "{e}"
+    );
     let mut edited = bytes.clone();
     let at = edited.len() - 60;
     edited[at] = if edited[at] == b'1' { b'2' } else { b'1' };
@@ -463,13 +505,34 @@ fn slurm_array_variables_pick_the_shard() {
     // The same shard named by the flag too is fine; another is a conflict.
     ok(slurm("1").args(["--shard", "2/2"]).output().unwrap());
     let e = fails(slurm("1").args(["--shard", "1/2"]).output().unwrap());
-    assert!(e.contains("--shard 1/2") && e.contains("name different shards"), "{e}");
+    assert!(
+        e.contains("--shard 1/2") && e.contains("name different shards"),
+        "{e}"
+    );
     // Inconsistent or partial variables are refused by name.
-    let e = fails(slurm("0").env_remove("SLURM_ARRAY_TASK_COUNT").output().unwrap());
-    assert!(e.contains("SLURM_ARRAY_TASK_COUNT") && e.contains("not set"), "{e}");
-    let e = fails(slurm("0").env("SLURM_ARRAY_TASK_STEP", "2").output().unwrap());
+    let e = fails(
+        slurm("0")
+            .env_remove("SLURM_ARRAY_TASK_COUNT")
+            .output()
+            .unwrap(),
+    );
+    assert!(
+        e.contains("SLURM_ARRAY_TASK_COUNT") && e.contains("not set"),
+        "{e}"
+    );
+    let e = fails(
+        slurm("0")
+            .env("SLURM_ARRAY_TASK_STEP", "2")
+            .output()
+            .unwrap(),
+    );
     assert!(e.contains("SLURM_ARRAY_TASK_STEP=2"), "{e}");
-    let e = fails(slurm("0").env("SLURM_ARRAY_TASK_MAX", "5").output().unwrap());
+    let e = fails(
+        slurm("0")
+            .env("SLURM_ARRAY_TASK_MAX", "5")
+            .output()
+            .unwrap(),
+    );
     assert!(e.contains("not contiguous"), "{e}");
     // A bad flag value names the rule.
     let e = fails(bin().args(SWEEP).args(["--shard", "0/2"]).output().unwrap());

@@ -153,7 +153,7 @@ pub fn write_mc(cfg: &Config, out: &Path, plan: &McPlan, points: &[MonteCarloPoi
     })?;
     write_text(
         &out.join("monte-carlo.svg"),
-        &panels(&title, &mc_charts(points, names, &shade), 1),
+        &panels(title, &mc_charts(points, names, &shade), 1),
     )?;
     let mut summary = format!(
         "{title}\n\n{:<15} {:>28} {:>28} {:>16}\n",
