@@ -39,6 +39,7 @@ mod round_trip;
 mod scenario_files;
 mod scenario_live;
 mod scenarios;
+mod shard;
 mod signals;
 mod signals_test;
 mod soak;
