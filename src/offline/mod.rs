@@ -2,7 +2,8 @@
 //! sweep kernel and its window statistics, speed sweeps and the Table 2 study, and
 //! the rail comparisons of the window model (`rails`: compare-rails, Monte Carlo; their
 //! cases and points in `rail_case`, shared with the lane runners `rail_lanes`) and
-//! the convergence checks of its window (`converge`).
+//! the convergence checks of its window (`converge`); what those comparisons are run
+//! with, from their options (`rail_setup`: cases, speed grid, spectrum).
 //!
 //! May import: `model`, `report`, `units`. Never the real-time layers or `config`.
 
@@ -11,6 +12,7 @@ pub mod batch;
 pub mod converge;
 pub mod rail_case;
 pub mod rail_lanes;
+pub mod rail_setup;
 pub mod rails;
 pub mod simulate;
 pub mod study;

@@ -291,6 +291,38 @@ pub struct MonteCarloPoint {
     pub contact_lost_percent: Bands,
 }
 
+/// One Monte Carlo run (a case, a speed, a seed): the statistics its bands are taken over.
+#[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
+pub struct MonteCarloSample {
+    /// Case name.
+    pub case: String,
+    /// Speed, m/s.
+    pub speed: f64,
+    /// The irregularity's seed.
+    pub seed: u64,
+    /// σ of the worse brush's pressure, N.
+    pub std_n: f64,
+    /// Smallest pressure of either brush, N.
+    pub min_n: f64,
+    /// Contact lost by either brush (the larger), % of the window's steps.
+    pub contact_lost_percent: f64,
+}
+
+impl MonteCarloSample {
+    fn of(p: &RailPoint, seed: u64) -> MonteCarloSample {
+        MonteCarloSample {
+            case: p.case.clone(),
+            speed: p.speed,
+            seed,
+            std_n: p.worst_brush().std_n,
+            min_n: p.brush[UPPER].min_n.min(p.brush[LOWER].min_n),
+            contact_lost_percent: p.brush[UPPER]
+                .contact_lost_percent
+                .max(p.brush[LOWER].contact_lost_percent),
+        }
+    }
+}
+
 /// `seeds` random irregularities per speed and case, in parallel.
 #[allow(clippy::too_many_arguments)]
 pub fn monte_carlo(
@@ -305,6 +337,39 @@ pub fn monte_carlo(
     window: f64,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<MonteCarloPoint>, RailError> {
+    let runs = monte_carlo_samples(
+        params,
+        integration,
+        cases,
+        spec,
+        speeds,
+        seeds,
+        base_seed,
+        duration,
+        window,
+        progress,
+    )?;
+    Ok(runs.chunks(seeds).map(bands_of).collect())
+}
+
+/// The runs of [`monte_carlo`], one per case, speed and seed (seed `base_seed + k`,
+/// k < `seeds`), ordered by case, speed, then seed. Each run's numbers do not depend on
+/// which other runs share its lanes (the lane model equals the scalar run bit for bit),
+/// so runs over parts of the speeds or seeds, joined by [`monte_carlo_bands`], give
+/// [`monte_carlo`]'s points exactly.
+#[allow(clippy::too_many_arguments)]
+pub fn monte_carlo_samples(
+    params: &ModelParams,
+    integration: IntegrationParameters,
+    cases: &[RailCase],
+    spec: &IrregularitySpec,
+    speeds: &[f64],
+    seeds: usize,
+    base_seed: u64,
+    duration: f64,
+    window: f64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<MonteCarloSample>, RailError> {
     for c in cases {
         c.window.validate(params)?;
     }
@@ -320,17 +385,18 @@ pub fn monte_carlo(
     let jobs: Vec<(usize, &[(usize, usize)])> = (0..cases.len())
         .flat_map(|c| per_case.chunks(LANES).map(move |j| (c, j)))
         .collect();
-    let runs: Vec<RailPoint> = jobs
+    let runs = jobs
         .par_iter()
         .map(|&(c, chunk)| {
             let spacing = cases[c].window.second_collector.unwrap_or(0.0);
             let lane_speeds: Vec<f64> = chunk.iter().map(|&(v, _)| speeds[v]).collect();
+            let seed = |s: usize| base_seed.wrapping_add(s as u64);
             let profiles = chunk
                 .iter()
                 .map(|&(v, s)| {
                     let length = speeds[v].abs() * duration + spacing + 2.0 * params.span;
                     // The same seed at every speed and case: the bands compare like with like.
-                    spec.profiles(params.span, length, base_seed.wrapping_add(s as u64))
+                    spec.profiles(params.span, length, seed(s))
                 })
                 .collect::<Result<Vec<_>, _>>()?;
             let p = run_points(
@@ -343,38 +409,39 @@ pub fn monte_carlo(
                 &profiles,
             );
             chunk.iter().for_each(|_| progress());
-            p
+            p.map(|points| {
+                points
+                    .iter()
+                    .zip(chunk)
+                    .map(|(p, &(_, s))| MonteCarloSample::of(p, seed(s)))
+                    .collect::<Vec<_>>()
+            })
         })
-        .collect::<Result<Vec<Vec<_>>, _>>()?
-        .into_iter()
-        .flatten()
-        .collect();
-    Ok(runs
-        .chunks(seeds)
-        .map(|chunk| {
-            let mut std: Vec<f64> = chunk.iter().map(|p| p.worst_brush().std_n).collect();
-            let mut min: Vec<f64> = chunk
-                .iter()
-                .map(|p| p.brush[UPPER].min_n.min(p.brush[LOWER].min_n))
-                .collect();
-            let mut lost: Vec<f64> = chunk
-                .iter()
-                .map(|p| {
-                    p.brush[UPPER]
-                        .contact_lost_percent
-                        .max(p.brush[LOWER].contact_lost_percent)
-                })
-                .collect();
-            MonteCarloPoint {
-                case: chunk[0].case.clone(),
-                speed: chunk[0].speed,
-                seeds,
-                std_n: Bands::of(&mut std),
-                min_n: Bands::of(&mut min),
-                contact_lost_percent: Bands::of(&mut lost),
-            }
-        })
-        .collect())
+        .collect::<Result<Vec<Vec<_>>, _>>()?;
+    Ok(runs.into_iter().flatten().collect())
+}
+
+/// Join runs into [`monte_carlo`]'s points: one per run of consecutive samples of the
+/// same case and speed (order the samples by case, then speed; seeds in any order, the
+/// bands are order statistics).
+pub fn monte_carlo_bands(samples: &[MonteCarloSample]) -> Vec<MonteCarloPoint> {
+    samples
+        .chunk_by(|a, b| a.case == b.case && a.speed.to_bits() == b.speed.to_bits())
+        .map(bands_of)
+        .collect()
+}
+
+/// The bands of one case and speed's runs.
+fn bands_of(runs: &[MonteCarloSample]) -> MonteCarloPoint {
+    let pick = |f: fn(&MonteCarloSample) -> f64| runs.iter().map(f).collect::<Vec<f64>>();
+    MonteCarloPoint {
+        case: runs[0].case.clone(),
+        speed: runs[0].speed,
+        seeds: runs.len(),
+        std_n: Bands::of(&mut pick(|r| r.std_n)),
+        min_n: Bands::of(&mut pick(|r| r.min_n)),
+        contact_lost_percent: Bands::of(&mut pick(|r| r.contact_lost_percent)),
+    }
 }
 
 /// CSV of a Monte Carlo: one row per case and speed, the bands of each statistic.

@@ -17,6 +17,7 @@ mod live_control;
 mod live_http;
 mod lockstep_in_tick;
 mod model_equations;
+mod monte_carlo_parts;
 mod notify;
 mod outage_replay;
 mod peers;

@@ -2,10 +2,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use clap::Args;
 
 use collector_hil::model::rail::irregularity::Psd;
+use collector_hil::offline::rail_setup;
 use collector_hil::units::{Duration, Length, Sign, Speed};
 
 use crate::cli::args::{ConfigArgs, duration, positive_speed};
@@ -51,36 +52,7 @@ fn length(s: &str) -> Result<Length, String> {
 
 /// `--psd`: `fra-1` … `fra-6`, or `power-law:LEVEL,OMEGA0,EXPONENT` (m²/(rad/m), rad/m, –).
 fn psd(s: &str) -> Result<Psd, String> {
-    let p = if let Some(c) = s.strip_prefix("fra-") {
-        match c.parse::<u8>() {
-            Ok(c) => Psd::FraClass(c),
-            Err(_) => return Err(format!("`{s}`: FRA class must be fra-1 … fra-6")),
-        }
-    } else if let Some(rest) = s.strip_prefix("power-law:") {
-        let v: Vec<f64> = rest
-            .split(',')
-            .map(|x| x.trim().parse::<f64>())
-            .collect::<Result<_, _>>()
-            .map_err(|_| {
-                format!("`{s}`: expected power-law:LEVEL,OMEGA0,EXPONENT (three numbers)")
-            })?;
-        if v.len() != 3 {
-            return Err(format!(
-                "`{s}`: expected power-law:LEVEL,OMEGA0,EXPONENT (three numbers)"
-            ));
-        }
-        Psd::PowerLaw {
-            a: v[0],
-            omega0: v[1],
-            exponent: v[2],
-        }
-    } else {
-        return Err(format!(
-            "`{s}`: expected fra-1 … fra-6 or power-law:LEVEL_m2_per_rad_per_m,OMEGA0_rad_per_m,EXPONENT"
-        ));
-    };
-    p.validate().map_err(|e| e.to_string())?;
-    Ok(p)
+    rail_setup::parse_psd(s)
 }
 
 /// `--correlation`: a coefficient within 0..=1, refused by name otherwise.
@@ -89,13 +61,7 @@ fn correlation(s: &str) -> Result<f64, String> {
         .trim()
         .parse()
         .map_err(|_| format!("`{s}`: expected a number within 0..=1"))?;
-    if (0.0..=1.0).contains(&r) {
-        Ok(r)
-    } else {
-        Err(format!(
-            "{r}: must be within 0..=1 (0: independent rails, 1: identical)"
-        ))
-    }
+    rail_setup::check_correlation(r)
 }
 
 /// The window shared by both commands.
@@ -142,24 +108,14 @@ pub struct RailGridArgs {
 }
 
 impl RailGridArgs {
-    pub(super) fn speeds(&self, default_step_mph: f64) -> Result<Vec<f64>> {
-        let (from, to) = (self.from.si(), self.to.si());
-        let step = self
-            .step
-            .map_or(default_step_mph * collector_hil::units::MPH, Speed::si);
-        if to < from {
-            bail!("--to: must not be below --from");
-        }
-        let n = ((to - from) / step + 1e-9).floor() + 1.0;
-        if n > 10_000.0 {
-            bail!(
-                "--step: gives {n:.0} speeds from --from to --to; at most 10000: use a larger step"
-            );
-        }
-        if self.window.si() > self.duration.si() {
-            bail!("--window: must be at most --duration");
-        }
-        Ok((0..n as usize).map(|k| from + k as f64 * step).collect())
+    pub(super) fn speeds(&self, default_step: f64) -> Result<Vec<f64>> {
+        Ok(rail_setup::rail_speeds(
+            self.from.si(),
+            self.to.si(),
+            self.step.map_or(default_step, Speed::si),
+            self.duration.si(),
+            self.window.si(),
+        )?)
     }
 }
 

@@ -2,84 +2,35 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use collector_hil::config::Config;
-use collector_hil::model::rail::{
-    CONTINUOUS_SPANS_AHEAD, CONTINUOUS_SPANS_BEHIND, REAR_MARGIN_SPANS, SupportKind,
-};
-use collector_hil::offline::rails::{RailCase, standard_cases};
+use collector_hil::model::rail::SupportKind;
+use collector_hil::offline::rail_setup::{self, WindowOptions};
+use collector_hil::offline::rails::RailCase;
 use collector_hil::report::output::write_atomically;
 use collector_hil::units::Length;
 
 use super::args::{CaseArg, WindowArgs};
 
-/// Default spacing of the two-collector cases, spans (the documented main run).
-const DEFAULT_SPACING_SPANS: f64 = 2.5;
-
-/// The cases named on the command line, built from the window flags and the config.
+/// The cases named on the command line, built from the window flags and the config
+/// (the library's `rail_setup::cases`, shared with the Python package).
 pub(super) fn cases(cfg: &Config, w: &WindowArgs, wanted: &[CaseArg]) -> Result<Vec<RailCase>> {
-    let from_cfg = cfg.rail_model.as_ref().map(|s| &s.window);
-    let behind = w
-        .behind
-        .or(from_cfg.map(|c| c.spans_behind).filter(|&b| b > 0))
-        .unwrap_or(CONTINUOUS_SPANS_BEHIND);
-    let ahead = w
-        .ahead
-        .or(from_cfg.map(|c| c.spans_ahead).filter(|&a| a > 0))
-        .unwrap_or(CONTINUOUS_SPANS_AHEAD);
-    let elements = w
-        .elements_per_span
-        .or(from_cfg.map(|c| c.elements_per_span))
-        .unwrap_or(8.max(cfg.model.modes));
-    let joint = w.joint_every.or(from_cfg.and_then(|c| c.joint_every));
-    let spacing = w
-        .spacing
-        .map(Length::si)
-        .or(from_cfg.and_then(|c| c.second_collector))
-        .unwrap_or(DEFAULT_SPACING_SPANS * cfg.model.span);
-    let two = wanted
-        .iter()
-        .any(|c| matches!(c, CaseArg::Simple2c | CaseArg::Continuous2c));
-    if two && !(spacing > 0.0 && spacing <= behind as f64 * cfg.model.span) {
-        bail!(
-            "--spacing {spacing:.3} m: the second collector must be behind the first and stay in the window: \
-             0 < spacing ≤ --behind × span = {} × {:.3} m = {:.3} m (raise --behind or lower --spacing)",
-            behind,
-            cfg.model.span,
-            behind as f64 * cfg.model.span
-        );
-    }
-    let margin = REAR_MARGIN_SPANS;
-    let near = behind.saturating_sub(margin) as f64 * cfg.model.span;
-    if wanted.contains(&CaseArg::Continuous2c) && spacing > near {
-        bail!(
-            "--spacing {spacing:.3} m with --behind {behind}: on continuous rail the second collector \
-             must stay at least {margin} spans from the window's clamped rear end (closer, its brush \
-             force is more than 3 % off a long beam): at most (--behind − {margin}) × span = {near:.3} m \
-             (raise --behind to at least {} or lower --spacing)",
-            (spacing / cfg.model.span).ceil() as usize + margin
-        );
-    }
-    let all = standard_cases(behind, ahead, elements, joint, spacing);
-    let mut out = Vec::new();
-    for c in wanted {
-        if let Some(case) = all.iter().find(|k| k.name == c.name())
-            && !out.iter().any(|o: &RailCase| o.name == case.name)
-        {
-            out.push(case.clone());
-        }
-    }
-    for c in &out {
-        c.window.validate(&cfg.model).map_err(|e| {
-            anyhow::anyhow!(
-                "case {} (--behind, --ahead, --elements-per-span): {e}",
-                c.name
-            )
-        })?;
-    }
-    Ok(out)
+    let opts = WindowOptions {
+        behind: w.behind,
+        ahead: w.ahead,
+        elements_per_span: w.elements_per_span,
+        joint_every: w.joint_every,
+        spacing: w.spacing.map(Length::si),
+    };
+    let names: Vec<&str> = wanted.iter().map(|c| c.name()).collect();
+    Ok(rail_setup::cases(
+        &cfg.model,
+        cfg.rail_model.as_ref().map(|s| &s.window),
+        &opts,
+        &names,
+    )?)
 }
 
 pub(super) fn describe(cases: &[RailCase]) -> String {

@@ -5,6 +5,7 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 
 use collector_hil::offline::converge::{check_compare, check_speeds};
+use collector_hil::offline::rail_setup;
 use collector_hil::offline::rails::{compare, compare_summary, write_compare_csv};
 use collector_hil::report::plot::panels;
 use collector_hil::units::to_mph;
@@ -17,7 +18,7 @@ use crate::cli::args::{check_out_dir, write_text};
 /// `compare-rails`.
 pub fn compare_rails(args: CompareRailsArgs) -> Result<()> {
     let cfg = args.config.load()?;
-    let speeds = args.grid.speeds(2.5)?;
+    let speeds = args.grid.speeds(rail_setup::COMPARE_STEP)?;
     let cases = cases(&cfg, &args.window, &args.cases)?;
     check_out_dir(&args.output)?;
     let runs = cases.len() * speeds.len();

@@ -6,6 +6,7 @@ use anyhow::{Result, bail};
 
 use collector_hil::model::rail::IrregularitySpec;
 use collector_hil::model::rail::irregularity::{Band, Psd};
+use collector_hil::offline::rail_setup;
 use collector_hil::offline::rails::{MonteCarloPoint, monte_carlo, write_monte_carlo_csv};
 use collector_hil::report::plot::panels;
 use collector_hil::units::to_mph;
@@ -18,7 +19,7 @@ use crate::cli::args::{check_out_dir, write_text};
 /// `monte-carlo`.
 pub fn monte_carlo_cmd(args: MonteCarloArgs) -> Result<()> {
     let cfg = args.config.load()?;
-    let speeds = args.grid.speeds(10.0)?;
+    let speeds = args.grid.speeds(rail_setup::MONTE_CARLO_STEP)?;
     let cases = cases(&cfg, &args.window, &args.cases)?;
     if !(1..=10_000).contains(&args.seeds) {
         bail!("--seeds {}: must be within 1..=10000", args.seeds);
