@@ -512,10 +512,34 @@ fn monte_carlo(
     })
 }
 
-/// Join samples (JSON, ordered by case then speed) into points (JSON) and the CSV.
+/// Join samples (dicts as `monte_carlo(samples=True)` gives, ordered by case then
+/// speed) into points (JSON) and the CSV. The numbers are read as Python floats, not
+/// through JSON text, so they arrive bit for bit.
 #[pyfunction]
-fn monte_carlo_bands(samples: &str) -> PyResult<(String, String)> {
-    let s: Vec<MonteCarloSample> = serde_json::from_str(samples).map_err(error)?;
+fn monte_carlo_bands(samples: Vec<Bound<'_, PyDict>>) -> PyResult<(String, String)> {
+    let s = samples
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let get = |k: &str| -> PyResult<Bound<'_, PyAny>> {
+                d.get_item(k)?
+                    .ok_or_else(|| error(format!("samples[{i}]: no key `{k}`")))
+            };
+            let bad = |k: &str| error(format!("samples[{i}]: `{k}` has the wrong type"));
+            let num = |k: &str| get(k)?.extract::<f64>().map_err(|_| bad(k));
+            Ok(MonteCarloSample {
+                case: get("case")?.extract().map_err(|_| bad("case"))?,
+                speed: num("speed")?,
+                seed: get("seed")?.extract().map_err(|_| bad("seed"))?,
+                std_n: num("std_n")?,
+                min_n: num("min_n")?,
+                contact_lost_percent: num("contact_lost_percent")?,
+            })
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    if s.is_empty() {
+        return Err(error("samples: none given"));
+    }
     let p = rails::monte_carlo_bands(&s);
     let csv = to_csv(|w| rails::write_monte_carlo_csv(w, &p)).map_err(error)?;
     Ok((serde_json::to_string(&p).map_err(error)?, csv))
