@@ -21,6 +21,7 @@ mod live_http;
 mod live_loop;
 mod lockstep_in_tick;
 mod model_equations;
+mod monte_carlo_parts;
 mod notify;
 mod outage_replay;
 mod peers;

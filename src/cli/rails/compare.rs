@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use collector_hil::config::Config;
 use collector_hil::model::rail::LANES;
 use collector_hil::offline::converge::{check_compare, check_speeds};
+use collector_hil::offline::rail_setup;
 use collector_hil::offline::rails::{RailPoint, compare, compare_summary, write_compare_csv};
 use collector_hil::report::plot::panels;
 use collector_hil::units::to_mph;
@@ -49,7 +50,7 @@ pub fn compare_rails(mut args: CompareRailsArgs) -> Result<()> {
     args.shard = Default::default();
     let arguments = shard::arguments(&args);
     let cfg = args.config.load()?;
-    let all_speeds = args.grid.speeds(2.5)?;
+    let all_speeds = args.grid.speeds(rail_setup::COMPARE_STEP)?;
     let cases = cases(&cfg, &args.window, &args.cases)?;
     check_out_dir(&output)?;
     let plan = ComparePlan {
