@@ -16,6 +16,7 @@
 pub mod can;
 pub mod config;
 pub mod controller;
+pub mod fmu;
 pub mod hil;
 pub mod model;
 pub mod offline;

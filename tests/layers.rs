@@ -12,7 +12,7 @@ const LAYERS: &[&[&str]] = &[
     &["controller"],
     &["hil", "offline"],
     &["config"],
-    &["scenario"],
+    &["scenario", "fmu"],
 ];
 
 /// Items at the crate root that belong to a folder (`#[macro_export]` puts macros there).

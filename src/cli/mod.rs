@@ -3,6 +3,7 @@
 
 mod args;
 mod ctl;
+mod fmu;
 mod hil;
 mod offline;
 mod rails;
@@ -70,6 +71,9 @@ pub enum Command {
     /// Monte Carlo over random rail irregularity: N seeds per speed, bands of the
     /// contact-force statistics versus speed (CSV, SVG, summary), parallel over cores.
     MonteCarlo(rails::MonteCarloArgs),
+    /// The plant of a config as an FMI 3.0 co-simulation FMU (.fmu) for fmpy, Simulink,
+    /// OpenModelica and other importers (docs/fmu.md).
+    Fmu(fmu::FmuArgs),
 }
 
 /// Where and how logs are written.
@@ -149,7 +153,8 @@ impl Command {
             | Command::CheckConfig(_)
             | Command::Dbc(_)
             | Command::CompareRails(_)
-            | Command::MonteCarlo(_) => true,
+            | Command::MonteCarlo(_)
+            | Command::Fmu(_) => true,
             // `ctl` talks to the plant first and restores the default itself before it
             // prints (see `ctl::ctl`).
             Command::Ctl(_) => false,
@@ -196,6 +201,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Test(a) => scenario::test(a),
         Command::CompareRails(a) => rails::compare_rails(a),
         Command::MonteCarlo(a) => rails::monte_carlo_cmd(a),
+        Command::Fmu(a) => fmu::fmu(a),
     }
 }
 

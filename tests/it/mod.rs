@@ -7,6 +7,7 @@ mod determinism;
 mod evidence;
 mod fault_wiring;
 mod faults;
+mod fmu;
 mod futex;
 mod fuzz_inputs;
 mod hil_loop;
