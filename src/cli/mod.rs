@@ -3,6 +3,7 @@
 
 mod args;
 mod ctl;
+mod fmu;
 mod hil;
 mod merge;
 mod offline;
@@ -77,6 +78,9 @@ pub enum Command {
     /// Join the parts of a sharded sweep, study, compare-rails or monte-carlo (`--shard
     /// K/N`) into the files the unsharded run writes (docs/cluster.md).
     Merge(merge::MergeArgs),
+    /// The plant of a config as an FMI 3.0 co-simulation FMU (.fmu) for fmpy, Simulink,
+    /// OpenModelica and other importers (docs/fmu.md).
+    Fmu(fmu::FmuArgs),
 }
 
 /// Where and how logs are written.
@@ -158,6 +162,7 @@ impl Command {
             | Command::CompareRails(_)
             | Command::MonteCarlo(_)
             | Command::Merge(_) => true,
+            | Command::Fmu(_) => true,
             // `ctl` talks to the plant first and restores the default itself before it
             // prints (see `ctl::ctl`).
             Command::Ctl(_) => false,
@@ -205,6 +210,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::CompareRails(a) => rails::compare_rails(a),
         Command::MonteCarlo(a) => rails::monte_carlo_cmd(a),
         Command::Merge(a) => merge::merge(a),
+        Command::Fmu(a) => fmu::fmu(a),
     }
 }
 

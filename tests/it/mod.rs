@@ -9,6 +9,7 @@ mod evidence;
 mod fault_wiring;
 mod faults;
 mod faults_rail;
+mod fmu;
 mod futex;
 mod fuzz_frames;
 mod fuzz_inputs;
