@@ -162,7 +162,7 @@ impl Command {
             | Command::CompareRails(_)
             | Command::MonteCarlo(_)
             | Command::Merge(_) => true,
-            | Command::Fmu(_) => true,
+            Command::Fmu(_) => true,
             // `ctl` talks to the plant first and restores the default itself before it
             // prints (see `ctl::ctl`).
             Command::Ctl(_) => false,
