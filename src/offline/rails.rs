@@ -382,12 +382,18 @@ pub fn monte_carlo_samples(
     let per_case: Vec<(usize, usize)> = (0..speeds.len())
         .flat_map(|v| (0..seeds).map(move |s| (v, s)))
         .collect();
-    let jobs: Vec<(usize, &[(usize, usize)])> = (0..cases.len())
-        .flat_map(|c| per_case.chunks(LANES).map(move |j| (c, j)))
+    // Jobs case-minor: rayon splits the list in halves, and a case-major list gives one
+    // thread the light (simply supported) cases and the other the heavy (continuous) ones;
+    // interleaved, each half holds a like share. The results are put back in case, speed,
+    // seed order below; each job's lanes are the same either way.
+    let chunks: Vec<&[(usize, usize)]> = per_case.chunks(LANES).collect();
+    let jobs: Vec<(usize, usize)> = (0..chunks.len())
+        .flat_map(|j| (0..cases.len()).map(move |c| (c, j)))
         .collect();
-    let runs = jobs
+    let mut runs = jobs
         .par_iter()
-        .map(|&(c, chunk)| {
+        .map(|&(c, j)| {
+            let chunk = chunks[j];
             let spacing = cases[c].window.second_collector.unwrap_or(0.0);
             let lane_speeds: Vec<f64> = chunk.iter().map(|&(v, _)| speeds[v]).collect();
             let seed = |s: usize| base_seed.wrapping_add(s as u64);
@@ -416,9 +422,11 @@ pub fn monte_carlo_samples(
                     .map(|(p, &(_, s))| MonteCarloSample::of(p, seed(s)))
                     .collect::<Vec<_>>()
             })
+            .map(|samples| ((c, j), samples))
         })
-        .collect::<Result<Vec<Vec<_>>, _>>()?;
-    Ok(runs.into_iter().flatten().collect())
+        .collect::<Result<Vec<_>, _>>()?;
+    runs.sort_by_key(|&(key, _)| key);
+    Ok(runs.into_iter().flat_map(|(_, samples)| samples).collect())
 }
 
 /// Join runs into [`monte_carlo`]'s points: one per run of consecutive samples of the
