@@ -16,15 +16,23 @@ fn main() {
     if let Some(rev) = git(&["rev-parse", "HEAD"]) {
         println!("cargo:rustc-env=COLLECTOR_HIL_GIT_REV={rev}");
     }
-    // Rebuild when HEAD moves: HEAD itself, the branch it points to, packed refs.
+    // Rebuild when HEAD moves: HEAD itself, the branch it points to, packed refs. Only
+    // files that exist: cargo counts a missing one as changed on every build, and then
+    // rebuilds this crate each time (a checkout without packed-refs, or a packed branch).
     if let Some(dir) = git(&["rev-parse", "--absolute-git-dir"]) {
-        println!("cargo:rerun-if-changed={dir}/HEAD");
+        watch(&format!("{dir}/HEAD"));
     }
     if let (Some(common), Some(branch)) = (
         git(&["rev-parse", "--path-format=absolute", "--git-common-dir"]),
         git(&["symbolic-ref", "-q", "HEAD"]),
     ) {
-        println!("cargo:rerun-if-changed={common}/{branch}");
-        println!("cargo:rerun-if-changed={common}/packed-refs");
+        watch(&format!("{common}/{branch}"));
+        watch(&format!("{common}/packed-refs"));
+    }
+}
+
+fn watch(path: &str) {
+    if std::path::Path::new(path).exists() {
+        println!("cargo:rerun-if-changed={path}");
     }
 }
