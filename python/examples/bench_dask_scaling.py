@@ -28,15 +28,18 @@ ROOT = Path(__file__).resolve().parents[2]
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--rounds", type=int, default=3)
-    p.add_argument("--seeds", type=int, default=16)
-    p.add_argument("--from", dest="from_", default="50 mph")
+    # The workload of BENCHMARKS.md's "1 -> 2 threads" Monte Carlo: 4 speeds x 8 seeds x
+    # 2 cases = 64 runs, jobs of one speed (both cases, 16 runs: two full lane groups).
+    p.add_argument("--seeds", type=int, default=8)
+    p.add_argument("--from", dest="from_", default="30 mph")
     p.add_argument("--to", default="300 mph")
-    p.add_argument("--duration", default="2 s")
-    p.add_argument("--window", default="1 s")
+    p.add_argument("--step", default="90 mph")
+    p.add_argument("--duration", default="5 s")
+    p.add_argument("--window", default="2 s")
     p.add_argument("--bin", default=str(ROOT / "target" / "release" / "collector-hil"))
     a = p.parse_args()
-    flags = ["--from", a.from_, "--to", a.to, "--duration", a.duration, "--window", a.window,
-             "--seeds", str(a.seeds), "--cases", "simple"]
+    flags = ["--from", a.from_, "--to", a.to, "--step", a.step, "--duration", a.duration, "--window",
+             a.window, "--seeds", str(a.seeds), "--psd", "fra-6"]
     times = {k: [] for k in ("cli 1 thread", "cli 2 threads", "dask 1 worker", "dask 2 workers")}
     with tempfile.TemporaryDirectory() as tmp:
         want = None
@@ -53,7 +56,6 @@ def main():
                 want = text
             for workers in (1, 2):
                 out = Path(tmp) / f"dask{workers}.csv"
-                # Jobs of 1 speed x all seeds (16 runs: two full lane groups each).
                 secs = dask_monte_carlo.main([*flags, "--workers", str(workers), "-o", str(out)])
                 times[f"dask {workers} worker{'s' if workers > 1 else ''}"].append(secs)
                 assert out.read_text() == want, "dask result differs from the CLI"
