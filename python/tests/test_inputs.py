@@ -96,7 +96,7 @@ def test_bad_run_arguments_raise_the_cli_message():
         ch.study("tacrv-1972", "x")
 
 
-LONG = dict(from_="10 mph", to="300 mph", step="0.2 mph", duration="20 s", window="1 s")
+LONG = dict(from_="10 mph", to="300 mph", step="0.2 mph", duration="40 s", window="1 s")
 
 
 def test_the_gil_is_released_during_a_run():
@@ -120,7 +120,9 @@ def test_the_gil_is_released_during_a_run():
 
 def test_ctrl_c_interrupts_a_long_sweep():
     # interrupt_main is what Ctrl-C does: the SIGINT handler's flag, checked while waiting.
-    timer = threading.Timer(0.2, _thread.interrupt_main)
+    # Early (20 ms): the run takes seconds on a fast machine, so the interrupt comes while
+    # the caller waits, however fast the host (a 0.2 s timer once missed it in a full run).
+    timer = threading.Timer(0.02, _thread.interrupt_main)
     timer.start()
     with pytest.raises(KeyboardInterrupt):
         ch.sweep("tacrv-1972", **LONG)
