@@ -256,7 +256,8 @@ fn resources_round_trip_and_an_edit_changes_the_token() {
     assert!(e.contains("config.toml") && e.contains("UTF-8"), "{e}");
     // Huge (sparse: no disk used): refused by size before reading.
     let huge = std::fs::File::create(dir.path().join("config.toml")).unwrap();
-    huge.set_len(collector_hil::fmu::MAX_RESOURCE_BYTES + 1).unwrap();
+    huge.set_len(collector_hil::fmu::MAX_RESOURCE_BYTES + 1)
+        .unwrap();
     let e = Resources::read(dir.path()).unwrap_err().to_string();
     assert!(e.contains("config.toml") && e.contains("more than"), "{e}");
     std::fs::remove_file(dir.path().join("config.toml")).unwrap();
