@@ -5,6 +5,7 @@ import json
 import math
 import tomllib
 from pathlib import Path
+import signal
 import threading
 import _thread
 
@@ -120,13 +121,18 @@ def test_the_gil_is_released_during_a_run():
 
 def test_ctrl_c_interrupts_a_long_sweep():
     # interrupt_main is what Ctrl-C does: the SIGINT handler's flag, checked while waiting.
-    # Early (20 ms): the run takes seconds on a fast machine, so the interrupt comes while
-    # the caller waits, however fast the host (a 0.2 s timer once missed it in a full run).
+    # A process started in the background (CI, `cmd &`) inherits SIGINT ignored, and then
+    # Python installs no handler and interrupt_main does nothing: install it here.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    # Early (20 ms) into a run of seconds: the interrupt comes while the caller waits.
     timer = threading.Timer(0.02, _thread.interrupt_main)
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        ch.sweep("tacrv-1972", **LONG)
-    timer.cancel()
+    try:
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            ch.sweep("tacrv-1972", **LONG)
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_threads_may_run_concurrently_and_agree():
