@@ -77,6 +77,60 @@ fn passive_fmu_outputs_equal_the_models_bit_for_bit() {
     }
 }
 
+/// The window model behind the FMU: on one simply supported span (0 + 1 + 0) it is the
+/// report model's system in other coordinates, so the two FMUs agree to rounding.
+#[test]
+fn the_window_model_fmu_on_one_simply_supported_span_equals_the_report_model_fmu() {
+    let report = demo();
+    let window = preset(
+        "closed-loop-demo.toml",
+        &[
+            SAME_STEP[0],
+            SAME_STEP[1],
+            "rail_model.kind=\"window\"",
+            "rail_model.support=\"simple\"",
+        ],
+    );
+    assert!(
+        window.rail_model.is_some(),
+        "the window model is configured"
+    );
+    let mut a = started(&report, RESONANCE);
+    let mut b = started(&window, RESONANCE);
+    let names = [
+        "collector_disp",
+        "collector_vel",
+        "brush_upper_pressure",
+        "brush_lower_pressure",
+        "rail_upper_midspan",
+    ];
+    // Largest difference and largest magnitude of each output over the run.
+    let mut diff = [0.0f64; 5];
+    let mut size = [0.0f64; 5];
+    for _ in 0..2000 {
+        assert_eq!(step(&mut a, 1), StepEnd::Completed);
+        assert_eq!(step(&mut b, 1), StepEnd::Completed);
+        for (k, name) in names.iter().enumerate() {
+            let (x, y) = (get(&a, name), get(&b, name));
+            assert!(y.is_finite(), "{name}: {y}");
+            diff[k] = diff[k].max((x - y).abs());
+            size[k] = size[k].max(x.abs());
+        }
+    }
+    // The window model's own test holds it to 1e-11 of the report model
+    // (`it::rail_window`); through the plant and the FMU, the same bound with room.
+    for k in 0..names.len() {
+        assert!(size[k] > 0.0, "{}: all zero", names[k]);
+        assert!(
+            diff[k] <= 1e-8 * size[k],
+            "{}: differs by {:e} of {:e}",
+            names[k],
+            diff[k],
+            size[k]
+        );
+    }
+}
+
 /// The built-in reference controller in lock-step with the plant, collector displacement per tick.
 fn reference_skyhook(cfg: &Config, speed: f64, ticks: usize) -> Vec<f64> {
     let mut plant = cfg.setup().plant().unwrap();
