@@ -117,6 +117,11 @@ fn the_window_model_fmu_on_one_simply_supported_span_equals_the_report_model_fmu
             size[k] = size[k].max(x.abs());
         }
     }
+    // Other coordinates, other roundings: equal to the bit would mean the report model ran.
+    assert!(
+        diff.iter().any(|&d| d > 0.0),
+        "bit for bit the report model's: the window model did not run"
+    );
     // The window model's own test holds it to 1e-11 of the report model
     // (`it::rail_window`); through the plant and the FMU, the same bound with room.
     for k in 0..names.len() {
