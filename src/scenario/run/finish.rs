@@ -124,7 +124,7 @@ pub(super) fn finish(
     }
     let info = ScenarioRunInfo {
         scenario: sc.name.clone(),
-        interface: interface.clone(),
+        interface,
         controller: opts.controller.describe(),
         lockstep,
         rate_hz: rate,
