@@ -16,7 +16,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use demo::{CASES, TICKS_PER_PLANT, check_active, demo_plant};
 
 fn preset(overrides: &[&str]) -> Config {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/tacrv-1972.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../hil-config/tacrv-1972.toml");
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     Config::load_with_overrides(&path, &o).expect("preset loads")
 }

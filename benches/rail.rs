@@ -19,7 +19,7 @@ use collector_hil::units::MPH;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn preset(overrides: &[&str]) -> Config {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/tacrv-1972.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../hil-config/tacrv-1972.toml");
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     Config::load_with_overrides(&path, &o).expect("preset loads")
 }

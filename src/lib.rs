@@ -11,15 +11,18 @@
 //! physics; [`units`] — quantities with dimensions.
 //!
 //! The command line (`src/cli`, in the binary) sits on top and is the only place
-//! that uses `anyhow`.
+//! that uses `anyhow`. The two bottom layers, `model` and `units`, are the crate
+//! `crates/model`, and the offline batch kernels are `crates/kernels`: Cargo holds
+//! their imports, and they compile beside the rest of this crate.
 
 pub mod can;
 pub mod config;
 pub mod controller;
 pub mod fmu;
 pub mod hil;
-pub mod model;
 pub mod offline;
 pub mod report;
 pub mod scenario;
-pub mod units;
+
+pub use collector_hil_model as model;
+pub use collector_hil_model::{dispatch_modes, units};

@@ -1,6 +1,9 @@
 //! The layer order of ARCHITECTURE.md, held: every `crate::X` path (a `use`, a path in
 //! code, a doc link) and every `super::` chain that climbs to the crate root in
 //! `src/<folder>/**/*.rs` must name a folder of a lower layer (or its own folder).
+//! `model` and `units` are the crate `crates/model` and the batch kernels `crates/kernels`:
+//! Cargo holds what those import (neither depends on this crate); inside the model crate,
+//! `units` may import nothing of the model, checked here too.
 
 use std::path::{Path, PathBuf};
 
@@ -14,6 +17,9 @@ const LAYERS: &[&[&str]] = &[
     &["config"],
     &["scenario", "fmu"],
 ];
+
+/// Layers that live in crates of their own (`crate::` there means that crate).
+const IN_CRATES: &[&str] = &["units", "model"];
 
 /// Items at the crate root that belong to a folder (`#[macro_export]` puts macros there).
 const ROOT_ITEMS: &[(&str, &str)] = &[("dispatch_modes", "model")];
@@ -119,7 +125,7 @@ fn super_paths(text: &str, depth: usize) -> Vec<(usize, String)> {
 fn violations(src: &Path) -> Vec<String> {
     let mut bad = Vec::new();
     for layer in LAYERS {
-        for folder in *layer {
+        for folder in layer.iter().filter(|f| !IN_CRATES.contains(f)) {
             let here = rank(folder).unwrap();
             let base = src.join(folder);
             let mut files = Vec::new();
@@ -178,6 +184,43 @@ fn imports_point_down_the_layers() {
     assert!(
         bad.is_empty(),
         "imports against the layer order (ARCHITECTURE.md):\n{}",
+        bad.join("\n")
+    );
+}
+
+#[test]
+fn units_imports_nothing_of_the_model() {
+    // In crates/model, `units` is a module below the crate root, which is the model.
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/model/src");
+    assert!(
+        src.join("lib.rs").is_file(),
+        "the model crate moved: update tests/layers.rs"
+    );
+    let mut files = Vec::new();
+    rust_files(&src.join("units"), &mut files);
+    assert!(!files.is_empty());
+    let mut bad = Vec::new();
+    for f in files {
+        let text = std::fs::read_to_string(&f).unwrap();
+        let rel = f.strip_prefix(&src).unwrap();
+        let parts = rel.components().count();
+        let depth = if rel.ends_with("mod.rs") {
+            parts - 1
+        } else {
+            parts
+        };
+        for (line, name) in crate_paths(&text)
+            .into_iter()
+            .chain(super_paths(&text, depth))
+        {
+            if name != "units" {
+                bad.push(format!("{}:{line}: units → {name}", rel.display()));
+            }
+        }
+    }
+    assert!(
+        bad.is_empty(),
+        "units imports the model:\n{}",
         bad.join("\n")
     );
 }

@@ -29,7 +29,7 @@ pub const TICKS_PER_PLANT: u64 = 150;
 /// mode) at a constant 52.5 mph, with these faults (the `--fault` text form) from tick 0.
 /// The config is read and the faults parsed once; each call builds a fresh plant at tick 0.
 pub fn demo_plant(faults: &[&str]) -> impl Fn() -> Plant {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("hil-config/closed-loop-demo.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../hil-config/closed-loop-demo.toml");
     let mut cfg = Config::load(&path).expect("demo config loads");
     cfg.hil.plant.speed = SpeedSource::Constant(52.5 * MPH);
     let entries = faults

@@ -4,7 +4,7 @@
 An independent model of the Table 1 collector on continuous (welded) rail: one long
 Bernoulli-Euler beam of SPANS spans over rigid supports, clamped at both ends, ELEMENTS
 Hermite cubic elements per span, **no moving window**: the collector rides over the
-beam from support START on. It shares nothing with `src/model/rail/` but the physics of
+beam from support START on. It shares nothing with `crates/model/src/rail/` but the physics of
 the report (eq 8 for the collector, eq 17 for the brushes, modal rail equations with a
 damping ratio per mode):
 

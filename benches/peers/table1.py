@@ -30,7 +30,7 @@ DURATION, STEP, WINDOW = 10.0, 1e-4, 2.0
 
 
 def sweep_steps(duration, step, window):
-    """Steps of a run and the first step inside the final window (as src/offline/window.rs)."""
+    """Steps of a run and the first step inside the final window (as crates/kernels/src/window.rs)."""
     steps = _round(duration / step)
     return steps, max(steps - _round(window / step), 0)
 

@@ -7,17 +7,17 @@
 //! studies (`shard`) and the parts they write for `merge` (`part`).
 //!
 //! May import: `model`, `report`, `units`. Never the real-time layers or `config`.
+//! The batch kernels (`batch`, `rail_lanes`) and the types they share (`rail_case`,
+//! `window`) are the crate `crates/kernels`, re-exported here.
+
+pub use collector_hil_kernels::{batch, rail_case, rail_lanes, window};
 
 pub mod analysis;
-pub mod batch;
 pub mod converge;
 pub mod part;
-pub mod rail_case;
-pub mod rail_lanes;
 pub mod rail_setup;
 pub mod rails;
 pub mod shard;
 pub mod simulate;
 pub mod study;
 pub mod sweep;
-pub mod window;

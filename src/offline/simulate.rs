@@ -187,18 +187,6 @@ pub enum WindowRunError {
     Io(#[from] std::io::Error),
 }
 
-/// Track length a run covers, m: the profile's distance over `duration`, plus the second
-/// collector's spacing and two spans of margin (irregularity profiles must cover it).
-pub fn run_length(
-    params: &ModelParams,
-    setup: &RailSetup,
-    profile: &SpeedProfile,
-    duration: f64,
-) -> f64 {
-    let distance = profile.mean_speed(0.0, duration).abs() * duration;
-    distance + setup.window.second_collector.unwrap_or(0.0) + 2.0 * params.span
-}
-
 /// As [`simulate`], with the window model of `setup` (spans, support kind, second
 /// collector, irregularity, heave). With a second collector the CSV gets its columns
 /// ([`TRAILING_HEADER`]) after the report's.
@@ -210,7 +198,7 @@ pub fn simulate_window(
     duration: f64,
     sink: Option<&mut dyn Write>,
 ) -> Result<RunSummary, WindowRunError> {
-    let length = run_length(params, setup, profile, duration);
+    let length = setup.run_length(params.span, profile, duration);
     let profiles = setup.irregularity.profiles(params.span, length)?;
     let mut model = WindowModel::new(params.clone(), setup.window.clone(), integration, profiles)?;
     let first = *model.outputs();

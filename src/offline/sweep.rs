@@ -109,8 +109,7 @@ pub fn sweep_point_from(
 ) -> Result<SweepPoint, RailError> {
     let integration = model.integration();
     let params = model.params();
-    let length =
-        super::simulate::run_length(params, setup, &SpeedProfile::constant(speed), duration);
+    let length = setup.run_length(params.span, &SpeedProfile::constant(speed), duration);
     let profiles = setup.irregularity.profiles(params.span, length)?;
     if profiles.iter().any(Option::is_some) {
         model.set_profiles(profiles);

@@ -3,7 +3,7 @@
 
 use super::lanes::{MAX_LANES, Mask, all_lanes};
 use super::{Basis, LaneSet, VehicleHeave, WindowCore, WindowModel};
-use crate::model::{RailDefect, StepInputs};
+use crate::{RailDefect, StepInputs};
 
 /// The inputs of one step as lane vectors (held over the step).
 #[derive(Clone, Copy, Debug, Default)]
@@ -31,7 +31,7 @@ impl<T: LaneSet> Drive<T> {
 
 impl WindowModel {
     /// Put a rail defect on the track (or take it away) from the next step; the span
-    /// index counts from the first collector's starting span, as in [`crate::model::Model`].
+    /// index counts from the first collector's starting span, as in [`crate::Model`].
     pub fn set_rail_defect(&mut self, defect: Option<RailDefect>) {
         self.defect = defect;
         self.k1_ready = false;

@@ -1,7 +1,7 @@
 //! Off the hot path: deflection fields, the re-projection check and the energy.
 
 use super::{Basis, ReprojectionCheck, WindowModel};
-use crate::model::rail::beam::hermite;
+use crate::rail::beam::hermite;
 
 impl WindowModel {
     /// Rail `i` deflection at window position `x` (m from the window's first support),

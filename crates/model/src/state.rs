@@ -7,7 +7,7 @@ use super::lanes::Real;
 
 /// The integrated state: collector (eq 20) and rail modes (eq 18) of the current span.
 ///
-/// `T` is `f64`, or [`Lanes`](crate::model::Lanes) for several independent runs at once.
+/// `T` is `f64`, or [`Lanes`](crate::Lanes) for several independent runs at once.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State<const N: usize, T: Real = f64> {
     /// Collector displacement `Y_c` and velocity, m and m/s.

@@ -1,9 +1,9 @@
 //! The window's shape and the effects beyond the report, checked against the model.
 
-use crate::model::rail::{
+use crate::rail::{
     MAX_ELEMENTS_PER_SPAN, MAX_JOINT_EVERY, MAX_SPANS, REAR_MARGIN_SPANS, RailError,
 };
-use crate::model::{ModelParams, RailInitial};
+use crate::{ModelParams, RailInitial};
 
 /// How the rail is held between supports.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -60,7 +60,7 @@ impl WindowParams {
                 max: MAX_SPANS,
             });
         }
-        if !(1..=crate::model::MAX_MODES).contains(&params.modes) {
+        if !(1..=crate::MAX_MODES).contains(&params.modes) {
             return Err(RailError::Modes {
                 modes: params.modes,
             });

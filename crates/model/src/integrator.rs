@@ -1,6 +1,6 @@
 //! Fixed-step classical Runge–Kutta (RK4), generic over a copyable state.
 
-use crate::model::Real;
+use crate::Real;
 
 /// A state the integrator can combine: `self + h * rate`, elementwise.
 pub trait OdeState: Copy {

@@ -4,7 +4,7 @@
 //! Each lane does the same IEEE operations in the same order as
 //! [`Model`](crate::model::Model) does for that speed (the split at a support, the
 //! reset, the phase rotation, the first-same-as-last stage), so a lane's result
-//! equals the scalar [`sweep_point`](crate::offline::sweep::sweep_point) bit for bit; a
+//! equals the scalar `collector_hil::offline::sweep::sweep_point` bit for bit; a
 //! test holds it to that. Only the layout differs: lanes let the compiler use
 //! vector registers; on x86-64 the kernel is compiled for AVX-512F and for AVX2 and
 //! picked at run time (a CPU with neither takes the scalar path).
@@ -17,7 +17,7 @@ use crate::model::{
     half_step_advance, initial_collector_disp, midspan, rotate, span_entry_state,
 };
 use crate::model::{IntegrationParameters, Rates, Stage, rk4_step};
-use crate::offline::window::{SweepPoint, SweepWindow, sweep_steps};
+use crate::window::{SweepPoint, SweepWindow, sweep_steps};
 
 /// Speeds per batch.
 pub const LANES: usize = 8;

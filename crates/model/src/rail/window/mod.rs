@@ -25,9 +25,9 @@ use std::sync::Arc;
 
 use super::beam::BeamBasis;
 use super::irregularity::RailProfile;
-use crate::model::IntegrationParameters;
-use crate::model::ModelParams;
-use crate::model::RailDefect;
+use crate::IntegrationParameters;
+use crate::ModelParams;
+use crate::RailDefect;
 
 /// One window phase of a beam basis: what the hot path reads.
 #[derive(Clone, Debug)]

@@ -4,19 +4,19 @@
 //!
 //! A lane does the scalar [`WindowModel`](crate::model::rail::WindowModel)'s operations
 //! for its run, and the statistics here are the scalar runners' per lane, so each
-//! result equals [`run_point`](super::rails::run_point) or
-//! [`sweep_point_window`](super::sweep::sweep_point_window) bit for bit (a test holds it
+//! result equals `collector_hil::offline::rails::run_point` or
+//! `collector_hil::offline::sweep::sweep_point_window` bit for bit (a test holds it
 //! to that). On x86-64 the loop is compiled a second time for AVX2 and for AVX-512 and
 //! picked at run time, as the report model's batch kernel is.
 
 use std::sync::Arc;
 
-use super::rail_case::{RailCase, RailPoint};
-use super::window::{SweepPoint, SweepWindow, sweep_steps};
 use crate::model::rail::{
     LANES, RailError, RailProfile, RailSetup, VehicleHeave, WindowLanes, WindowParams,
 };
 use crate::model::{IntegrationParameters, LOWER, Lanes, ModelParams, Running, StepInputs};
+use crate::rail_case::{RailCase, RailPoint};
+use crate::window::{SweepPoint, SweepWindow, sweep_steps};
 
 /// Pick the kernel compiled for the widest vector unit the CPU has (AVX-512F, AVX2,
 /// baseline): the model's stepping is inlined into each (no closure: a closure would
@@ -66,7 +66,7 @@ fn padded<X: Clone>(xs: &[X]) -> Vec<X> {
         .collect()
 }
 
-/// [`run_point`](super::rails::run_point) for up to [`LANES`] runs of `case` at once:
+/// `collector_hil::offline::rails::run_point` for up to [`LANES`] runs of `case` at once:
 /// run `l` at `speeds[l]` over `profiles[l]` (one entry: the same for all).
 pub fn run_points(
     params: &ModelParams,
@@ -172,7 +172,7 @@ fn kernel(
     s
 }
 
-/// [`sweep_point_window`](super::sweep::sweep_point_window) for up to [`LANES`] speeds at once.
+/// `collector_hil::offline::sweep::sweep_point_window` for up to [`LANES`] speeds at once.
 pub fn sweep_points_window(
     params: &ModelParams,
     integration: IntegrationParameters,
@@ -186,9 +186,8 @@ pub fn sweep_points_window(
     let profiles = speeds
         .iter()
         .map(|&v| {
-            let length = super::simulate::run_length(
-                params,
-                setup,
+            let length = setup.run_length(
+                params.span,
                 &crate::model::SpeedProfile::constant(v),
                 duration,
             );

@@ -10,9 +10,9 @@
 use super::lanes::{MAX_LANES, Mask};
 use super::stepping::Drive;
 use super::{AtCollector, Basis, CollectorOutputs, LaneSet, Scratch, WindowCore, WindowOutputs};
-use crate::model::rail::beam::{hermite, hermite_slope};
-use crate::model::{BrushArrangement, LOWER, Outputs, UPPER};
+use crate::rail::beam::{hermite, hermite_slope};
 use crate::units::G;
+use crate::{BrushArrangement, LOWER, Outputs, UPPER};
 
 impl<T: LaneSet> WindowCore<T> {
     /// Window position of lane `l`'s collector `k` moved on by `dx`, m from the window's

@@ -9,7 +9,7 @@
 //! to that). Only what differs between lanes (support crossings, window shifts, the
 //! span a trailing collector is in, rail profiles) is done lane by lane.
 
-use crate::model::{Lanes, Real};
+use crate::{Lanes, Real};
 
 /// Runs per [`WindowLanes`].
 pub const LANES: usize = 8;

@@ -11,13 +11,13 @@ use super::{
     Basis, BeamPhase, LaneCoef, LaneCtl, LaneOutputs, LaneSet, RailCoef, Scratch, SupportKind,
     WindowCore, WindowModel, WindowOutputs, WindowParams, Work,
 };
-use crate::model::IntegrationParameters;
-use crate::model::rail::RailError;
-use crate::model::rail::beam::hermite;
-use crate::model::rail::beam::{BeamBasis, WindowGeometry};
-use crate::model::rail::irregularity::RailProfile;
-use crate::model::{LOWER, ModelParams, RailInitial, UPPER, initial_collector_disp};
+use crate::IntegrationParameters;
+use crate::rail::RailError;
+use crate::rail::beam::hermite;
+use crate::rail::beam::{BeamBasis, WindowGeometry};
+use crate::rail::irregularity::RailProfile;
 use crate::units::G;
+use crate::{LOWER, ModelParams, RailInitial, UPPER, initial_collector_disp};
 
 fn dmat_to_vec(t: &DMatrix<f64>) -> Vec<f64> {
     let mut v = Vec::with_capacity(t.nrows() * t.ncols());

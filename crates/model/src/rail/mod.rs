@@ -3,7 +3,7 @@
 //! vehicle heave and rail irregularity. Pure physics: no I/O, no clock, no allocation
 //! in `step` (everything is allocated in `new`).
 //!
-//! The report model ([`crate::model::Model`]) stays the default everywhere; this module
+//! The report model ([`crate::Model`]) stays the default everywhere; this module
 //! is used only when a configuration asks for it. Modelling choices, units and bounds:
 //! `docs/continuous-rail.md`.
 

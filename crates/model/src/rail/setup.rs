@@ -261,6 +261,13 @@ impl RailSetup {
         }
     }
 
+    /// Track length a run covers, m: the profile's distance over `duration`, plus the second
+    /// collector's spacing and two spans of margin (irregularity profiles must cover it).
+    pub fn run_length(&self, span: f64, profile: &crate::SpeedProfile, duration: f64) -> f64 {
+        let distance = profile.mean_speed(0.0, duration).abs() * duration;
+        distance + self.window.second_collector.unwrap_or(0.0) + 2.0 * span
+    }
+
     /// One line for summaries: support, window, collectors, heave, irregularity.
     pub fn describe(&self) -> String {
         let w = &self.window;

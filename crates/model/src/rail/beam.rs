@@ -9,7 +9,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::RailError;
-use crate::model::Real;
+use crate::Real;
 
 /// Largest number of beam elements in a window (eigenproblem size stays below ~1200:
 /// the convergence check's 72 spans of 8 elements).

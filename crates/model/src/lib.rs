@@ -5,8 +5,12 @@
 //! `N = 1` gives eqs 19 and 21 term by term). All quantities SI, displacements
 //! positive downward. `step` does no I/O, reads no clock and does not allocate.
 //!
-//! Pure: nothing here does I/O, reads a clock, or allocates in a step. May import
-//! `units` only; everything else imports this.
+//! Pure: nothing here does I/O, reads a clock, or allocates in a step. A crate of its own
+//! (`collector_hil::model` re-exports it), so Cargo holds the rule that it imports only its
+//! `units` and no layer above, and so the kernels crate and the rest of the library compile
+//! beside each other on it.
+
+pub mod units;
 
 pub mod equations;
 pub mod integrator;

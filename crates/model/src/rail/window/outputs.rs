@@ -1,6 +1,6 @@
 //! What the window model hands out: collector outputs, the heave input, shift checks.
 
-use crate::model::Outputs;
+use crate::Outputs;
 
 /// The vehicle-side attachment of the collectors, positive downward.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
