@@ -121,6 +121,17 @@ fn super_paths(text: &str, depth: usize) -> Vec<(usize, String)> {
     out
 }
 
+/// How far the module of `rel` (a path below a crate's `src/`) is below the crate root:
+/// `hil/live/mod.rs` is `hil::live` (2), `hil/plant.rs` is `hil::plant` (2).
+fn module_depth(rel: &Path) -> usize {
+    let parts = rel.components().count();
+    if rel.ends_with("mod.rs") {
+        parts - 1
+    } else {
+        parts
+    }
+}
+
 /// Every import that points sideways or up: `file:line: folder → target`.
 fn violations(src: &Path) -> Vec<String> {
     let mut bad = Vec::new();
@@ -136,14 +147,8 @@ fn violations(src: &Path) -> Vec<String> {
             }
             for f in files {
                 let text = std::fs::read_to_string(&f).unwrap();
-                // Module depth: src/hil/live/mod.rs is hil::live (2), src/hil/plant.rs hil::plant (2).
                 let rel = f.strip_prefix(src).unwrap();
-                let parts = rel.components().count();
-                let depth = if rel.ends_with("mod.rs") {
-                    parts - 1
-                } else {
-                    parts
-                };
+                let depth = module_depth(rel);
                 let found = crate_paths(&text)
                     .into_iter()
                     .chain(super_paths(&text, depth));
@@ -203,12 +208,7 @@ fn units_imports_nothing_of_the_model() {
     for f in files {
         let text = std::fs::read_to_string(&f).unwrap();
         let rel = f.strip_prefix(&src).unwrap();
-        let parts = rel.components().count();
-        let depth = if rel.ends_with("mod.rs") {
-            parts - 1
-        } else {
-            parts
-        };
+        let depth = module_depth(rel);
         for (line, name) in crate_paths(&text)
             .into_iter()
             .chain(super_paths(&text, depth))
