@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use super::rail_case::{RailCase, RailPoint, standard_cases};
-use super::rail_lanes::run_points;
+use super::rail_lanes::{self, Profiles};
 pub use crate::model::rail::IrregularitySpec;
 use crate::model::rail::{LANES, RailError, RailProfile, VehicleHeave, WindowModel};
 use crate::model::{IntegrationParameters, LOWER, ModelParams, Running, StepInputs, UPPER};
@@ -78,6 +78,41 @@ pub fn run_model(
     }
 }
 
+/// Up to [`LANES`] runs of `case` ([`rail_lanes::run_points`]'s arguments): through the
+/// lane kernel if `lanes`, else one [`run_point`] after another (an x86-64 without AVX2),
+/// the same numbers either way.
+#[allow(clippy::too_many_arguments)]
+pub fn run_runs(
+    lanes: bool,
+    params: &ModelParams,
+    case: &RailCase,
+    integration: IntegrationParameters,
+    speeds: &[f64],
+    duration: f64,
+    window: f64,
+    profiles: &[Profiles],
+) -> Result<Vec<RailPoint>, RailError> {
+    if lanes {
+        return rail_lanes::run_points(
+            params,
+            case,
+            integration,
+            speeds,
+            duration,
+            window,
+            profiles,
+        );
+    }
+    speeds
+        .iter()
+        .enumerate()
+        .map(|(l, &v)| {
+            let p = profiles[l.min(profiles.len() - 1)].clone();
+            run_point(params, case, integration, v, duration, window, p)
+        })
+        .collect()
+}
+
 /// Every case at every speed, in parallel; points ordered by case, then speed.
 pub fn compare(
     params: &ModelParams,
@@ -98,7 +133,8 @@ pub fn compare(
     let runs = jobs
         .par_iter()
         .map(|&(c, v)| {
-            let p = run_points(
+            let p = run_runs(
+                rail_lanes::available(),
                 params,
                 &cases[c],
                 integration,
@@ -405,7 +441,8 @@ pub fn monte_carlo_samples(
                     spec.profiles(params.span, length, seed(s))
                 })
                 .collect::<Result<Vec<_>, _>>()?;
-            let p = run_points(
+            let p = run_runs(
+                rail_lanes::available(),
                 params,
                 &cases[c],
                 integration,

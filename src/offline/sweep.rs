@@ -149,14 +149,20 @@ pub fn sweep_window(
     let runs = speeds
         .par_chunks(LANES)
         .map(|v| {
-            let p = super::rail_lanes::sweep_points_window(
-                params,
-                integration,
-                setup,
-                v,
-                duration,
-                window,
-            );
+            let p = if super::rail_lanes::available() {
+                super::rail_lanes::sweep_points_window(
+                    params,
+                    integration,
+                    setup,
+                    v,
+                    duration,
+                    window,
+                )
+            } else {
+                v.iter()
+                    .map(|&s| sweep_point_window(params, integration, setup, s, duration, window))
+                    .collect()
+            };
             v.iter().for_each(|_| progress());
             p
         })

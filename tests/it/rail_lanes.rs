@@ -12,7 +12,7 @@ use collector_hil::model::rail::{
 };
 use collector_hil::model::{IntegrationParameters, ModelParams, StepInputs};
 use collector_hil::offline::rail_lanes::{run_points, sweep_points_window};
-use collector_hil::offline::rails::{RailCase, run_point};
+use collector_hil::offline::rails::{RailCase, run_point, run_runs};
 use collector_hil::offline::sweep::sweep_point_window;
 use collector_hil::units::MPH;
 
@@ -175,5 +175,29 @@ fn the_offline_runners_over_lanes_equal_the_scalar_runners() {
             let want = sweep_point_window(p, integ, &setup, s, 0.6, 0.3).unwrap();
             assert_eq!(got[l], want, "sweep, {name} at {:.1} mph", s / MPH);
         }
+    }
+}
+
+#[test]
+fn the_scalar_fallback_of_the_runners_gives_the_lanes_numbers() {
+    // An x86-64 without AVX2 has no lane kernel and runs `run_point` run by run.
+    let cfg = preset("tacrv-1972.toml", &[]);
+    let p = &cfg.model;
+    let integ = IntegrationParameters {
+        dt: 2e-4,
+        substeps: 2,
+    };
+    let v = &speeds()[2..5];
+    let (name, w) = windows(p.span).swap_remove(1);
+    let case = RailCase {
+        name: name.into(),
+        window: w,
+    };
+    let own: Vec<Profiles> = (0..v.len() as u64).map(rough).collect();
+    for profiles in [own, vec![rough(9)]] {
+        let lanes = run_runs(true, p, &case, integ, v, 0.6, 0.3, &profiles).unwrap();
+        let scalar = run_runs(false, p, &case, integ, v, 0.6, 0.3, &profiles).unwrap();
+        assert_eq!(scalar.len(), v.len());
+        assert_eq!(lanes, scalar, "{} set(s) of profiles", profiles.len());
     }
 }

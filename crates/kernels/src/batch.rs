@@ -11,6 +11,7 @@
 
 use nalgebra::{SVector, Vector2};
 
+use crate::isa;
 use crate::model::Lanes;
 use crate::model::{
     Coefficients, Drive, Evaluation, LOWER, ModelParams, Phase, State, UPPER, evaluate,
@@ -23,38 +24,6 @@ use crate::window::{SweepPoint, SweepWindow, sweep_steps};
 pub const LANES: usize = 8;
 
 type L = Lanes<LANES>;
-
-/// The instruction set the batched kernel is compiled for on this CPU, if any.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Isa {
-    /// x86-64 with AVX-512F.
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-    /// x86-64 with AVX2 (no AVX-512F).
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    /// Any other architecture: the compiler's baseline for the target.
-    #[cfg(not(target_arch = "x86_64"))]
-    Baseline,
-}
-
-/// The kernel this CPU runs; `None` on an x86-64 without AVX2, which takes the scalar path
-/// (the same numbers: a lane equals the scalar model bit for bit). A third, baseline x86-64
-/// copy of the eight kernels would be the largest code in the crate, for CPUs from before 2013.
-fn isa() -> Option<Isa> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            Some(Isa::Avx512)
-        } else if std::arch::is_x86_feature_detected!("avx2") {
-            Some(Isa::Avx2)
-        } else {
-            None
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    Some(Isa::Baseline)
-}
 
 /// Whether the batched kernel applies: a kernel for this CPU, every speed positive and
 /// below one span per substep.
@@ -87,7 +56,7 @@ pub fn sweep_chunk(
 macro_rules! per_mode_count {
     ($($module:ident = $n:literal),*) => {
         mod per_mode_count {
-            use super::{Isa, LANES, SweepPoint, IntegrationParameters, ModelParams};
+            use super::{LANES, SweepPoint, IntegrationParameters, ModelParams};
 
             $(
             mod $module {
@@ -132,7 +101,7 @@ macro_rules! per_mode_count {
 
             /// The kernel for `params.modes` (1..=8) compiled for `isa`.
             pub(super) fn run(
-                isa: Isa,
+                isa: crate::Isa,
                 params: &ModelParams,
                 integration: IntegrationParameters,
                 speeds: [f64; LANES],
@@ -144,12 +113,12 @@ macro_rules! per_mode_count {
                     $(
                     // SAFETY: `isa` says the CPU has the instruction set (see `isa()`).
                     #[cfg(target_arch = "x86_64")]
-                    ($n, Isa::Avx512) => unsafe { $module::avx512(a.0, a.1, a.2, a.3, a.4) },
+                    ($n, crate::Isa::Avx512) => unsafe { $module::avx512(a.0, a.1, a.2, a.3, a.4) },
                     // SAFETY: as above.
                     #[cfg(target_arch = "x86_64")]
-                    ($n, Isa::Avx2) => unsafe { $module::avx2(a.0, a.1, a.2, a.3, a.4) },
+                    ($n, crate::Isa::Avx2) => unsafe { $module::avx2(a.0, a.1, a.2, a.3, a.4) },
                     #[cfg(not(target_arch = "x86_64"))]
-                    ($n, Isa::Baseline) => $module::baseline(a.0, a.1, a.2, a.3, a.4),
+                    ($n, crate::Isa::Baseline) => $module::baseline(a.0, a.1, a.2, a.3, a.4),
                     )*
                     (n, _) => unreachable!("{n} rail modes: batch::fits allows 1..=8"),
                 }

@@ -13,3 +13,35 @@ pub mod batch;
 pub mod rail_case;
 pub mod rail_lanes;
 pub mod window;
+
+/// The instruction set the lane kernels are compiled for on this CPU.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Isa {
+    /// x86-64 with AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+    /// x86-64 with AVX2 (no AVX-512F).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// Any other architecture: the compiler's baseline for the target.
+    #[cfg(not(target_arch = "x86_64"))]
+    Baseline,
+}
+
+/// The kernels this CPU runs; `None` on an x86-64 without AVX2, which takes the scalar path
+/// (the same numbers: a lane equals the scalar model bit for bit). A baseline x86-64 copy
+/// of every kernel would be a third of this crate's build, for CPUs from before 2013.
+pub(crate) fn isa() -> Option<Isa> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            Some(Isa::Avx512)
+        } else if std::arch::is_x86_feature_detected!("avx2") {
+            Some(Isa::Avx2)
+        } else {
+            None
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    Some(Isa::Baseline)
+}

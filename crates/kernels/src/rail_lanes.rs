@@ -6,8 +6,9 @@
 //! for its run, and the statistics here are the scalar runners' per lane, so each
 //! result equals `collector_hil::offline::rails::run_point` or
 //! `collector_hil::offline::sweep::sweep_point_window` bit for bit (a test holds it
-//! to that). On x86-64 the loop is compiled a second time for AVX2 and for AVX-512 and
-//! picked at run time, as the report model's batch kernel is.
+//! to that). On x86-64 the step is compiled for AVX2 and for AVX-512F and picked at run
+//! time, as the report model's batch kernel is; an x86-64 without AVX2 takes the scalar
+//! runners ([`available`]).
 
 use std::sync::Arc;
 
@@ -17,42 +18,54 @@ use crate::model::rail::{
 use crate::model::{IntegrationParameters, LOWER, Lanes, ModelParams, Running, StepInputs};
 use crate::rail_case::{RailCase, RailPoint};
 use crate::window::{SweepPoint, SweepWindow, sweep_steps};
+use crate::{Isa, isa};
 
-/// Pick the kernel compiled for the widest vector unit the CPU has (AVX-512F, AVX2,
-/// baseline): the model's stepping is inlined into each (no closure: a closure would
-/// not inherit the target features).
-macro_rules! widest {
-    ($kernel:ident, $avx2:ident, $avx512:ident, ($($arg:expr),*)) => {{
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, checked just above.
-            unsafe { $avx512($($arg),*) }
-        } else if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
-            unsafe { $avx2($($arg),*) }
-        } else {
-            $kernel($($arg),*)
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        $kernel($($arg),*)
-    }};
+/// Whether this CPU has a lane kernel ([`run_points`], [`sweep_points_window`]): not an
+/// x86-64 without AVX2, which takes the scalar runners instead (the same numbers).
+pub fn available() -> bool {
+    isa().is_some()
 }
 
-/// Declare `$avx2` and `$avx512`: `$kernel` compiled for AVX2 and for AVX-512F.
-macro_rules! wide_kernels {
-    ($kernel:ident, $avx2:ident, $avx512:ident, ($($arg:ident: $ty:ty),*) -> $ret:ty) => {
+/// One step of the lanes compiled for `isa`. Not inlined into the runs' loops: the two
+/// runners share one copy of the step per instruction set (the step is most of this
+/// crate's code; the statistics around it are a few lane operations per step).
+#[inline]
+fn step(isa: Isa, m: &mut WindowLanes, inputs: &[StepInputs], heave: &[VehicleHeave]) {
+    match isa {
+        // SAFETY: `isa()` found AVX-512F on this CPU.
         #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        fn $avx2($($arg: $ty),*) -> $ret {
-            $kernel($($arg),*)
-        }
+        Isa::Avx512 => unsafe { step_avx512(m, inputs, heave) },
+        // SAFETY: `isa()` found AVX2 on this CPU.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { step_avx2(m, inputs, heave) },
+        #[cfg(not(target_arch = "x86_64"))]
+        Isa::Baseline => step_baseline(m, inputs, heave),
+    }
+}
 
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx512f")]
-        fn $avx512($($arg: $ty),*) -> $ret {
-            $kernel($($arg),*)
-        }
-    };
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline(never)]
+fn step_avx512(m: &mut WindowLanes, inputs: &[StepInputs], heave: &[VehicleHeave]) {
+    m.step_lanes(inputs, heave);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+fn step_avx2(m: &mut WindowLanes, inputs: &[StepInputs], heave: &[VehicleHeave]) {
+    m.step_lanes(inputs, heave);
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+#[inline(never)]
+fn step_baseline(m: &mut WindowLanes, inputs: &[StepInputs], heave: &[VehicleHeave]) {
+    m.step_lanes(inputs, heave);
+}
+
+/// The lane kernel of this CPU; panics where [`available`] is false.
+fn lane_isa() -> Isa {
+    isa().expect("rail_lanes is called only where rail_lanes::available() holds")
 }
 
 /// One run's rail profiles.
@@ -67,7 +80,8 @@ fn padded<X: Clone>(xs: &[X]) -> Vec<X> {
 }
 
 /// `collector_hil::offline::rails::run_point` for up to [`LANES`] runs of `case` at once:
-/// run `l` at `speeds[l]` over `profiles[l]` (one entry: the same for all).
+/// run `l` at `speeds[l]` over `profiles[l]` (one entry: the same for all). Call only
+/// where [`available`] holds.
 pub fn run_points(
     params: &ModelParams,
     case: &RailCase,
@@ -91,12 +105,7 @@ pub fn run_points(
     let steps = (duration / integration.dt).round() as u64;
     let from = steps.saturating_sub((window / integration.dt).round() as u64);
     let two = case.window.second_collector.is_some();
-    let stats = widest!(
-        kernel,
-        kernel_avx2,
-        kernel_avx512,
-        (&mut m, &inputs, steps, from, two)
-    );
+    let stats = run_stats(lane_isa(), &mut m, &inputs, steps, from, two);
     Ok((0..runs)
         .map(|l| stats[l].point(&case.name, speeds[l], &case.window))
         .collect())
@@ -134,15 +143,9 @@ impl LaneStats {
     }
 }
 
-wide_kernels!(kernel, kernel_avx2, kernel_avx512,
-    (m: &mut WindowLanes, inputs: &[StepInputs], steps: u64, from: u64, two: bool) -> [LaneStats; LANES]);
-
-wide_kernels!(sweep_kernel, sweep_avx2, sweep_avx512,
-    (m: &mut WindowLanes, inputs: &[StepInputs], setup: &RailSetup, steps: u64, first: u64)
-        -> SweepWindow<Lanes<LANES>>);
-
-#[inline(always)]
-fn kernel(
+/// The lanes' statistics over `steps` steps, from step `from` on.
+fn run_stats(
+    isa: Isa,
     m: &mut WindowLanes,
     inputs: &[StepInputs],
     steps: u64,
@@ -152,7 +155,7 @@ fn kernel(
     let mut s = [LaneStats::default(); LANES];
     let heave = [VehicleHeave::default()];
     for k in 0..steps {
-        m.step_lanes(inputs, &heave);
+        step(isa, m, inputs, &heave);
         if k < from {
             continue;
         }
@@ -173,6 +176,7 @@ fn kernel(
 }
 
 /// `collector_hil::offline::sweep::sweep_point_window` for up to [`LANES`] speeds at once.
+/// Call only where [`available`] holds.
 pub fn sweep_points_window(
     params: &ModelParams,
     integration: IntegrationParameters,
@@ -198,17 +202,13 @@ pub fn sweep_points_window(
         WindowLanes::new_lanes(params.clone(), setup.window.clone(), integration, &profiles)?;
     let (steps, first_measured) = sweep_steps(integration, duration, window);
     let inputs: Vec<StepInputs> = speeds.iter().map(|&v| StepInputs::passive(v)).collect();
-    let w = widest!(
-        sweep_kernel,
-        sweep_avx2,
-        sweep_avx512,
-        (&mut m, &inputs, setup, steps, first_measured)
-    );
+    let w = sweep_stats(lane_isa(), &mut m, &inputs, setup, steps, first_measured);
     Ok((0..runs).map(|l| w.lane(l).point(speeds[l])).collect())
 }
 
-#[inline(always)]
-fn sweep_kernel(
+/// The lanes' sweep window over `steps` steps, measured from step `first` on.
+fn sweep_stats(
+    isa: Isa,
     m: &mut WindowLanes,
     inputs: &[StepInputs],
     setup: &RailSetup,
@@ -219,7 +219,7 @@ fn sweep_kernel(
     let dt = m.integration().dt;
     for k in 0..steps {
         let t = k as f64 * dt;
-        m.step_lanes(inputs, &[setup.heave_over(t, t + dt)]);
+        step(isa, m, inputs, &[setup.heave_over(t, t + dt)]);
         if k >= first {
             let o = m.lane_outputs();
             w.push(o.disp[0], o.acc[0], o.rail_midspan, o.brush_pressure[0]);
