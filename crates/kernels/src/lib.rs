@@ -30,7 +30,7 @@ pub(crate) enum Isa {
 
 /// The kernels this CPU runs; `None` on an x86-64 without AVX2, which takes the scalar path
 /// (the same numbers: a lane equals the scalar model bit for bit). A baseline x86-64 copy
-/// of every kernel would be a third of this crate's build, for CPUs from before 2013.
+/// of every kernel, another copy to compile, would serve only CPUs from before 2013.
 pub(crate) fn isa() -> Option<Isa> {
     #[cfg(target_arch = "x86_64")]
     {
