@@ -73,6 +73,17 @@ pub fn check_config(args: CheckConfigArgs) -> Result<()> {
     println!("{}: valid", file.display());
     let row = |k: &str, v: String| println!("  {k:<26} {v}");
     println!("model");
+    row(
+        "rail model",
+        match &cfg.rail_model {
+            None => "report (simply supported spans, reset at each support)".to_string(),
+            Some(r) => format!("window: {}", r.describe()),
+        },
+    );
+    row(
+        "contact",
+        super::offline::contact_model_name(cfg.model.contact).to_string(),
+    );
     row("rail modes", cfg.model.modes.to_string());
     row(
         "span",

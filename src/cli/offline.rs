@@ -180,9 +180,26 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         s.rail_under_dc_m[0] / inch,
         s.rail_under_dc_m[1] / inch
     );
+    println!("contact: {}", contact_model_name(cfg.model.contact));
     println!("upper brush: {}", s.brush_upper);
     println!("lower brush: {}", s.brush_lower);
+    println!(
+        "either brush: contact lost {:.3} % of {} steps ({} losses, longest {:.4} s)",
+        s.contact_lost_either_percent, s.steps, s.losses_either, s.longest_loss_either_s
+    );
     Ok(())
+}
+
+/// How a summary names a contact model.
+pub fn contact_model_name(c: collector_hil::model::ContactModel) -> &'static str {
+    match c {
+        collector_hil::model::ContactModel::Linear => {
+            "linear (the report's: a brush in tension pulls; pressure <= 0 counts as lost)"
+        }
+        collector_hil::model::ContactModel::Unilateral => {
+            "unilateral (a massless brush leaves the rail instead of pulling)"
+        }
+    }
 }
 
 /// `sweep`.

@@ -17,6 +17,7 @@ pub(super) struct RawCollector {
     pub(super) weight: Option<toml::Value>,
     pub(super) weight_fraction_on_rails: Option<f64>,
     pub(super) brushes: Option<String>,
+    pub(super) contact: Option<String>,
     pub(super) preload: Option<toml::Value>,
     pub(super) brush_mass: Option<toml::Value>,
     pub(super) vehicle_damping: Option<toml::Value>,

@@ -14,7 +14,8 @@ use crate::model::{LOWER, Model, ModelParams, Outputs, StepInputs, UPPER};
 pub const TIME_SERIES_HEADER: &str = "time_s,position_m,speed_m_per_s,span_index,span_phase,\
 collector_disp_m,collector_vel_m_per_s,collector_acc_m_per_s2,\
 rail_upper_under_m,rail_lower_under_m,rail_upper_midspan_m,rail_lower_midspan_m,\
-brush_upper_pressure_n,brush_lower_pressure_n,contact_lost_upper,contact_lost_lower";
+brush_upper_pressure_n,brush_lower_pressure_n,contact_lost_upper,contact_lost_lower,\
+brush_upper_gap_m,brush_lower_gap_m";
 
 /// Extra columns of a window-model time series with a second collector.
 pub const TRAILING_HEADER: &str = ",trailing_position_m,trailing_collector_disp_m,\
@@ -52,7 +53,7 @@ fn write_outputs(w: &mut dyn Write, o: &WindowOutputs) -> std::io::Result<()> {
 fn write_cells(w: &mut dyn Write, o: &Outputs) -> std::io::Result<()> {
     write!(
         w,
-        "{:.7},{:.6},{:.6},{},{:.6},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.6},{:.6},{},{}",
+        "{:.7},{:.6},{:.6},{},{:.6},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.6},{:.6},{},{},{:.9e},{:.9e}",
         o.time,
         o.position,
         o.speed,
@@ -68,7 +69,9 @@ fn write_cells(w: &mut dyn Write, o: &Outputs) -> std::io::Result<()> {
         o.brush_pressure[UPPER],
         o.brush_pressure[LOWER],
         o.contact_lost(UPPER) as u8,
-        o.contact_lost(LOWER) as u8
+        o.contact_lost(LOWER) as u8,
+        o.brush_gap[UPPER],
+        o.brush_gap[LOWER]
     )
 }
 
@@ -93,6 +96,13 @@ pub struct RunSummary {
     pub brush_upper: ContactSummary,
     /// Lower brush contact pressure.
     pub brush_lower: ContactSummary,
+    /// Steps with contact lost at either brush, %: the "either" figure every command
+    /// gives beside the per-brush ones.
+    pub contact_lost_either_percent: f64,
+    /// Contact losses at either brush (runs of steps with either brush lost).
+    pub losses_either: u64,
+    /// The longest loss at either brush, s.
+    pub longest_loss_either_s: f64,
 }
 
 /// The stepping loop shared by both models: `step(t, speed)` advances one plant step and
@@ -109,6 +119,8 @@ fn run_steps(
     let mut stats = [Running::default(); 2];
     let (mut yc, mut rel) = (Running::default(), Running::default());
     let mut under = [Running::default(); 2];
+    // -1 while either brush has lost contact, +1 otherwise: its runs are the losses.
+    let mut either = Running::default();
     let mut spans = 0;
     if let Some(w) = sink.as_deref_mut() {
         write!(w, "{TIME_SERIES_HEADER}")?;
@@ -126,6 +138,11 @@ fn run_steps(
         let o = &all.lead;
         stats[UPPER].push(o.brush_pressure[UPPER]);
         stats[LOWER].push(o.brush_pressure[LOWER]);
+        either.push(if o.contact_lost(UPPER) || o.contact_lost(LOWER) {
+            -1.0
+        } else {
+            1.0
+        });
         spans += o.span_entered as u64;
         yc.push(o.collector_disp);
         rel.push(o.collector_disp - 0.5 * (o.rail_under[UPPER] + o.rail_under[LOWER]));
@@ -145,6 +162,9 @@ fn run_steps(
         rail_under_dc_m: [under[UPPER].mean(), under[LOWER].mean()],
         brush_upper: stats[UPPER].contact_summary(),
         brush_lower: stats[LOWER].contact_summary(),
+        contact_lost_either_percent: either.percent_non_positive(),
+        losses_either: either.losses(),
+        longest_loss_either_s: either.longest_loss() as f64 * integration.dt,
     })
 }
 

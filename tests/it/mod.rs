@@ -2,6 +2,7 @@ mod actuator;
 mod bad_config;
 mod bus_outage;
 mod cli;
+mod contact;
 mod counters;
 mod dbc_contract;
 mod determinism;

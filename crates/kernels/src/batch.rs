@@ -14,8 +14,8 @@ use nalgebra::{SVector, Vector2};
 use crate::isa;
 use crate::model::Lanes;
 use crate::model::{
-    Coefficients, Drive, Evaluation, LOWER, ModelParams, Phase, State, UPPER, evaluate,
-    half_step_advance, initial_collector_disp, midspan, rotate, span_entry_state,
+    Coefficients, ContactModel, Drive, Evaluation, LOWER, ModelParams, Phase, State, UPPER,
+    evaluate, half_step_advance, initial_collector_disp, midspan, rotate, span_entry_state,
 };
 use crate::model::{IntegrationParameters, Rates, Stage, rk4_step};
 use crate::window::{SweepPoint, SweepWindow, sweep_steps};
@@ -25,11 +25,13 @@ pub const LANES: usize = 8;
 
 type L = Lanes<LANES>;
 
-/// Whether the batched kernel applies: a kernel for this CPU, every speed positive and
-/// below one span per substep.
+/// Whether the batched kernel applies: the report's linear contact (one-sided contact
+/// splits steps per lane at lift-offs, which the scalar model does), a kernel for this
+/// CPU, every speed positive and below one span per substep.
 pub fn fits(params: &ModelParams, integration: IntegrationParameters, speeds: &[f64]) -> bool {
     let h = integration.h();
-    (1..=8).contains(&params.modes)
+    params.contact == ContactModel::Linear
+        && (1..=8).contains(&params.modes)
         && isa().is_some()
         && speeds.iter().all(|&v| v > 0.0 && v * h < params.span)
 }
@@ -234,6 +236,8 @@ fn kernel<const N: usize>(
         ],
         // The sweep runs the report's rail: no defect term.
         rail_height: None,
+        // The batch kernel runs the report's linear contact only (`fits`).
+        brush_off: [false; 2],
     };
     let phase = zero_phase();
     let here = evaluate(&coef, &state, phase, &drive);

@@ -27,6 +27,8 @@ pub struct Coefficients<const N: usize, T: Real = f64> {
     wavenumber: SVector<T, N>,
     /// Brush spring rates `K_i`.
     spring_rate: [T; 2],
+    /// The brush force at zero pressure, `+P0` upper and `−P0` lower: an off brush's.
+    zero_pressure_force: [T; 2],
     /// `1/M_c`: a multiply, because a vector divide sits on the RK4 stage chain.
     inv_collector_mass: T,
     /// `α g`.
@@ -53,6 +55,10 @@ impl<const N: usize, T: Real> Coefficients<N, T> {
             spring_rate: [
                 t(params.brushes[0].spring_rate),
                 t(params.brushes[1].spring_rate),
+            ],
+            zero_pressure_force: [
+                t(params.zero_pressure_force(UPPER)),
+                t(params.zero_pressure_force(LOWER)),
             ],
             inv_collector_mass: t(1.0 / params.collector_mass),
             collector_gravity: t(params.weight_fraction * G),
@@ -110,6 +116,9 @@ pub struct Drive<T: Real = f64> {
     pub brush_damping: [T; 2],
     /// Rail height change under each brush (a defect), or `None`: the report's rail.
     pub rail_height: Option<RailHeight<T>>,
+    /// Brushes off their rail (one-sided contact): each transmits no force, its force held
+    /// at the zero-pressure value. Always `[false; 2]` for the report's linear contact.
+    pub brush_off: [bool; 2],
 }
 
 /// A change of rail height under the brushes, beyond the modal displacement: it enters
@@ -131,7 +140,8 @@ pub struct Evaluation<const N: usize, T: Real = f64> {
     pub rail_under: [T; 2],
     /// Rail acceleration under the collector (modal accelerations only).
     pub rail_acc_under: [T; 2],
-    /// Brush spring and damper force `K_i(Y_c − Y_ic) + C_i(Ẏ_c − Ẏ_ic)`.
+    /// Brush spring and damper force `K_i(Y_c − Y_ic) + C_i(Ẏ_c − Ẏ_ic)`, linear: for an
+    /// off brush, the force it would have (its pressure's sign says when it comes back).
     pub spring_force: [T; 2],
 }
 
@@ -175,6 +185,10 @@ pub fn evaluate<const N: usize, T: Real>(
     let mut rail_under = [T::zero(); 2];
     let mut rail_acc_under = [T::zero(); 2];
     let mut spring_force = [T::zero(); 2];
+    // What each brush transmits: its linear force, or for a brush off the rail the force
+    // at which its pressure is zero (so the rail and the collector feel no pull; a branch,
+    // not a multiply, so a brush in contact does the report's operations bit for bit).
+    let mut transmitted = [T::zero(); 2];
     // A term whose coefficient is exactly zero is left out, not multiplied by zero (`0·x`
     // is ±0 and adds nothing; only the sign of a zero force could differ): the report's
     // undamped brushes and a passive collector skip a fifth of the operations. The scalar
@@ -212,10 +226,16 @@ pub fn evaluate<const N: usize, T: Real>(
         if c.single_sided {
             free += gain_shape * c.rail_preload[i];
         }
-        let acc = free + gain_shape * f;
+        let f_rail = if d.brush_off[i] {
+            c.zero_pressure_force[i]
+        } else {
+            f
+        };
+        let acc = free + gain_shape * f_rail;
         rail_under[i] = y_under;
         rail_acc_under[i] = modal_sum(&acc, &shape);
         spring_force[i] = f;
+        transmitted[i] = f_rail;
         rate.rail_vel[i] = acc;
     }
     // eq 8 solved for the collector acceleration, plus the collector–vehicle damper.
@@ -225,7 +245,7 @@ pub fn evaluate<const N: usize, T: Real>(
     } else {
         c.collector_gravity + (d.damper_force - c.vehicle_damping * vc) * c.inv_collector_mass
     };
-    let acc_c = free_c - (spring_force[UPPER] + spring_force[LOWER]) * c.inv_collector_mass;
+    let acc_c = free_c - (transmitted[UPPER] + transmitted[LOWER]) * c.inv_collector_mass;
     rate.collector = Vector2::new(vc, acc_c);
     Evaluation {
         rate,

@@ -32,11 +32,14 @@ pub use integrator::{IntegrationParameters, OdeState, Rates, Stage, rk4_amplific
 pub use lanes::{Lanes, Real};
 pub use linear::{frozen_frequencies, rk4_stability_margin, system_matrix};
 pub use params::{
-    BrushArrangement, BrushParams, CollectorInitial, LOWER, ModelParams, RailInitial, RailParams,
-    StepInputs, UPPER,
+    BrushArrangement, BrushParams, CollectorInitial, ContactModel, LOWER, ModelParams, RailInitial,
+    RailParams, StepInputs, UPPER,
 };
 pub use profile::SpeedProfile;
 pub use state::{Outputs, State};
 pub use stats::{ContactSummary, Running};
-pub use stepper::{MAX_CROSSINGS_PER_SUBSTEP, MAX_MODES, Model, half_step_advance};
+pub use stepper::{
+    ContactChange, MAX_CONTACT_EVENTS_PER_SUBSTEP, MAX_CROSSINGS_PER_SUBSTEP, MAX_MODES, Model,
+    half_step_advance,
+};
 pub use track::{DefectShape, MAX_SPAN_CHANGES, RailDefect, SpanChange, Track};

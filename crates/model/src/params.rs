@@ -36,6 +36,18 @@ pub enum BrushArrangement {
     DualFacing,
 }
 
+/// How a brush meets its rail: whether it can pull.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum ContactModel {
+    /// The report's: the brush force stays linear through zero pressure, so a brush in
+    /// tension pulls the rail and the collector ("the brushes do not separate").
+    Linear,
+    /// A massless brush that cannot pull: while its linear pressure would be negative it
+    /// is off the rail and transmits no force; it comes back when that pressure returns
+    /// positive. Lift-off and re-contact are located inside the step.
+    Unilateral,
+}
+
 /// What the rail modes are set to when the collector enters a span.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub enum RailInitial {
@@ -69,6 +81,8 @@ pub struct ModelParams {
     pub arrangement: BrushArrangement,
     /// Brush mass `m_b`, kg; enters the contact pressure only (eq 4). Zero in the report model.
     pub brush_mass: f64,
+    /// Linear (the report's) or one-sided brush contact.
+    pub contact: ContactModel,
     /// Passive collector–vehicle damper, N·s/m (the vehicle is the fixed reference).
     pub vehicle_damping: f64,
     /// Upper and lower brush spring/damper.
@@ -93,6 +107,16 @@ impl ModelParams {
     /// `ω_ci = sqrt(K_i / M_c)`, rad/s.
     pub fn omega_c(&self, i: usize) -> f64 {
         (self.brushes[i].spring_rate / self.collector_mass).sqrt()
+    }
+
+    /// The brush force `K_i(Y_c − Y_ic) + C_i(…)` at which brush `i`'s pressure is zero
+    /// (upper `P0 − f`, lower `P0 + f`): what an off brush's force is held at.
+    pub fn zero_pressure_force(&self, i: usize) -> f64 {
+        if i == UPPER {
+            self.preload
+        } else {
+            -self.preload
+        }
     }
 
     /// `ξ_ci = C_i / (2 M_c ω_ci)`.

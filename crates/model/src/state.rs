@@ -93,14 +93,19 @@ pub struct Outputs {
     pub rail_under: [f64; 2],
     /// Rail displacement at midspan, m.
     pub rail_midspan: [f64; 2],
-    /// Brush-to-rail contact pressure, N; positive while pressing (eqs 4/17).
+    /// Brush-to-rail contact pressure, N; positive while pressing (eqs 4/17). With
+    /// one-sided contact, exactly zero while the brush is off its rail.
     pub brush_pressure: [f64; 2],
+    /// How far each brush is off its rail, m (one-sided contact; zero while on, and always
+    /// zero for the report's linear contact, whose brushes never leave).
+    pub brush_gap: [f64; 2],
     /// The collector entered at least one new span during the last step.
     pub span_entered: bool,
 }
 
 impl Outputs {
-    /// Contact lost at brush `i` (pressure at or below zero).
+    /// Contact lost at brush `i`: pressure at or below zero. The one definition, for either
+    /// contact model: a brush off its rail has pressure exactly zero.
     pub fn contact_lost(&self, i: usize) -> bool {
         self.brush_pressure[i] <= 0.0
     }

@@ -2,7 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Welford mean/variance with min, max and a count of non-positive samples.
+/// Welford mean/variance with min, max, a count of non-positive samples (contact lost),
+/// and the runs of them: how many losses, and the longest.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Running {
     n: u64,
@@ -11,6 +12,12 @@ pub struct Running {
     min: f64,
     max: f64,
     non_positive: u64,
+    /// Runs of non-positive samples begun (a loss at the first sample counts).
+    losses: u64,
+    /// Length of the run in progress, samples.
+    run: u64,
+    /// Longest run, samples.
+    longest: u64,
 }
 
 impl Running {
@@ -30,7 +37,24 @@ impl Running {
         self.m2 += d * (x - self.mean);
         if x <= 0.0 {
             self.non_positive += 1;
+            if self.run == 0 {
+                self.losses += 1;
+            }
+            self.run += 1;
+            self.longest = self.longest.max(self.run);
+        } else {
+            self.run = 0;
         }
+    }
+
+    /// Contact losses: runs of samples at or below zero.
+    pub fn losses(&self) -> u64 {
+        self.losses
+    }
+
+    /// The longest loss, samples.
+    pub fn longest_loss(&self) -> u64 {
+        self.longest
     }
 
     /// Number of samples.
@@ -87,6 +111,8 @@ impl Running {
             mean_minus_3sigma_n: self.mean() - 3.0 * self.std(),
             mean_plus_3sigma_n: self.mean() + 3.0 * self.std(),
             contact_lost_percent: self.percent_non_positive(),
+            losses: self.losses,
+            longest_loss_samples: self.longest,
         }
     }
 }
@@ -110,13 +136,19 @@ pub struct ContactSummary {
     pub mean_plus_3sigma_n: f64,
     /// Share of steps with contact lost (pressure ≤ 0), %.
     pub contact_lost_percent: f64,
+    /// Contact losses: runs of steps with pressure ≤ 0.
+    #[serde(default)]
+    pub losses: u64,
+    /// The longest loss, steps.
+    #[serde(default)]
+    pub longest_loss_samples: u64,
 }
 
 impl std::fmt::Display for ContactSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "mean {:.2} N, σ {:.2} N, max {:.2} N, min {:.2} N, mean±3σ {:.2}…{:.2} N, contact lost {:.3} % of {} steps",
+            "mean {:.2} N, σ {:.2} N, max {:.2} N, min {:.2} N, mean±3σ {:.2}…{:.2} N, contact lost {:.3} % of {} steps ({} losses, longest {} steps)",
             self.mean_n,
             self.std_n,
             self.max_n,
@@ -124,7 +156,9 @@ impl std::fmt::Display for ContactSummary {
             self.mean_minus_3sigma_n,
             self.mean_plus_3sigma_n,
             self.contact_lost_percent,
-            self.samples
+            self.samples,
+            self.losses,
+            self.longest_loss_samples
         )
     }
 }
@@ -144,5 +178,16 @@ mod tests {
         assert!((r.std() - var.sqrt()).abs() < 1e-12);
         assert_eq!((r.min(), r.max()), (-5.0, 9.0));
         assert!((r.percent_non_positive() - 100.0 * 2.0 / 6.0).abs() < 1e-12);
+        assert_eq!((r.losses(), r.longest_loss()), (2, 1));
+    }
+
+    #[test]
+    fn losses_are_runs_of_non_positive_samples() {
+        let mut r = Running::default();
+        [0.0, -1.0, 2.0, 3.0, -1.0, -2.0, -3.0, 1.0, 0.0]
+            .iter()
+            .for_each(|&x| r.push(x));
+        // A loss at the first sample, one of three samples, one at the end.
+        assert_eq!((r.losses(), r.longest_loss()), (3, 3));
     }
 }

@@ -36,6 +36,19 @@ pub struct Model<const N: usize> {
     here: Evaluation<N>,
     here_inputs: StepInputs,
     here_height: Option<RailHeight>,
+    /// Brushes off their rail (one-sided contact only; always `[false; 2]` for linear).
+    brush_off: [bool; 2],
+    /// `brush_off` when `here` was evaluated.
+    here_off: [bool; 2],
+    /// Lift-offs and re-contacts since the start, per brush.
+    contact_events: [u64; 2],
+    /// The last contact change located inside a step.
+    last_contact_change: Option<ContactChange>,
+    /// Time integrated so far in the current step, s (for the time of a contact change).
+    elapsed: f64,
+    /// Substeps whose contact changes exceeded [`MAX_CONTACT_EVENTS_PER_SUBSTEP`]: the
+    /// rest of such a substep was taken without further splits.
+    unlocated_contact_events: u64,
     /// Half-step phase advance for `advance_key = (speed, h)`: one `sin_cos` per change.
     advance: Phase,
     advance_key: (f64, f64),
@@ -76,6 +89,39 @@ impl<const N: usize> Derived<N> {
     }
 }
 
+/// Contact changes (lift-offs and re-contacts) located inside one RK4 substep; more are
+/// left to the substep's end and counted (`Model::unlocated_contact_events`).
+pub const MAX_CONTACT_EVENTS_PER_SUBSTEP: u32 = 8;
+
+/// Root-finding iterations that locate one contact change (Illinois' method; it needs
+/// about ten to reach the tolerance, the bound keeps the step finite for any input).
+const MAX_LOCATE_ITERATIONS: u32 = 60;
+
+/// Width of the bracket, as a share of the substep, at which a contact change is taken
+/// as located: 1e-12 of 0.1 ms is 1e-16 s, far below the step's own error.
+const LOCATE_TOLERANCE: f64 = 1e-12;
+
+/// A brush leaving its rail or coming back, located inside a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactChange {
+    /// When, s.
+    pub time: f64,
+    /// Which brush ([`UPPER`] or [`LOWER`]).
+    pub brush: usize,
+    /// `true` for a lift-off, `false` for a re-contact.
+    pub lift_off: bool,
+}
+
+/// One RK4 substep computed but not yet taken: what `commit` stores.
+#[derive(Clone, Copy, Debug)]
+struct Substep<const N: usize> {
+    state: State<N>,
+    phase: Phase,
+    here: Evaluation<N>,
+    rail_height: Option<RailHeight>,
+    advance: Phase,
+}
+
 /// Support crossings one RK4 substep may take. Validated speeds (at most
 /// [`crate::units::MAX_SPEED`]) cross a support a few times per substep at most;
 /// the bound makes the step loop finite for any input, even NaN or 1e30 m/s.
@@ -99,7 +145,12 @@ impl<const N: usize> Model<N> {
         };
         let rest = StepInputs::passive(0.0);
         let phase = (0.0, 1.0);
-        let here = evaluate(&base.coef, &state, phase, &drive(&params, &rest, None));
+        let here = evaluate(
+            &base.coef,
+            &state,
+            phase,
+            &drive(&params, &rest, None, [false; 2]),
+        );
         let mut model = Model {
             params,
             integration,
@@ -116,10 +167,17 @@ impl<const N: usize> Model<N> {
             here,
             here_inputs: rest,
             here_height: None,
+            brush_off: [false; 2],
+            here_off: [false; 2],
+            contact_events: [0; 2],
+            last_contact_change: None,
+            elapsed: 0.0,
+            unlocated_contact_events: 0,
             advance: (0.0, 1.0),
             advance_key: (0.0, 0.0),
             outputs: Outputs::default(),
         };
+        model.decide_contact(&rest);
         model.update_outputs(&rest, false);
         model
     }
@@ -140,6 +198,31 @@ impl<const N: usize> Model<N> {
         self.here = self.eval(&self.state, self.phase, &self.here_inputs);
         // The phase advance depends on the span (wavenumber): recompute on the next step.
         self.advance_key = (f64::NAN, f64::NAN);
+        // A new preload or spring rate moves the zero of the pressure: no event to locate.
+        let inputs = self.here_inputs;
+        self.decide_contact(&inputs);
+    }
+
+    /// Whether each brush is on its rail (always both for the report's linear contact).
+    pub fn in_contact(&self) -> [bool; 2] {
+        [!self.brush_off[UPPER], !self.brush_off[LOWER]]
+    }
+
+    /// Lift-offs and re-contacts since the start, per brush (one-sided contact).
+    pub fn contact_events(&self) -> [u64; 2] {
+        self.contact_events
+    }
+
+    /// The last lift-off or re-contact located inside a step (not those decided at a
+    /// span entry, where the rails reset).
+    pub fn last_contact_change(&self) -> Option<ContactChange> {
+        self.last_contact_change
+    }
+
+    /// Substeps with more contact changes than [`MAX_CONTACT_EVENTS_PER_SUBSTEP`], whose
+    /// rest was taken unsplit (zero for any validated input seen so far).
+    pub fn unlocated_contact_events(&self) -> u64 {
+        self.unlocated_contact_events
     }
 
     /// The step sizes.
@@ -159,11 +242,22 @@ impl<const N: usize> Model<N> {
 
     #[inline]
     fn eval(&self, s: &State<N>, phase: Phase, inputs: &StepInputs) -> Evaluation<N> {
+        self.eval_at(s, phase, inputs, self.rail_height)
+    }
+
+    #[inline(always)]
+    fn eval_at(
+        &self,
+        s: &State<N>,
+        phase: Phase,
+        inputs: &StepInputs,
+        height: Option<RailHeight>,
+    ) -> Evaluation<N> {
         evaluate(
             &self.span_values.coef,
             s,
             phase,
-            &drive(&self.params, inputs, self.rail_height),
+            &drive(&self.params, inputs, height, self.brush_off),
         )
     }
 
@@ -180,13 +274,16 @@ impl<const N: usize> Model<N> {
 
     /// Whether the model evaluates with its cached evaluation for these inputs here.
     fn cached(&self, inputs: &StepInputs) -> bool {
-        self.here_inputs == *inputs && self.here_height == self.rail_height
+        self.here_inputs == *inputs
+            && self.here_height == self.rail_height
+            && self.here_off == self.brush_off
     }
 
     /// Advance one plant step `dt` with inputs held constant.
     pub fn step(&mut self, inputs: &StepInputs) {
         let h = self.integration.h();
         let mut entered = false;
+        self.elapsed = 0.0;
         for _ in 0..self.integration.substeps {
             entered |= self.advance(h, inputs);
         }
@@ -234,39 +331,222 @@ impl<const N: usize> Model<N> {
         entered
     }
 
-    /// One RK4 step of `h` s ending at span position `end`.
+    /// One RK4 step of `h` s ending at span position `end`; with one-sided contact, split
+    /// where a brush lifts off or comes back.
     fn integrate(&mut self, h: f64, end: f64, inputs: &StepInputs) {
         if h <= 0.0 {
             return;
         }
-        if let Some(d) = &self.track.defect {
-            // Held over the substep at its midpoint, like the speed (zero-order hold).
-            let mid = 0.5 * (self.span_pos + end);
-            self.rail_height = d.height_at(self.span_index, mid, self.params.span, inputs.speed);
-        } else {
-            self.rail_height = None;
+        let step = self.substep(h, end, inputs);
+        if self.params.contact == ContactModel::Unilateral
+            && self.switching(&step.here) != [false; 2]
+        {
+            self.split_at_contact(h, end, inputs, step);
+            return;
         }
-        let k1 = if self.cached(inputs) {
+        self.commit(step, h, end, inputs);
+    }
+
+    /// The RK4 step of `h` s from here to span position `end`, not yet taken.
+    #[inline(always)]
+    fn substep(&self, h: f64, end: f64, inputs: &StepInputs) -> Substep<N> {
+        let rail_height = match &self.track.defect {
+            // Held over the substep at its midpoint, like the speed (zero-order hold).
+            Some(d) => {
+                let mid = 0.5 * (self.span_pos + end);
+                d.height_at(self.span_index, mid, self.params.span, inputs.speed)
+            }
+            None => None,
+        };
+        let k1 = if self.here_inputs == *inputs
+            && self.here_height == rail_height
+            && self.here_off == self.brush_off
+        {
             self.here.rate
         } else {
-            self.eval(&self.state, self.phase, inputs).rate
+            self.eval_at(&self.state, self.phase, inputs, rail_height)
+                .rate
         };
-        if self.advance_key != (inputs.speed, h) {
-            self.advance_key = (inputs.speed, h);
-            self.advance = half_step_advance(self.span_values.coef.wavenumber1(), inputs.speed, h);
-        }
-        let advance = self.advance;
+        let advance = if self.advance_key == (inputs.speed, h) {
+            self.advance
+        } else {
+            half_step_advance(self.span_values.coef.wavenumber1(), inputs.speed, h)
+        };
         let half = rotate(self.phase, advance);
         let full = rotate(half, advance);
-        self.state = rk4_step(&self.state, &k1, h, |stage: Stage, y: &State<N>| {
+        let state = rk4_step(&self.state, &k1, h, |stage: Stage, y: &State<N>| {
             let phase = if stage == Stage::Half { half } else { full };
-            self.eval(y, phase, inputs).rate
+            self.eval_at(y, phase, inputs, rail_height).rate
         });
+        let here = self.eval_at(&state, full, inputs, rail_height);
+        Substep {
+            state,
+            phase: full,
+            here,
+            rail_height,
+            advance,
+        }
+    }
+
+    /// Take a computed substep of `h` s, ending at span position `end`.
+    #[inline(always)]
+    fn commit(&mut self, step: Substep<N>, h: f64, end: f64, inputs: &StepInputs) {
+        self.rail_height = step.rail_height;
+        self.elapsed += h;
+        self.advance_key = (inputs.speed, h);
+        self.advance = step.advance;
+        self.state = step.state;
         self.span_pos = end;
-        self.phase = full;
-        self.here = self.eval(&self.state, self.phase, inputs);
+        self.phase = step.phase;
+        self.here = step.here;
         self.here_inputs = *inputs;
         self.here_height = self.rail_height;
+        self.here_off = self.brush_off;
+    }
+
+    /// The linear pressure of each brush, `P0 ∓ f` (no brush inertia: the one-sided brush
+    /// is massless), from an evaluation: its zero is where a brush lifts off or returns.
+    #[inline(always)]
+    fn linear_pressure(&self, e: &Evaluation<N>) -> [f64; 2] {
+        let p0 = self.params.preload;
+        [p0 - e.spring_force[UPPER], p0 + e.spring_force[LOWER]]
+    }
+
+    /// Which brushes change contact at evaluation `e`: on with pressure at or below zero
+    /// (lift-off), off with pressure above zero (re-contact).
+    #[inline(always)]
+    fn switching(&self, e: &Evaluation<N>) -> [bool; 2] {
+        let p = self.linear_pressure(e);
+        [0, 1].map(|i| {
+            if self.brush_off[i] {
+                p[i] > 0.0
+            } else {
+                p[i] <= 0.0
+            }
+        })
+    }
+
+    /// Set each brush on or off by the sign of its linear pressure, without locating
+    /// anything: at the start, on a span entry (the rails reset) and on new parameters.
+    fn decide_contact(&mut self, inputs: &StepInputs) {
+        if self.params.contact != ContactModel::Unilateral {
+            return;
+        }
+        let p = self.linear_pressure(&self.here);
+        let off = [p[UPPER] <= 0.0, p[LOWER] <= 0.0];
+        if off != self.brush_off {
+            self.brush_off = off;
+            self.here = self.eval(&self.state, self.phase, inputs);
+            self.here_off = off;
+        }
+    }
+
+    /// Integrate `h` s to `end` in pieces that end where a brush's contact changes:
+    /// each change located by Illinois' method on the RK4 step's length, so the step's
+    /// order holds through it. `first` is the unsplit attempt, which showed a change.
+    fn split_at_contact(&mut self, mut h: f64, end: f64, inputs: &StepInputs, first: Substep<N>) {
+        let mut step = first;
+        for _ in 0..MAX_CONTACT_EVENTS_PER_SUBSTEP {
+            let switching = self.switching(&step.here);
+            if switching == [false; 2] {
+                self.commit(step, h, end, inputs);
+                return;
+            }
+            let start = self.span_pos;
+            let at = |tau: f64| start + (end - start) * (tau / h);
+            // The earliest change among the brushes that change over the piece.
+            let mut first_change: Option<(f64, Substep<N>)> = None;
+            for i in (0..2).filter(|&i| switching[i]) {
+                let (tau, sub) = self.locate(i, h, &step, &at, inputs);
+                if first_change.as_ref().is_none_or(|(t, _)| tau < *t) {
+                    first_change = Some((tau, sub));
+                }
+            }
+            let Some((tau, sub)) = first_change else {
+                unreachable!("a brush switches, so one change is located")
+            };
+            let rest = h - tau;
+            let last = rest <= 0.0;
+            if tau > 0.0 {
+                self.commit(sub, tau, if last { end } else { at(tau) }, inputs);
+            }
+            // Every brush whose pressure has crossed here changes (both, at a shared zero).
+            let now = self.switching(&self.here);
+            for i in (0..2).filter(|&i| now[i]) {
+                self.brush_off[i] = !self.brush_off[i];
+                self.contact_events[i] += 1;
+                self.last_contact_change = Some(ContactChange {
+                    time: self.time + self.elapsed,
+                    brush: i,
+                    lift_off: self.brush_off[i],
+                });
+            }
+            self.here = self.eval(&self.state, self.phase, inputs);
+            self.here_off = self.brush_off;
+            if last {
+                return;
+            }
+            h = rest;
+            step = self.substep(h, end, inputs);
+        }
+        self.unlocated_contact_events += 1;
+        self.commit(step, h, end, inputs);
+    }
+
+    /// Where in the piece of `h` s brush `i`'s pressure crosses zero: the shortest step
+    /// found on the far side of the zero, within [`LOCATE_TOLERANCE`], and that step.
+    fn locate(
+        &self,
+        i: usize,
+        h: f64,
+        whole: &Substep<N>,
+        at: &impl Fn(f64) -> f64,
+        inputs: &StepInputs,
+    ) -> (f64, Substep<N>) {
+        // Whether the change is behind at `e`, and a value that falls through zero there
+        // (an on brush lifts off at pressure <= 0, an off one returns at pressure > 0).
+        let side = |e: &Evaluation<N>| {
+            let p = self.linear_pressure(e)[i];
+            if self.brush_off[i] {
+                (p > 0.0, -p)
+            } else {
+                (p <= 0.0, p)
+            }
+        };
+        let (past, g0) = side(&self.here);
+        if past {
+            // Already past it here (a reset or new parameters put it there): change now.
+            return (0.0, *whole);
+        }
+        let (mut a, mut ga) = (0.0, g0);
+        let (mut b, mut gb, mut at_b) = (h, side(&whole.here).1, *whole);
+        let mut last_kept = 0i8;
+        for _ in 0..MAX_LOCATE_ITERATIONS {
+            if b - a <= LOCATE_TOLERANCE * h {
+                break;
+            }
+            let mut t = b - gb * (b - a) / (gb - ga);
+            if !(t > a && t < b) {
+                t = 0.5 * (a + b);
+            }
+            let sub = self.substep(t, at(t), inputs);
+            let (past, g) = side(&sub.here);
+            if past {
+                (b, gb, at_b) = (t, g, sub);
+                // Illinois: the end kept twice running has its value halved.
+                if last_kept == 1 {
+                    ga *= 0.5;
+                }
+                last_kept = 1;
+            } else {
+                (a, ga) = (t, g);
+                if last_kept == -1 {
+                    gb *= 0.5;
+                }
+                last_kept = -1;
+            }
+        }
+        (b, at_b)
     }
 
     /// The collector passes a support: the rail modes restart from the span's initial condition.
@@ -285,6 +565,8 @@ impl<const N: usize> Model<N> {
         self.here = self.eval(&self.state, self.phase, inputs);
         self.here_inputs = *inputs;
         self.here_height = self.rail_height;
+        self.here_off = self.brush_off;
+        self.decide_contact(inputs);
     }
 
     fn update_outputs(&mut self, inputs: &StepInputs, entered: bool) {
@@ -292,6 +574,7 @@ impl<const N: usize> Model<N> {
             self.here = self.eval(&self.state, self.phase, inputs);
             self.here_inputs = *inputs;
             self.here_height = self.rail_height;
+            self.here_off = self.brush_off;
         }
         let e = self.here;
         let p = &self.params;
@@ -310,11 +593,33 @@ impl<const N: usize> Model<N> {
                 midspan(&self.state.rail_amp[LOWER]),
             ],
             brush_pressure: [
-                p.preload - e.spring_force[UPPER] + p.brush_mass * e.rail_acc_under[UPPER],
-                p.preload + e.spring_force[LOWER] - p.brush_mass * e.rail_acc_under[LOWER],
+                if self.brush_off[UPPER] {
+                    0.0
+                } else {
+                    p.preload - e.spring_force[UPPER] + p.brush_mass * e.rail_acc_under[UPPER]
+                },
+                if self.brush_off[LOWER] {
+                    0.0
+                } else {
+                    p.preload + e.spring_force[LOWER] - p.brush_mass * e.rail_acc_under[LOWER]
+                },
             ],
+            brush_gap: self.gaps(&e),
             span_entered: entered,
         };
+    }
+
+    /// How far each off brush is from touching, m: its negative pressure over its spring
+    /// rate (the brush-to-rail distance for undamped brushes); zero while on.
+    fn gaps(&self, e: &Evaluation<N>) -> [f64; 2] {
+        let p = self.linear_pressure(e);
+        [0, 1].map(|i| {
+            if self.brush_off[i] {
+                (-p[i]).max(0.0) / self.params.brushes[i].spring_rate
+            } else {
+                0.0
+            }
+        })
     }
 
     /// The rates `dstate/dt` at `state`, span phase (0..1) and inputs.
@@ -332,13 +637,19 @@ pub fn half_step_advance(wavenumber1: f64, speed: f64, h: f64) -> Phase {
 
 /// The model's drive for `inputs`: commanded brush damping or the passive `C_i`.
 #[inline(always)]
-fn drive(params: &ModelParams, inputs: &StepInputs, rail_height: Option<RailHeight>) -> Drive {
+fn drive(
+    params: &ModelParams,
+    inputs: &StepInputs,
+    rail_height: Option<RailHeight>,
+    brush_off: [bool; 2],
+) -> Drive {
     let c = |i: usize| inputs.brush_damping.unwrap_or(params.brushes[i].damping);
     Drive {
         speed: inputs.speed,
         damper_force: inputs.damper_force,
         brush_damping: [c(0), c(1)],
         rail_height,
+        brush_off,
     }
 }
 

@@ -9,8 +9,8 @@ use super::error::ConfigError;
 use super::raw::RawConfig;
 use super::{Config, RunParams, RunSpeed, SweepParams};
 use crate::model::{
-    BrushArrangement, BrushParams, CollectorInitial, IntegrationParameters, MAX_MODES, ModelParams,
-    RailInitial, RailParams,
+    BrushArrangement, BrushParams, CollectorInitial, ContactModel, IntegrationParameters,
+    MAX_MODES, ModelParams, RailInitial, RailParams,
 };
 use crate::units::{G, Kind};
 use hil::validate_hil;
@@ -61,6 +61,18 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
             ));
         }
     };
+    let contact = match c.contact.as_deref().unwrap_or("linear") {
+        "linear" => ContactModel::Linear,
+        "unilateral" => ContactModel::Unilateral,
+        other => {
+            return Err(ctx.err(
+                "collector.contact",
+                format!("\"{other}\""),
+                "expected \"linear\" (the report's: a brush can pull) or \"unilateral\" \
+                 (a massless brush that leaves the rail instead of pulling)",
+            ));
+        }
+    };
     let preload = ctx
         .opt_quantity("collector.preload", &c.preload, Kind::Force)?
         .unwrap_or(0.0);
@@ -69,6 +81,13 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
         .opt_quantity("collector.brush_mass", &c.brush_mass, Kind::Mass)?
         .unwrap_or(0.0);
     ctx.non_negative("collector.brush_mass", &c.brush_mass, brush_mass)?;
+    if contact == ContactModel::Unilateral && brush_mass > 0.0 {
+        return Err(ctx.err(
+            "collector.brush_mass",
+            show(&c.brush_mass),
+            "the unilateral contact model is a massless brush: leave `brush_mass` out or 0",
+        ));
+    }
     let vehicle_damping = ctx
         .opt_quantity(
             "collector.vehicle_damping",
@@ -259,6 +278,7 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
         preload,
         arrangement,
         brush_mass,
+        contact,
         vehicle_damping,
         brushes,
         rails,
@@ -334,6 +354,14 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
 
     let hil = validate_hil(&raw.hil, ctx, &model, integration, &run)?;
     let rail_model = super::rail::validate_rail_model(&raw.rail_model, ctx, &model)?;
+    if rail_model.is_some() && model.contact != ContactModel::Linear {
+        return Err(ctx.err(
+            "collector.contact",
+            "\"unilateral\"",
+            "the window model (rail_model.kind = \"window\") has the report's linear contact \
+             only; one-sided contact runs on the report model (leave [rail_model] out)",
+        ));
+    }
     Ok(Config {
         source: ctx.file.to_path_buf(),
         description: raw.description.unwrap_or_default(),

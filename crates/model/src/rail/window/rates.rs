@@ -360,6 +360,8 @@ impl<T: LaneSet> WindowCore<T> {
             rail_under: lane2(h.rail_under[0]),
             rail_midspan: lane2(h.rail_midspan),
             brush_pressure: lane2(h.brush_pressure[0]),
+            // The window model keeps the report's linear contact (config refuses one-sided).
+            brush_gap: [0.0; 2],
             span_entered: h.span_entered & (1 << l) != 0,
         };
         let trailing = (self.c == 2).then(|| CollectorOutputs {
