@@ -3,7 +3,9 @@
 
 - bus.log parses with python-can's can.LogReader (the candump -L format) and
   cantools decodes every plant frame in it with the DBC;
-- ticks.mf4 opens with asammdf and holds the same samples as ticks.csv.
+- ticks.mf4 opens with asammdf and holds the same samples as ticks.csv;
+- PlantContact (one-sided contact), decoded with the DBC, says what ticks.csv says of
+  each brush in the same tick: on or off the rail, and the gap to the signal's 0.001 mm.
 
 Prints one JSON object (counts per message, channels, samples); exits non-zero
 on the first problem. Needs `pip install python-can cantools asammdf`.
@@ -36,6 +38,7 @@ def main() -> int:
     counts = {}
     decoded = 0
     lines = 0
+    contact = []
     for msg in can.LogReader(os.path.join(args.dir, "bus.log")):
         lines += 1
         m = plant.get(msg.arbitration_id)
@@ -44,7 +47,9 @@ def main() -> int:
             counts[hex(msg.arbitration_id)] += 1
             continue
         # Raises on a frame that does not fit the DBC (length, ranges are not checked).
-        m.decode(msg.data, decode_choices=False)
+        values = m.decode(msg.data, decode_choices=False)
+        if m.name == "PlantContact":
+            contact.append(values)
         decoded += 1
         counts[m.name] = counts.get(m.name, 0) + 1
     out = {"bus_log_frames": lines, "plant_frames_decoded": decoded, "by_message": counts}
@@ -52,6 +57,25 @@ def main() -> int:
     with open(os.path.join(args.dir, "ticks.csv"), newline="") as f:
         rows = list(csv.DictReader(f))
     out["ticks_csv_rows"] = len(rows)
+    if contact:
+        # One PlantContact a tick, in tick order (the plant sends it every tick).
+        if len(contact) != len(rows):
+            raise SystemExit(f"bus.log: {len(contact)} PlantContact frames, ticks.csv {len(rows)} rows")
+        off = 0
+        for k, (c, r) in enumerate(zip(contact, rows)):
+            for brush in ("upper", "lower"):
+                lost = r[f"contact_lost_{brush}"] == "true"
+                on = c[f"Contact{brush.title()}"] == 1
+                if on == lost:
+                    raise SystemExit(f"tick {r['tick']}: PlantContact.Contact{brush.title()} = {int(on)}, "
+                                     f"ticks.csv contact_lost_{brush} = {r[f'contact_lost_{brush}']}")
+                gap_mm = float(r[f"brush_{brush}_gap_m"]) * 1000.0
+                if abs(c[f"Gap{brush.title()}"] - min(gap_mm, 65.535)) > 0.0005 + 1e-9:
+                    raise SystemExit(f"tick {r['tick']}: PlantContact.Gap{brush.title()} = "
+                                     f"{c[f'Gap{brush.title()}']} mm, ticks.csv {gap_mm} mm")
+                off += lost
+        out["contact_ticks_checked"] = len(contact)
+        out["brush_ticks_off"] = off
     if not args.no_mdf:
         from asammdf import MDF
 

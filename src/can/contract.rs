@@ -193,6 +193,23 @@ pub const PLANT_STATUS: Message = Message {
     ],
 };
 
+/// `PlantContact`: each brush on its rail or off it, and how far off (mm), with one-sided
+/// contact (`collector.contact = "unilateral"`; not sent for the report's linear contact,
+/// whose brushes never leave: its `PlantStatus.ContactLost` says where pressure is <= 0).
+pub const PLANT_CONTACT: Message = Message {
+    name: "PlantContact",
+    default_id: 0x104,
+    sender: Sender::Plant,
+    every_ticks: 1,
+    signals: &[
+        sig("ContactUpper", 0, 1, Unsigned, 1.0, 0.0, 1.0, ""),
+        sig("ContactLower", 1, 1, Unsigned, 1.0, 0.0, 1.0, ""),
+        sig("GapUpper", 16, 16, Unsigned, 0.001, 0.0, 65.535, "mm"),
+        sig("GapLower", 32, 16, Unsigned, 0.001, 0.0, 65.535, "mm"),
+        sig("LiftOffs", 48, 16, Unsigned, 1.0, 0.0, 65535.0, ""),
+    ],
+};
+
 /// `DamperCommand`: from the controller under test.
 pub const DAMPER_COMMAND: Message = Message {
     name: "DamperCommand",
@@ -234,11 +251,12 @@ pub const VEHICLE_MOTION: Message = Message {
 };
 
 /// Every message of the contract.
-pub const MESSAGES: [Message; 7] = [
+pub const MESSAGES: [Message; 8] = [
     PLANT_FORCES,
     PLANT_MOTION,
     PLANT_RAILS,
     PLANT_STATUS,
+    PLANT_CONTACT,
     DAMPER_COMMAND,
     SPEED_COMMAND,
     VEHICLE_MOTION,
@@ -309,6 +327,16 @@ pub mod signal {
     pub const STATUS_FAULT_ACTUATOR: &Signal = &PLANT_STATUS.signals[11];
     /// `PlantStatus.FaultRail`: a rail defect, sag or stiffness change.
     pub const STATUS_FAULT_RAIL: &Signal = &PLANT_STATUS.signals[12];
+    /// `PlantContact.ContactUpper`: 1 while the upper brush is on its rail.
+    pub const CONTACT_UPPER: &Signal = &PLANT_CONTACT.signals[0];
+    /// `PlantContact.ContactLower`.
+    pub const CONTACT_LOWER: &Signal = &PLANT_CONTACT.signals[1];
+    /// `PlantContact.GapUpper`: the upper brush's distance off its rail, mm.
+    pub const GAP_UPPER: &Signal = &PLANT_CONTACT.signals[2];
+    /// `PlantContact.GapLower`.
+    pub const GAP_LOWER: &Signal = &PLANT_CONTACT.signals[3];
+    /// `PlantContact.LiftOffs`: lift-offs of both brushes so far (wraps at 2^16).
+    pub const LIFT_OFFS: &Signal = &PLANT_CONTACT.signals[4];
     /// `DamperCommand.Mode`.
     pub const COMMAND_MODE: &Signal = &DAMPER_COMMAND.signals[0];
     /// `DamperCommand.Counter`.
@@ -340,6 +368,8 @@ pub struct Ids {
     pub plant_rails: u16,
     /// `PlantStatus`.
     pub plant_status: u16,
+    /// `PlantContact`.
+    pub plant_contact: u16,
     /// `DamperCommand`.
     pub damper_command: u16,
     /// `SpeedCommand`.
@@ -356,6 +386,7 @@ impl Ids {
             "PlantMotion" => self.plant_motion,
             "PlantRails" => self.plant_rails,
             "PlantStatus" => self.plant_status,
+            "PlantContact" => self.plant_contact,
             "DamperCommand" => self.damper_command,
             "SpeedCommand" => self.speed_command,
             "VehicleMotion" => self.vehicle_motion,
@@ -371,6 +402,7 @@ impl Default for Ids {
             plant_motion: PLANT_MOTION.default_id,
             plant_rails: PLANT_RAILS.default_id,
             plant_status: PLANT_STATUS.default_id,
+            plant_contact: PLANT_CONTACT.default_id,
             damper_command: DAMPER_COMMAND.default_id,
             speed_command: SPEED_COMMAND.default_id,
             vehicle_motion: VEHICLE_MOTION.default_id,

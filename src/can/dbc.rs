@@ -33,6 +33,10 @@ fn comment(name: &str) -> &'static str {
             "Plant state, fault bits and counters, every status interval (see the file comment); \
              the 16-bit counters Overruns, RejectedCommands and ContactLostTicks wrap modulo 65536."
         }
+        "PlantContact" => {
+            "Each brush on its rail (1) or off it, its distance off the rail, and the lift-offs so far \
+             (wraps modulo 65536); every tick, sent only with one-sided contact (collector.contact = unilateral)."
+        }
         "DamperCommand" => {
             "Active damper command from the controller under test; Counter must advance by 1 each frame."
         }

@@ -22,17 +22,22 @@ pub fn frame_time(bitrate: f64, data_bitrate: Option<f64>) -> f64 {
 }
 
 /// Bus load (0..) for a plant at `rate_hz` on a bus of `bitrate` bit/s (CAN FD when
-/// `data_bitrate` is given): plant frames, one `DamperCommand` per tick, and a
-/// `SpeedCommand` per tick when that is the speed source.
+/// `data_bitrate` is given): plant frames (`PlantContact` too with one-sided contact,
+/// `contact_frames`), one `DamperCommand` per tick, and a `SpeedCommand` per tick when
+/// that is the speed source.
 pub fn bus_load(
     rate_hz: f64,
     bitrate: f64,
     data_bitrate: Option<f64>,
     status_every: u32,
     speed_frames: bool,
+    contact_frames: bool,
 ) -> f64 {
-    let per_tick =
-        3.0 + 1.0 / status_every.max(1) as f64 + 1.0 + if speed_frames { 1.0 } else { 0.0 };
+    let per_tick = 3.0
+        + 1.0 / status_every.max(1) as f64
+        + 1.0
+        + if speed_frames { 1.0 } else { 0.0 }
+        + if contact_frames { 1.0 } else { 0.0 };
     per_tick * rate_hz * frame_time(bitrate, data_bitrate)
 }
 

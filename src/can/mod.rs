@@ -16,9 +16,9 @@ mod socketcan;
 pub use bus::{Bus, BusError, BusStats, Received};
 pub use codec::{damper_command, decode, encode, encode_message, speed_command};
 pub use contract::{
-    DAMPER_COMMAND, Ids, MESSAGES, MODE_DAMPING, MODE_FORCE, MODE_PASSIVE, Message, PLANT_FORCES,
-    PLANT_MOTION, PLANT_RAILS, PLANT_STATUS, SPEED_COMMAND, STATE_BUS_DOWN, STATE_FAULT,
-    STATE_RUNNING, Sender, Signal, SignalType, VEHICLE_MOTION, signal,
+    DAMPER_COMMAND, Ids, MESSAGES, MODE_DAMPING, MODE_FORCE, MODE_PASSIVE, Message, PLANT_CONTACT,
+    PLANT_FORCES, PLANT_MOTION, PLANT_RAILS, PLANT_STATUS, SPEED_COMMAND, STATE_BUS_DOWN,
+    STATE_FAULT, STATE_RUNNING, Sender, Signal, SignalType, VEHICLE_MOTION, signal,
 };
 pub use frame::Frame;
 pub use inprocess::InProcessBus;
@@ -77,14 +77,18 @@ mod tests {
 
     #[test]
     fn load_at_1khz_fits_and_10khz_does_not() {
-        assert!(bus_load(1000.0, 1e6, None, 10, false) < 0.7);
-        assert!(bus_load(10000.0, 1e6, None, 10, false) > 1.0);
+        assert!(bus_load(1000.0, 1e6, None, 10, false, false) < 0.7);
+        assert!(bus_load(10000.0, 1e6, None, 10, false, false) > 1.0);
+        // One more frame a tick with one-sided contact.
+        let more = bus_load(1000.0, 1e6, None, 10, false, true)
+            - bus_load(1000.0, 1e6, None, 10, false, false);
+        assert!((more - 0.135).abs() < 1e-12, "{more}");
     }
 
     #[test]
     fn can_fd_carries_2khz_where_classical_cannot() {
-        let classical = bus_load(2000.0, 1e6, None, 10, false);
-        let fd = bus_load(2000.0, 1e6, Some(5e6), 10, false);
+        let classical = bus_load(2000.0, 1e6, None, 10, false, false);
+        let fd = bus_load(2000.0, 1e6, Some(5e6), 10, false, false);
         assert!(
             classical > 0.7 && fd < 0.7,
             "classical {classical}, FD {fd}"

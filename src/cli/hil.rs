@@ -156,6 +156,7 @@ pub fn check_config(args: CheckConfigArgs) -> Result<()> {
         ("PlantMotion", p.ids.plant_motion),
         ("PlantRails", p.ids.plant_rails),
         ("PlantStatus", p.ids.plant_status),
+        ("PlantContact", p.ids.plant_contact),
         ("DamperCommand", p.ids.damper_command),
         ("SpeedCommand", p.ids.speed_command),
         ("VehicleMotion", p.ids.vehicle_motion),

@@ -21,11 +21,13 @@ pub const LIVE_KEYS: [&str; 6] = [
 ];
 
 /// Keys under a [`LIVE_KEYS`] prefix that still cannot change while running.
-pub const FIXED_KEYS: [&str; 4] = [
+pub const FIXED_KEYS: [&str; 5] = [
     "rails.span",
     "rails.modes",
     "hil.actuator.delay",
     "rails.initial",
+    // It decides whether the plant sends PlantContact, and a bench controller's contract.
+    "collector.contact",
 ];
 
 /// Why a live change was refused.
@@ -33,7 +35,7 @@ pub const FIXED_KEYS: [&str; 4] = [
 pub enum LiveChangeError {
     /// The key sizes the loop or is not a live key at all.
     #[error(
-        "`{0}` cannot change while running (live keys: collector.*, rails.* but span/modes/initial, model.*, hil.actuator.* but delay, hil.watchdog, hil.resync_commands)"
+        "`{0}` cannot change while running (live keys: collector.* but contact, rails.* but span/modes/initial, model.*, hil.actuator.* but delay, hil.watchdog, hil.resync_commands)"
     )]
     NotLive(String),
     /// The configuration with the change is not valid.

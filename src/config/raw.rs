@@ -94,6 +94,7 @@ pub(super) struct RawIds {
     pub(super) plant_motion: Option<i64>,
     pub(super) plant_rails: Option<i64>,
     pub(super) plant_status: Option<i64>,
+    pub(super) plant_contact: Option<i64>,
     pub(super) damper_command: Option<i64>,
     pub(super) speed_command: Option<i64>,
     pub(super) vehicle_motion: Option<i64>,

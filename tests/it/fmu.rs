@@ -81,7 +81,11 @@ fn passive_fmu_outputs_equal_the_models_bit_for_bit() {
 /// report model's system in other coordinates, so the two FMUs agree to rounding.
 #[test]
 fn the_window_model_fmu_on_one_simply_supported_span_equals_the_report_model_fmu() {
-    let report = demo();
+    // Both with the linear contact the window model has.
+    let report = preset(
+        "closed-loop-demo.toml",
+        &[SAME_STEP[0], SAME_STEP[1], "collector.contact=linear"],
+    );
     let window = preset(
         "closed-loop-demo.toml",
         &[
@@ -89,6 +93,8 @@ fn the_window_model_fmu_on_one_simply_supported_span_equals_the_report_model_fmu
             SAME_STEP[1],
             "rail_model.kind=\"window\"",
             "rail_model.support=\"simple\"",
+            // The window model has linear contact only; the preset's is one-sided.
+            "collector.contact=linear",
         ],
     );
     assert!(

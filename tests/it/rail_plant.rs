@@ -241,6 +241,8 @@ fn run_records_the_window_model_and_replay_reproduces_it() {
         dir.path().join("c.sock").display()
     );
     let sets = [
+        // The window model has linear contact only; `run`'s preset is one-sided.
+        "collector.contact=linear",
         "rail_model.kind=\"window\"",
         "rail_model.support=\"continuous\"",
         "rail_model.spans_behind=2",
@@ -339,7 +341,7 @@ fn a_scenario_runs_on_the_window_model_and_its_folder_replays_identical() {
     };
     let window = scenario(
         "window",
-        "\"rail_model.kind=\\\"window\\\"\", \"rail_model.support=\\\"continuous\\\"\", \
+        "\"collector.contact=linear\", \"rail_model.kind=\\\"window\\\"\", \"rail_model.support=\\\"continuous\\\"\", \
          \"rail_model.spans_behind=3\", \"rail_model.spans_ahead=4\"",
     );
     let report = scenario("report", "");

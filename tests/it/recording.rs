@@ -188,10 +188,11 @@ fn a_recorded_closed_loop_replays_byte_identical() {
     let cfg = record_closed_loop("closed-loop-demo.toml", &[], 3000, dir.path());
     let rec = recording::load_recording(dir.path()).unwrap();
     assert_eq!(rec.ticks.len(), 3000);
-    // Every tick: three plant frames, a status every 10 ticks, and (from tick 2) a command.
+    // Every tick: three plant frames and PlantContact (the demo's contact is one-sided), a
+    // status every 10 ticks, and (from tick 2) a command.
     let tx = rec.frames.iter().filter(|f| f.dir == Direction::Tx).count();
     let rx = rec.frames.iter().filter(|f| f.dir == Direction::Rx).count();
-    assert_eq!(tx, 3000 * 3 + 300);
+    assert_eq!(tx, 3000 * 4 + 300);
     assert!(rx >= 2998, "{rx} commands recorded");
     let r = replay::replay(&rec, &cfg.setup()).unwrap();
     assert!(r.identical(), "{:?}", r.first_difference);
@@ -241,6 +242,45 @@ fn a_replay_with_a_changed_parameter_differs_and_says_where_first() {
     );
 }
 
+#[test]
+fn plant_contact_decoded_with_the_dbc_says_what_ticks_csv_says_of_each_brush() {
+    // The demo plant without its controller, at the 52.5 mph resonance for 3 s: one-sided
+    // contact, so the brushes leave the rails (the first lift-off is at about 1.3 s).
+    let dir = tempfile::tempdir().unwrap();
+    let (_, _, c) = record_closed_loop_with(
+        "closed-loop-demo.toml",
+        &["run.speed=\"52.5 mph\""],
+        3000,
+        dir.path(),
+        |_| 20_000,
+        0..3000,
+    );
+    assert!(c.contact_lost_ticks > 0, "{c:?}");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let out = Command::new(python())
+        .arg(format!("{root}/scripts/check-recording.py"))
+        .arg(dir.path())
+        .arg("--dbc")
+        .arg(format!("{root}/hil-config/collector-hil.dbc"))
+        .arg("--no-mdf")
+        .output()
+        .expect("python3 (pip install python-can cantools; .ci/run installs them)");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "scripts/check-recording.py: {}\n{stdout}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!(v["contact_ticks_checked"], 3000, "{v}");
+    // Brush-ticks off the rail: both brushes' ticks, as the plant counted either's.
+    let off = v["brush_ticks_off"].as_u64().unwrap();
+    assert!(
+        off >= c.contact_lost_ticks && off > 100,
+        "{v} against {c:?}"
+    );
+}
+
 fn python() -> String {
     std::env::var("COLLECTOR_HIL_PYTHON").unwrap_or_else(|_| "python3".into())
 }
@@ -264,9 +304,11 @@ fn the_candump_log_and_the_mdf_read_back_with_python_can_cantools_and_asammdf() 
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
-    // 1000 ticks × 3 frames + 100 status frames, all decoded; ~999 commands beside them.
-    assert_eq!(v["plant_frames_decoded"], 3100, "{v}");
+    // 1000 ticks × 4 frames (PlantContact: the demo's contact is one-sided) + 100 status
+    // frames, all decoded with the DBC; ~999 commands beside them.
+    assert_eq!(v["plant_frames_decoded"], 4100, "{v}");
     assert_eq!(v["by_message"]["PlantStatus"], 100, "{v}");
+    assert_eq!(v["by_message"]["PlantContact"], 1000, "{v}");
     assert!(v["bus_log_frames"].as_u64().unwrap() >= 4099, "{v}");
     assert_eq!(v["mdf_samples"], 1000, "{v}");
     assert_eq!(

@@ -42,6 +42,8 @@ pub struct Model<const N: usize> {
     here_off: [bool; 2],
     /// Lift-offs and re-contacts since the start, per brush.
     contact_events: [u64; 2],
+    /// Lift-offs since the start, per brush (located in a step or decided at a span entry).
+    lift_offs: [u64; 2],
     /// The last contact change located inside a step.
     last_contact_change: Option<ContactChange>,
     /// Time integrated so far in the current step, s (for the time of a contact change).
@@ -170,6 +172,7 @@ impl<const N: usize> Model<N> {
             brush_off: [false; 2],
             here_off: [false; 2],
             contact_events: [0; 2],
+            lift_offs: [0; 2],
             last_contact_change: None,
             elapsed: 0.0,
             unlocated_contact_events: 0,
@@ -211,6 +214,12 @@ impl<const N: usize> Model<N> {
     /// Lift-offs and re-contacts since the start, per brush (one-sided contact).
     pub fn contact_events(&self) -> [u64; 2] {
         self.contact_events
+    }
+
+    /// Lift-offs since the start, per brush: located inside a step, or decided where a
+    /// span entry's rail reset leaves a brush without pressure.
+    pub fn lift_offs(&self) -> [u64; 2] {
+        self.lift_offs
     }
 
     /// The last lift-off or re-contact located inside a step (not those decided at a
@@ -434,6 +443,9 @@ impl<const N: usize> Model<N> {
         }
         let p = self.linear_pressure(&self.here);
         let off = [p[UPPER] <= 0.0, p[LOWER] <= 0.0];
+        for i in [UPPER, LOWER] {
+            self.lift_offs[i] += (off[i] && !self.brush_off[i]) as u64;
+        }
         if off != self.brush_off {
             self.brush_off = off;
             self.here = self.eval(&self.state, self.phase, inputs);
@@ -475,6 +487,7 @@ impl<const N: usize> Model<N> {
             for i in (0..2).filter(|&i| now[i]) {
                 self.brush_off[i] = !self.brush_off[i];
                 self.contact_events[i] += 1;
+                self.lift_offs[i] += self.brush_off[i] as u64;
                 self.last_contact_change = Some(ContactChange {
                     time: self.time + self.elapsed,
                     brush: i,

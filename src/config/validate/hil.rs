@@ -110,6 +110,7 @@ pub(super) fn validate_hil(
         data_bitrate,
         status_every as u32,
         speed_frames,
+        model.contact != crate::model::ContactModel::Linear,
     );
     // The load is refused where a CAN interface is opened (`HilParams::check_bus_load`), not
     // here: the same config runs at 10 kHz on `--interface inprocess`.
@@ -141,6 +142,7 @@ pub(super) fn validate_hil(
         set("plant_motion", r.plant_motion, &mut ids.plant_motion)?;
         set("plant_rails", r.plant_rails, &mut ids.plant_rails)?;
         set("plant_status", r.plant_status, &mut ids.plant_status)?;
+        set("plant_contact", r.plant_contact, &mut ids.plant_contact)?;
         set("damper_command", r.damper_command, &mut ids.damper_command)?;
         set("speed_command", r.speed_command, &mut ids.speed_command)?;
         set("vehicle_motion", r.vehicle_motion, &mut ids.vehicle_motion)?;
@@ -150,6 +152,7 @@ pub(super) fn validate_hil(
         ("plant_motion", ids.plant_motion),
         ("plant_rails", ids.plant_rails),
         ("plant_status", ids.plant_status),
+        ("plant_contact", ids.plant_contact),
         ("damper_command", ids.damper_command),
         ("speed_command", ids.speed_command),
         ("vehicle_motion", ids.vehicle_motion),

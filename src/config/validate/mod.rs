@@ -359,7 +359,8 @@ pub(super) fn validate(raw: RawConfig, ctx: &Ctx) -> Result<Config, ConfigError>
             "collector.contact",
             "\"unilateral\"",
             "the window model (rail_model.kind = \"window\") has the report's linear contact \
-             only; one-sided contact runs on the report model (leave [rail_model] out)",
+             only: set collector.contact = \"linear\" with it, or leave [rail_model] out for \
+             one-sided contact on the report model",
         ));
     }
     Ok(Config {

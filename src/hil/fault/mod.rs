@@ -23,7 +23,9 @@ pub use timeline::FaultTimeline;
 
 use std::fmt;
 
-use crate::can::{self, Ids, Message, PLANT_FORCES, PLANT_MOTION, PLANT_RAILS, PLANT_STATUS};
+use crate::can::{
+    self, Ids, Message, PLANT_CONTACT, PLANT_FORCES, PLANT_MOTION, PLANT_RAILS, PLANT_STATUS,
+};
 pub use crate::model::{DefectShape, RailDefect};
 use crate::model::{ModelParams, rk4_stability_margin};
 use crate::units::Kind;
@@ -165,13 +167,16 @@ pub enum PlantMessage {
     Rails = 2,
     /// `PlantStatus`.
     Status = 3,
+    /// `PlantContact` (one-sided contact only).
+    Contact = 4,
 }
 
-const OUTPUT: [(PlantMessage, Message); 4] = [
+const OUTPUT: [(PlantMessage, Message); 5] = [
     (PlantMessage::Forces, PLANT_FORCES),
     (PlantMessage::Motion, PLANT_MOTION),
     (PlantMessage::Rails, PLANT_RAILS),
     (PlantMessage::Status, PLANT_STATUS),
+    (PlantMessage::Contact, PLANT_CONTACT),
 ];
 
 impl PlantMessage {
@@ -187,6 +192,7 @@ impl PlantMessage {
             PlantMessage::Motion => ids.plant_motion,
             PlantMessage::Rails => ids.plant_rails,
             PlantMessage::Status => ids.plant_status,
+            PlantMessage::Contact => ids.plant_contact,
         }
     }
 

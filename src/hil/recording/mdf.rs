@@ -46,6 +46,10 @@ fn values(r: &TickRow) -> impl Iterator<Item = f64> {
         r.span_phase,
         r.position_m,
         b(r.contact_lost),
+        b(r.contact_lost_upper),
+        b(r.contact_lost_lower),
+        r.brush_upper_gap_m,
+        r.brush_lower_gap_m,
         r.faults as f64,
         r.rejected_commands as f64,
     ];

@@ -91,6 +91,18 @@ with_counters!(tick_row! {
     position_m: f64,
     /// Contact lost at either brush in this tick.
     contact_lost: bool,
+    /// Contact lost at the upper brush (pressure at or below zero).
+    #[serde(default)]
+    contact_lost_upper: bool,
+    /// Contact lost at the lower brush.
+    #[serde(default)]
+    contact_lost_lower: bool,
+    /// Upper brush's distance off its rail, m (one-sided contact; zero while on).
+    #[serde(default)]
+    brush_upper_gap_m: f64,
+    /// Lower brush's distance off its rail, m.
+    #[serde(default)]
+    brush_lower_gap_m: f64,
     /// Active fault slots (bit mask).
     faults: u32,
     /// Damper commands rejected so far (all reasons).
@@ -129,6 +141,10 @@ impl TickRow {
             span_phase: o.span_phase,
             position_m: o.position,
             contact_lost: o.brush_pressure[0] <= 0.0 || o.brush_pressure[1] <= 0.0,
+            contact_lost_upper: o.brush_pressure[0] <= 0.0,
+            contact_lost_lower: o.brush_pressure[1] <= 0.0,
+            brush_upper_gap_m: o.brush_gap[0],
+            brush_lower_gap_m: o.brush_gap[1],
             faults: r.faults,
             rejected_commands: c.rejected_commands(),
             ..TickRow::default()

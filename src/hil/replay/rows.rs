@@ -118,6 +118,10 @@ columns!(
     span_phase,
     position_m,
     contact_lost,
+    contact_lost_upper,
+    contact_lost_lower,
+    brush_upper_gap_m,
+    brush_lower_gap_m,
     faults,
     rejected_commands,
 );

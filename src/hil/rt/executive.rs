@@ -349,7 +349,7 @@ pub fn run_loop(
         plant.set_bus_state(bus_link.is_down(), bus_link.outages, bus_link.last_errno);
         let frames = plant.tick();
         // write
-        let mut sent = [false; 4];
+        let mut sent = [false; super::plant::TICK_FRAMES];
         if bus_link.is_down() {
             timing.bus_down_ticks += 1;
             timing.tx_bus_down += frames.iter().count() as u64;

@@ -7,6 +7,7 @@
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{RngCore, SeedableRng};
 
+use super::plant::TICK_FRAMES;
 use crate::can::{self, Frame, Ids};
 use crate::hil::fault::{
     Category, FaultKind, FaultSpec, FaultTimeline, MAX_DELAY_TICKS, MAX_FAULTS, MAX_TIMELINE,
@@ -68,9 +69,9 @@ pub struct FaultEngine {
     slots: [Option<Active>; MAX_FAULTS],
     active_slots: u32,
     active_kinds: u32,
-    delay: [[Option<Frame>; 4]; DELAY_LEN],
+    delay: [[Option<Frame>; TICK_FRAMES]; DELAY_LEN],
     /// Each output message's data before faults, last tick (for freeze).
-    last: [Option<[u8; 8]>; 4],
+    last: [Option<[u8; 8]>; TICK_FRAMES],
     counters: FaultCounters,
     rail_changed: bool,
 }
@@ -84,8 +85,8 @@ impl FaultEngine {
             slots: [const { None }; MAX_FAULTS],
             active_slots: 0,
             active_kinds: 0,
-            delay: [[None; 4]; DELAY_LEN],
-            last: [None; 4],
+            delay: [[None; TICK_FRAMES]; DELAY_LEN],
+            last: [None; TICK_FRAMES],
             counters: FaultCounters::default(),
             rail_changed: false,
         }
@@ -201,12 +202,12 @@ impl FaultEngine {
                     self.counters.started += 1;
                     a.restart();
                     if a.spec.kind() == FaultKind::Delay {
-                        self.delay = [[None; 4]; DELAY_LEN];
+                        self.delay = [[None; TICK_FRAMES]; DELAY_LEN];
                     }
                 } else if a.spec.kind() == FaultKind::Delay {
                     let left = self.delay.iter().flatten().flatten().count() as u64;
                     self.counters.tx_delay_discarded += left;
-                    self.delay = [[None; 4]; DELAY_LEN];
+                    self.delay = [[None; TICK_FRAMES]; DELAY_LEN];
                 }
             }
             if on {
@@ -294,10 +295,10 @@ impl FaultEngine {
 
     /// Apply the output faults to this tick's frames (slot `k` holds message `k` or nothing):
     /// signals falsified, then drops, then the delay line, then silence.
-    pub fn apply_tx(&mut self, tick: u64, frames: &mut [Option<Frame>; 4]) {
+    pub fn apply_tx(&mut self, tick: u64, frames: &mut [Option<Frame>; TICK_FRAMES]) {
         let ids = self.ids;
         // Remember each message's clean data (freeze holds the value before the fault).
-        let mut clean: [Option<[u8; 8]>; 4] = [None; 4];
+        let mut clean: [Option<[u8; 8]>; TICK_FRAMES] = [None; TICK_FRAMES];
         for f in frames.iter().flatten() {
             if let Some(m) = PlantMessage::of_id(f.id, &ids) {
                 clean[m as usize] = Some(f.data);
@@ -397,7 +398,7 @@ impl FaultEngine {
         self.remember(&clean);
     }
 
-    fn remember(&mut self, clean: &[Option<[u8; 8]>; 4]) {
+    fn remember(&mut self, clean: &[Option<[u8; 8]>; TICK_FRAMES]) {
         for (l, c) in self.last.iter_mut().zip(clean) {
             if c.is_some() {
                 *l = *c;

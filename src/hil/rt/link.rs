@@ -121,7 +121,13 @@ pub fn apply(plant: &mut Plant, action: Action) -> Outcome {
 }
 
 /// Plant messages counted per message, in this order.
-pub const TX_MESSAGES: [&str; 4] = ["PlantForces", "PlantMotion", "PlantRails", "PlantStatus"];
+pub const TX_MESSAGES: [&str; 5] = [
+    "PlantForces",
+    "PlantMotion",
+    "PlantRails",
+    "PlantStatus",
+    "PlantContact",
+];
 /// Received frames counted per kind, in this order.
 pub const RX_KINDS: [&str; 4] = ["DamperCommand", "SpeedCommand", "VehicleMotion", "other"];
 
@@ -135,9 +141,9 @@ pub struct LiveStats {
     /// Ticks skipped by re-phasing.
     pub skipped_ticks: AtomicU64,
     /// Frames sent per plant message ([`TX_MESSAGES`]).
-    pub tx: [AtomicU64; 4],
+    pub tx: [AtomicU64; 5],
     /// Frames the bus would not take, per plant message.
-    pub tx_dropped: [AtomicU64; 4],
+    pub tx_dropped: [AtomicU64; 5],
     /// Frames received per kind ([`RX_KINDS`]).
     pub rx: [AtomicU64; 4],
     /// Every plant counter, in [`super::plant::COUNTERS`] order (as [`Counters::values`] carries them).
@@ -188,10 +194,13 @@ pub struct LoopLink {
     actions: rtrb::Consumer<(u64, Action)>,
     outcomes: rtrb::Producer<(u64, Outcome)>,
     stats: Arc<LiveStats>,
-    tx: [u64; 4],
-    tx_dropped: [u64; 4],
+    tx: [u64; 5],
+    tx_dropped: [u64; 5],
     rx: [u64; 4],
-    ids: [u16; 7],
+    /// The plant's message ids, in [`TX_MESSAGES`] order.
+    tx_ids: [u16; 5],
+    /// The ids received, in [`RX_KINDS`] order (but "other").
+    rx_ids: [u16; 3],
 }
 
 /// The non-real-time end of the rings (wrapped by `Live`, one request in flight at a time).
@@ -225,18 +234,17 @@ pub fn link(ids: &crate::can::Ids) -> (LoopLink, LinkClient, Arc<LiveStats>) {
             actions: ac,
             outcomes: op,
             stats: stats.clone(),
-            tx: [0; 4],
-            tx_dropped: [0; 4],
+            tx: [0; 5],
+            tx_dropped: [0; 5],
             rx: [0; 4],
-            ids: [
+            tx_ids: [
                 ids.plant_forces,
                 ids.plant_motion,
                 ids.plant_rails,
                 ids.plant_status,
-                ids.damper_command,
-                ids.speed_command,
-                ids.vehicle_motion,
+                ids.plant_contact,
             ],
+            rx_ids: [ids.damper_command, ids.speed_command, ids.vehicle_motion],
         },
         LinkClient {
             actions: ap,
@@ -267,11 +275,11 @@ impl LoopLink {
     /// A frame was received.
     #[inline]
     pub fn on_received(&mut self, id: u16) {
-        let k = if id == self.ids[4] {
+        let k = if id == self.rx_ids[0] {
             0
-        } else if id == self.ids[5] {
+        } else if id == self.rx_ids[1] {
             1
-        } else if id == self.ids[6] {
+        } else if id == self.rx_ids[2] {
             2
         } else {
             3
@@ -282,7 +290,7 @@ impl LoopLink {
     /// A plant frame was offered to the bus; `sent` false when the bus would not take it.
     #[inline]
     pub fn on_sent(&mut self, id: u16, sent: bool) {
-        if let Some(k) = self.ids[..4].iter().position(|&i| i == id) {
+        if let Some(k) = self.tx_ids.iter().position(|&i| i == id) {
             if sent {
                 self.tx[k] += 1;
             } else {
@@ -305,7 +313,7 @@ impl LoopLink {
         s.ticks.store(plant.ticks(), r);
         s.overruns.store(overruns, r);
         s.skipped_ticks.store(skipped_ticks, r);
-        for k in 0..4 {
+        for k in 0..self.tx.len() {
             s.tx[k].store(self.tx[k], r);
             s.tx_dropped[k].store(self.tx_dropped[k], r);
         }

@@ -79,6 +79,8 @@ pub struct TickOutputs {
     pub collector_acc: f64,
     /// Brush contact pressures (upper, lower), N.
     pub brush_pressure: [f64; 2],
+    /// How far each brush is off its rail (upper, lower), m; zero while on.
+    pub brush_gap: [f64; 2],
     /// Rail displacement under the collector (upper, lower), m.
     pub rail_under: [f64; 2],
     /// Position within the span, 0..1.
@@ -94,6 +96,7 @@ impl From<&crate::model::Outputs> for TickOutputs {
             collector_vel: o.collector_vel,
             collector_acc: o.collector_acc,
             brush_pressure: o.brush_pressure,
+            brush_gap: o.brush_gap,
             rail_under: o.rail_under,
             span_phase: o.span_phase,
             position: o.position,

@@ -2,16 +2,24 @@
 
 use super::Plant;
 use crate::can::{
-    self, Frame, PLANT_FORCES, PLANT_MOTION, PLANT_RAILS, PLANT_STATUS, encode_message,
+    self, Frame, PLANT_CONTACT, PLANT_FORCES, PLANT_MOTION, PLANT_RAILS, PLANT_STATUS,
+    encode_message,
 };
 use crate::hil::fault::status_bits;
 use crate::model::{LOWER, Outputs, UPPER};
 use crate::units::{KMH_PER_M_PER_S, MM_PER_M};
 
-/// Frames one tick sends, at most four; a fixed array so the tick does not allocate.
+/// Plant messages one tick may send: forces, motion, rails, status, contact.
+pub const TICK_FRAMES: usize = 5;
+
+/// Where `PlantStatus` sits in [`TickFrames`]: the one frame a diverged plant still sends.
+pub(super) const STATUS_SLOT: usize = 3;
+
+/// Frames one tick sends, at most [`TICK_FRAMES`]; a fixed array so the tick does not
+/// allocate.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct TickFrames {
-    pub(super) frames: [Option<Frame>; 4],
+    pub(super) frames: [Option<Frame>; TICK_FRAMES],
 }
 
 impl TickFrames {
@@ -100,6 +108,24 @@ impl Plant {
                         signal as u8 as f64,
                         actuator as u8 as f64,
                         rail as u8 as f64,
+                    ],
+                ),
+            );
+        }
+        if self.contact_frames && self.diverged_at.is_none() {
+            let lift_offs = self.model.lift_offs();
+            put(
+                4,
+                encode_message(
+                    &PLANT_CONTACT,
+                    ids.plant_contact,
+                    &[
+                        !o.contact_lost(UPPER) as u8 as f64,
+                        !o.contact_lost(LOWER) as u8 as f64,
+                        o.brush_gap[UPPER] * MM_PER_M,
+                        o.brush_gap[LOWER] * MM_PER_M,
+                        // 16 bits wrap, as PlantStatus's counters do.
+                        ((lift_offs[UPPER] + lift_offs[LOWER]) & u16::MAX as u64) as f64,
                     ],
                 ),
             );

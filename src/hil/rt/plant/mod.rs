@@ -17,7 +17,7 @@ pub(crate) use counters::with_counters;
 pub use counters::{
     COUNTER_COUNT, COUNTERS, CounterInfo, CounterValue, Counters, Metric, ValueKind,
 };
-pub use frames::TickFrames;
+pub use frames::{TICK_FRAMES, TickFrames};
 pub use params::{ActuatorParams, LiveParams, PlantParams, SpeedOverride, SpeedSource};
 
 use super::fault_engine::{FaultCounters, FaultEngine, FaultSlot};
@@ -77,6 +77,13 @@ impl RailModel {
             RailModel::Window { model, .. } => &model.outputs().lead,
         }
     }
+    /// Lift-offs so far per brush (the window model has linear contact only: none).
+    fn lift_offs(&self) -> [u64; 2] {
+        match self {
+            RailModel::Report(m) => m.lift_offs(),
+            RailModel::Window { .. } => [0; 2],
+        }
+    }
 }
 
 /// The plant emulator, for any rail-mode count (the model's, `ModelParams::modes`).
@@ -101,6 +108,8 @@ pub struct Plant {
     speed_override: SpeedOverride,
     // The bus speed the last tick ended at (the trapezoid's left end).
     bus_speed_end: f64,
+    /// One-sided contact: send `PlantContact` every tick.
+    contact_frames: bool,
     // Reported.
     counters: Counters,
     contact: [Running; 2],
@@ -140,6 +149,7 @@ impl Plant {
         let delay_line = vec![0.0; params.actuator.delay_ticks as usize + 1];
         let faults = FaultEngine::new(params.ids);
         Plant {
+            contact_frames: model.contact != crate::model::ContactModel::Linear,
             model: RailModel::Report(ReportModel::new(model, integration)),
             dt: integration.dt,
             params,
@@ -390,7 +400,11 @@ impl Plant {
             // Never send plausible-looking numbers from a diverged state: only the status
             // frame, State = Fault (the loop stops after this tick).
             let mut out = self.frames(&o, MODE_PASSIVE);
-            out.frames[..3].iter_mut().for_each(|f| *f = None);
+            for (k, f) in out.frames.iter_mut().enumerate() {
+                if k != frames::STATUS_SLOT {
+                    *f = None;
+                }
+            }
             return out;
         }
         for i in [UPPER, LOWER] {

@@ -74,6 +74,10 @@ impl ReportModel {
         each!(self, m => m.set_span_changes(changes))
     }
 
+    pub(super) fn lift_offs(&self) -> [u64; 2] {
+        each!(self, m => m.lift_offs())
+    }
+
     pub(super) fn step(&mut self, inputs: &StepInputs) {
         each!(self, m => m.step(inputs))
     }
