@@ -5,6 +5,7 @@ mod cli;
 mod counters;
 mod dbc_contract;
 mod determinism;
+mod edges;
 mod evidence;
 mod fault_wiring;
 mod faults;

@@ -39,7 +39,7 @@ pub use manifest::{
     ConfigInfo, FileEntry, InputInfo, Manifest, Program, RecordCounts, ScenarioInfo, TimingInfo,
     WriteFailure,
 };
-pub use recorder::{Recorder, spawn};
+pub use recorder::{Recorder, is_recording_file, spawn};
 pub use table::{FRAME_COLUMNS, FrameRow, TICK_COLUMNS, TickRow};
 pub use verify::{VerifyError, load_recording, verify};
 

@@ -43,6 +43,45 @@ pub struct Recorder {
     /// The last tick record taken (written or not).
     last_tick: u64,
     failure: Option<WriteFailure>,
+    /// What this recording created, for [`Recorder::abandon`].
+    created: Created,
+}
+
+/// What one attempt to start a recording created: its files and the folders it made.
+/// A refused attempt removes exactly these, so nothing it left stands in a retry's way,
+/// and nothing that was there before is touched.
+#[derive(Default)]
+struct Created {
+    files: Vec<PathBuf>,
+    /// Folders made for it, outermost first (removed only while empty).
+    dirs: Vec<PathBuf>,
+}
+
+impl Created {
+    /// Make `dir` and its missing parents, remembering which were made.
+    fn make_dirs(dir: &Path) -> Result<Created, RecordError> {
+        let mut missing: Vec<PathBuf> = dir
+            .ancestors()
+            .take_while(|a| !a.as_os_str().is_empty() && std::fs::symlink_metadata(a).is_err())
+            .map(Path::to_path_buf)
+            .collect();
+        missing.reverse();
+        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+        Ok(Created {
+            files: Vec::new(),
+            dirs: missing,
+        })
+    }
+
+    /// Remove the files, then the folders that are empty now (innermost first).
+    fn remove(&self) {
+        for f in self.files.iter().rev() {
+            let _ = std::fs::remove_file(f);
+        }
+        for d in self.dirs.iter().rev() {
+            let _ = std::fs::remove_dir(d);
+        }
+    }
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RecordError + '_ {
@@ -66,8 +105,9 @@ const OWN: [&str; 10] = [
     files::MF4_TMP,
 ];
 
-/// A file an earlier recording into `dir` left (what [`Recorder::create`] replaces).
-fn is_recording_file(name: &str) -> bool {
+/// Whether `name` is a file a recording writes, or an earlier one killed midway left
+/// (what [`Recorder::create`] replaces).
+pub fn is_recording_file(name: &str) -> bool {
     OWN.contains(&name)
         || name.starts_with("input.")
         || (name.starts_with(".manifest.json.") && name.ends_with(".tmp"))
@@ -102,6 +142,88 @@ fn tidy(dir: &Path) -> Result<(), RecordError> {
     Ok(())
 }
 
+/// One entry of `dir` (the first by name, with what it is), if it has any; `None` for a
+/// folder that is missing or empty.
+fn first_entry(dir: &Path) -> Result<Option<(String, std::fs::Metadata)>, RecordError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(io_err(dir)(e)),
+    };
+    let mut names = Vec::new();
+    for e in entries {
+        names.push(e.map_err(io_err(dir))?.file_name());
+    }
+    let Some(name) = names.into_iter().min() else {
+        return Ok(None);
+    };
+    let path = dir.join(&name);
+    let meta = std::fs::symlink_metadata(&path).map_err(io_err(&path))?;
+    Ok(Some((name.to_string_lossy().into_owned(), meta)))
+}
+
+/// The files a recording copies whole at its start: what each was, and its hash.
+struct Copies {
+    /// Name, size, SHA-256 of each.
+    copies: Vec<(String, u64, String)>,
+    config_sha: String,
+    config_inputs: Vec<InputInfo>,
+    scenario: Option<ScenarioInfo>,
+}
+
+/// Copy the config, the scenario and their input files into `dir` (each a new file,
+/// remembered in `created`).
+fn copy_sources(
+    dir: &Path,
+    info: &RecordingHeader,
+    created: &mut Created,
+) -> Result<Copies, RecordError> {
+    let mut copies = Vec::new();
+    let mut copy = |name: &str, bytes: &[u8]| -> Result<String, RecordError> {
+        let path = dir.join(name);
+        let (size, sha) = lines::write_new(&path, bytes)?;
+        created.files.push(path);
+        copies.push((name.to_string(), size, sha.clone()));
+        Ok(sha)
+    };
+    type CopyFn<'a> = dyn FnMut(&str, &[u8]) -> Result<String, RecordError> + 'a;
+    let copy_inputs =
+        |inputs: &[InputFile], copy: &mut CopyFn<'_>| -> Result<Vec<InputInfo>, RecordError> {
+            inputs
+                .iter()
+                .map(|i| {
+                    let file = files::input(&i.key, &i.source);
+                    Ok(InputInfo {
+                        key: i.key.clone(),
+                        source: i.source.display().to_string(),
+                        sha256: copy(&file, &i.bytes)?,
+                        file,
+                    })
+                })
+                .collect()
+        };
+    let config_sha = copy(files::CONFIG, info.config.text.as_bytes())?;
+    let config_inputs = copy_inputs(&info.config.inputs, &mut copy)?;
+    let scenario = match &info.scenario {
+        Some(s) => {
+            let sha256 = copy(files::SCENARIO, s.text.as_bytes())?;
+            Some(ScenarioInfo {
+                source: s.source.display().to_string(),
+                file: files::SCENARIO.into(),
+                sha256,
+                inputs: copy_inputs(&s.inputs, &mut copy)?,
+            })
+        }
+        None => None,
+    };
+    Ok(Copies {
+        copies,
+        config_sha,
+        config_inputs,
+        scenario,
+    })
+}
+
 /// The resolved config with a speed profile's points replaced by their count and hash:
 /// a long profile would otherwise be copied into every manifest update.
 fn compact_resolved(mut v: serde_json::Value) -> serde_json::Value {
@@ -123,6 +245,7 @@ impl Recorder {
     pub fn add_event_source(&mut self, source: EventSource) -> Result<(), RecordError> {
         if self.events.is_none() {
             let t = CsvLines::create(&self.dir, files::EVENTS, "tick,kind,value")?;
+            self.created.files.push(self.dir.join(files::EVENTS));
             self.events = Some((t, Vec::new()));
             let at = self
                 .manifest
@@ -158,17 +281,27 @@ impl Recorder {
         }
     }
 
-    /// As [`Recorder::create`], but refuse a folder that holds a recording already:
-    /// a `run --record` or `ctl record-start` never overwrites evidence.
+    /// As [`Recorder::create`], but only into a new or empty folder: a `run --record` or
+    /// `ctl record-start` never overwrites evidence, and a folder holding anything else
+    /// would give a recording that `replay` refuses (`not part of the recording`).
     pub fn create_new(dir: &Path, info: RecordingHeader) -> Result<Recorder, RecordError> {
         let manifest = dir.join(files::MANIFEST);
-        if let Ok(m) = std::fs::symlink_metadata(&manifest) {
-            let problem = if m.is_file() {
+        let problem = match std::fs::symlink_metadata(&manifest) {
+            Ok(m) if m.is_file() => Some(
                 "holds a recording already (manifest.json); choose another folder or remove it"
-                    .to_string()
-            } else {
-                format!("manifest.json is {}; refused", lines::kind(&m))
-            };
+                    .to_string(),
+            ),
+            Ok(m) => Some(format!("manifest.json is {}; refused", lines::kind(&m))),
+            Err(_) => first_entry(dir)?.map(|(name, m)| {
+                format!(
+                    "is not empty: it holds `{name}` ({}); a recording goes into a new or empty \
+                     folder, so that every file in it is the recording's (choose another folder \
+                     or remove it)",
+                    lines::kind(&m)
+                )
+            }),
+        };
+        if let Some(problem) = problem {
             return Err(RecordError {
                 path: dir.to_path_buf(),
                 cause: std::io::Error::new(std::io::ErrorKind::AlreadyExists, problem),
@@ -182,51 +315,51 @@ impl Recorder {
     /// already in `dir` is replaced (its regular files removed; anything else under a
     /// recording's file names is refused).
     pub fn create(dir: &Path, info: RecordingHeader) -> Result<Recorder, RecordError> {
-        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-        tidy(dir)?;
+        if dir.is_dir() {
+            tidy(dir)?;
+        }
         Recorder::open(dir, info)
     }
 
+    /// Make the folder and every file; on an error remove what this attempt made.
     fn open(dir: &Path, info: RecordingHeader) -> Result<Recorder, RecordError> {
-        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-        // First, so a disk too full for it fails here, before the run.
-        lines::write_new(&dir.join(files::RESERVE), &[0u8; RESERVE_BYTES])?;
-        let mut copies = Vec::new();
-        let mut copy = |name: &str, bytes: &[u8]| -> Result<String, RecordError> {
-            let (size, sha) = lines::write_new(&dir.join(name), bytes)?;
-            copies.push((name.to_string(), size, sha.clone()));
-            Ok(sha)
-        };
-        type CopyFn<'a> = dyn FnMut(&str, &[u8]) -> Result<String, RecordError> + 'a;
-        let copy_inputs =
-            |inputs: &[InputFile], copy: &mut CopyFn<'_>| -> Result<Vec<InputInfo>, RecordError> {
-                inputs
-                    .iter()
-                    .map(|i| {
-                        let file = files::input(&i.key, &i.source);
-                        Ok(InputInfo {
-                            key: i.key.clone(),
-                            source: i.source.display().to_string(),
-                            sha256: copy(&file, &i.bytes)?,
-                            file,
-                        })
-                    })
-                    .collect()
-            };
-        let config_sha = copy(files::CONFIG, info.config.text.as_bytes())?;
-        let config_inputs = copy_inputs(&info.config.inputs, &mut copy)?;
-        let scenario = match &info.scenario {
-            Some(s) => {
-                let sha256 = copy(files::SCENARIO, s.text.as_bytes())?;
-                Some(ScenarioInfo {
-                    source: s.source.display().to_string(),
-                    file: files::SCENARIO.into(),
-                    sha256,
-                    inputs: copy_inputs(&s.inputs, &mut copy)?,
-                })
+        let mut created = Created::make_dirs(dir)?;
+        match Recorder::open_in(dir, info, &mut created) {
+            Ok(mut r) => {
+                r.created = created;
+                Ok(r)
             }
-            None => None,
-        };
+            Err(e) => {
+                created.remove();
+                Err(e)
+            }
+        }
+    }
+
+    /// Stop this recording and remove everything it created (a refused `record-start`):
+    /// the folder is as it was before, so a retry starts clean.
+    pub fn abandon(mut self) {
+        let created = std::mem::take(&mut self.created);
+        // The files close first.
+        drop(self);
+        created.remove();
+    }
+
+    fn open_in(
+        dir: &Path,
+        info: RecordingHeader,
+        created: &mut Created,
+    ) -> Result<Recorder, RecordError> {
+        // First, so a disk too full for it fails here, before the run.
+        let reserve = dir.join(files::RESERVE);
+        lines::write_new(&reserve, &[0u8; RESERVE_BYTES])?;
+        created.files.push(reserve);
+        let Copies {
+            copies,
+            config_sha,
+            config_inputs,
+            scenario,
+        } = copy_sources(dir, &info, created)?;
         let resolved = compact_resolved(info.config.resolved.clone());
         let resolved_json = serde_json::to_vec(&resolved).unwrap_or_default();
         let mut names: Vec<String> = copies.iter().map(|c| c.0.clone()).collect();
@@ -266,11 +399,17 @@ impl Recorder {
             files: names.iter().map(|n| FileEntry::named(n)).collect(),
             faults: Vec::new(),
         };
+        let bus_log = Lines::create(dir, files::BUS_LOG)?;
+        created.files.push(dir.join(files::BUS_LOG));
+        let frames = CsvLines::create(dir, files::FRAMES, &FRAME_COLUMNS.join(","))?;
+        created.files.push(dir.join(files::FRAMES));
+        let ticks = CsvLines::create(dir, files::TICKS, &TICK_COLUMNS.join(","))?;
+        created.files.push(dir.join(files::TICKS));
         let mut r = Recorder {
             dir: dir.to_path_buf(),
-            bus_log: Lines::create(dir, files::BUS_LOG)?,
-            frames: CsvLines::create(dir, files::FRAMES, &FRAME_COLUMNS.join(","))?,
-            ticks: CsvLines::create(dir, files::TICKS, &TICK_COLUMNS.join(","))?,
+            bus_log,
+            frames,
+            ticks,
             manifest,
             line: String::with_capacity(128),
             period_s: info.period_ns as f64 * 1e-9,
@@ -283,6 +422,7 @@ impl Recorder {
             copies,
             last_tick: 0,
             failure: None,
+            created: Created::default(),
         };
         // Headers now, so even an empty recording has readable tables.
         r.flush_files();
@@ -294,6 +434,7 @@ impl Recorder {
         }
         r.write_manifest()
             .map_err(io_err(&dir.join(files::MANIFEST)))?;
+        created.files.push(dir.join(files::MANIFEST));
         Ok(r)
     }
 
@@ -596,5 +737,68 @@ mod tests {
         let c = compact_resolved(v);
         assert_eq!(c["hil"]["plant"]["speed"]["Profile"]["points"], 2);
         assert!(c["hil"]["plant"]["speed"]["Profile"]["points_sha256"].is_string());
+    }
+
+    fn header(inputs: Vec<InputFile>, scenario_inputs: Vec<InputFile>) -> RecordingHeader {
+        RecordingHeader {
+            command: "run".into(),
+            interface: "inprocess".into(),
+            can_fd: false,
+            rate_hz: 1000.0,
+            period_ns: 1_000_000,
+            clock_origin_ns: 0,
+            start_unix_ns: 0,
+            config: super::super::ConfigSource {
+                text: "x = 1\n".into(),
+                inputs,
+                ..Default::default()
+            },
+            scenario: Some(super::super::ScenarioSource {
+                text: "y = 2\n".into(),
+                inputs: scenario_inputs,
+                ..Default::default()
+            }),
+            ring_capacity: 16,
+        }
+    }
+
+    /// A start that fails midway (here: two inputs copied under one name, after the
+    /// reserve, config.toml, the first input and scenario.toml were written) removes
+    /// exactly what it created, the folders it made included; a retry then works.
+    #[test]
+    fn a_start_that_fails_midway_removes_what_it_created_and_nothing_else() {
+        let tmp = tempfile::tempdir().unwrap();
+        let input = |key: &str| InputFile {
+            key: key.into(),
+            source: PathBuf::from("p.csv"),
+            bytes: b"time_s,speed_m_per_s\n0,1\n".to_vec(),
+        };
+        let dir = tmp.path().join("new/rec");
+        let e = Recorder::create_new(&dir, header(vec![input("a")], vec![input("a")]))
+            .err()
+            .expect("the second copy is refused");
+        assert!(e.to_string().contains("input.a.csv"), "{e}");
+        assert!(!tmp.path().join("new").exists(), "a made folder stayed");
+
+        // In a folder that was there with something in it (`create`: a test's folder),
+        // what was there stays.
+        let dir = tmp.path().join("kept");
+        std::fs::create_dir(&dir).unwrap();
+        std::fs::write(dir.join("summary.json"), "{}").unwrap();
+        let e = Recorder::create(&dir, header(vec![input("a")], vec![input("a")]));
+        assert!(e.is_err());
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["summary.json"]);
+        let r = Recorder::create(&dir, header(vec![input("a")], vec![input("b")])).unwrap();
+        assert!(dir.join("input.b.csv").exists());
+        r.abandon();
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["summary.json"], "abandon removes what it made");
     }
 }

@@ -149,14 +149,19 @@ impl RecorderControl for Recordings {
         // file system may be slow.
         let (info, events) = new();
         let mut r = Recorder::create_new(&dir, info).map_err(RecordingsError::from)?;
-        r.set_faults(self.faults.clone())
-            .map_err(RecordingsError::from)?;
-        r.add_event_source(events).map_err(RecordingsError::from)?;
+        // A refused start removes what it created: a retry into the same folder works.
+        let ready = r
+            .set_faults(self.faults.clone())
+            .and_then(|()| r.add_event_source(events));
+        if let Err(e) = ready {
+            r.abandon();
+            return Err(RecordingsError::from(e).into());
+        }
         let mut slot = self.slot();
         if let Some(cur) = slot.as_ref() {
             let busy = RecordingsError::AlreadyRecording(cur.dir().to_path_buf());
             drop(slot);
-            let _ = r.close_now("record-start refused: already recording");
+            r.abandon();
             return Err(busy.into());
         }
         *slot = Some(r);
