@@ -3,11 +3,13 @@
 //! non-empty folder, a refused `record-start` and its retry, faults past a scenario's
 //! end, a bus speed that never came.
 
-use std::path::Path;
-use std::process::Output;
+use std::os::unix::net::UnixListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use collector_hil::hil::live::Request;
+use collector_hil::hil::live::control;
 
 use super::live::{Running, bin};
 
@@ -93,4 +95,74 @@ fn a_refused_record_start_leaves_nothing_and_a_retry_records() {
             .is_some_and(|r| r.starts_with("record-stop at tick")),
         "{m}"
     );
+}
+
+/// `run` serving its control socket at `socket`, once the socket answers.
+fn plant_at(socket: &Path) -> Child {
+    let child = bin()
+        .args([
+            "run",
+            "-c",
+            "hil-config/closed-loop-demo.toml",
+            "--interface",
+            "inprocess",
+        ])
+        .arg("--set")
+        .arg(format!("hil.control_socket=\"{}\"", socket.display()))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !answers(socket) {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "no socket at {}",
+            socket.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child
+}
+
+fn answers(socket: &Path) -> bool {
+    control::send(socket, &Request::Status, Duration::from_secs(5)).is_ok_and(|v| v["ok"] == true)
+}
+
+/// SIGINT, as a person stops it; whether it exited 0.
+fn stop(mut c: Child) -> bool {
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe { libc::kill(c.id() as i32, libc::SIGINT) };
+    c.wait().unwrap().success()
+}
+
+#[test]
+fn a_stopped_plant_removes_only_the_socket_it_bound() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path: PathBuf = tmp.path().join("shared.sock");
+    let a = plant_at(&path);
+    std::fs::remove_file(&path).unwrap();
+    let b = plant_at(&path);
+    assert!(stop(a));
+    assert!(
+        answers(&path),
+        "plant B's live socket was removed by A's exit"
+    );
+    assert!(stop(b));
+    assert!(!path.exists(), "B's own socket stays after B stopped");
+
+    // A regular file put in the socket's place is left alone.
+    let c = plant_at(&path);
+    std::fs::remove_file(&path).unwrap();
+    std::fs::write(&path, "precious").unwrap();
+    assert!(stop(c));
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), "precious");
+
+    // So is a socket someone else bound there (not a plant: nobody answers it).
+    std::fs::remove_file(&path).unwrap();
+    let d = plant_at(&path);
+    std::fs::remove_file(&path).unwrap();
+    let _other = UnixListener::bind(&path).unwrap();
+    assert!(stop(d));
+    assert!(path.exists());
 }

@@ -3,7 +3,7 @@
 //! that reads a request line, asks [`Live::handle`], and writes the reply line.
 
 use std::io::{BufRead, BufReader, Read, Write};
-use std::os::unix::fs::{FileTypeExt, PermissionsExt};
+use std::os::unix::fs::{FileTypeExt, MetadataExt, PermissionsExt};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -94,9 +94,13 @@ pub fn default_path() -> PathBuf {
     }
 }
 
-/// A serving control socket; the file is removed when it is dropped.
+/// A serving control socket; the file is removed when it is dropped, if it is still the
+/// one bound here.
 pub struct ControlServer {
     path: PathBuf,
+    /// Device and inode of the socket file bound: at exit the path may name another
+    /// plant's socket (ours was removed and the path bound again) or anything else.
+    bound: (u64, u64),
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
@@ -136,6 +140,8 @@ impl ControlServer {
             },
         }
         let listener = UnixListener::bind(path).map_err(io)?;
+        let meta = std::fs::symlink_metadata(path).map_err(io)?;
+        let bound = (meta.dev(), meta.ino());
         // Before anyone can have connected in practice, and checked: owner-only.
         std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).map_err(io)?;
         listener.set_nonblocking(true).map_err(io)?;
@@ -149,6 +155,7 @@ impl ControlServer {
         };
         Ok(ControlServer {
             path: path.to_path_buf(),
+            bound,
             stop,
             thread: Some(thread),
         })
@@ -158,17 +165,31 @@ impl ControlServer {
     pub fn path(&self) -> &Path {
         &self.path
     }
+
+    /// Whether the path still names the socket bound here (same device and inode).
+    fn still_ours(&self) -> bool {
+        std::fs::symlink_metadata(&self.path)
+            .is_ok_and(|m| m.file_type().is_socket() && (m.dev(), m.ino()) == self.bound)
+    }
 }
 
 impl Drop for ControlServer {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
-        // Wake the accept loop out of its wait at once (without it, within ACCEPT_WAIT_MS).
-        let _ = UnixStream::connect(&self.path);
+        let ours = self.still_ours();
+        // Wake the accept loop out of its wait at once (without it, within ACCEPT_WAIT_MS);
+        // never through a path that is now another plant's socket.
+        if ours {
+            let _ = UnixStream::connect(&self.path);
+        }
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
-        let _ = std::fs::remove_file(&self.path);
+        // Checked again after the join: only our own socket file is removed, never one
+        // another plant bound there since, nor a file someone put in its place.
+        if ours && self.still_ours() {
+            let _ = std::fs::remove_file(&self.path);
+        }
     }
 }
 
