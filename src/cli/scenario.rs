@@ -128,6 +128,9 @@ pub fn test(a: TestArgs) -> Result<()> {
         .iter()
         .map(|p| Scenario::load(p))
         .collect::<Result<_, _>>()?;
+    // Every folder before the first run: no scenario's evidence may replace another's,
+    // nor a recording `test` did not make.
+    let dirs = collector_hil::scenario::folders::output_folders(&a.output, &scenarios)?;
     let opts = TestOptions {
         interface: a.interface.clone(),
         controller,
@@ -141,7 +144,7 @@ pub fn test(a: TestArgs) -> Result<()> {
     let on_terminal = std::io::stderr().is_terminal();
     let mut summary = Vec::new();
     let mut outcomes: Vec<(String, Outcome)> = Vec::new();
-    for (k, sc) in scenarios.iter().enumerate() {
+    for (k, (sc, dir)) in scenarios.iter().zip(dirs).enumerate() {
         if k > 0 && !a.lockstep {
             settle_unless_stopped(Duration::from_secs_f64(settle.unwrap_or(sc.settle)));
         }
@@ -184,7 +187,6 @@ pub fn test(a: TestArgs) -> Result<()> {
                 let _ = writeln!(e, "{line}");
             }
         });
-        let dir = a.output.join(&sc.name);
         let live =
             (a.control_socket.is_some() || a.http.is_some() || a.metrics.is_some()).then(|| {
                 LiveServe {

@@ -23,6 +23,7 @@
 
 pub mod criteria;
 pub mod fault_span;
+pub mod folders;
 pub mod judge;
 pub mod lockstep;
 pub mod outcome;

@@ -12,10 +12,36 @@ use collector_hil::hil::live::Request;
 use collector_hil::hil::live::control;
 
 use super::live::{Running, bin};
+use super::scenarios::GENEROUS_LOCKSTEP_ARG;
+
+/// A short scenario on the built-in closed-loop demo plant (a preset: no file beside it).
+fn scenario_text(speed: &str, extra: &str) -> String {
+    format!(
+        "config = \"closed-loop-demo\"\nspeed = {speed}\nduration = \"0.5 s\"\n{extra}\n\
+         [[criterion]]\nquantity = \"collector_displacement_max\"\nlimit = \"100 mm\"\n"
+    )
+}
 
 fn write(path: &Path, text: &str) {
     std::fs::create_dir_all(path.parent().unwrap()).unwrap();
     std::fs::write(path, text).unwrap();
+}
+
+/// `collector-hil test SCENARIOS… -o OUT` in lock-step with the reference controller.
+fn test_cmd(scenarios: &[&Path], out: &Path) -> Output {
+    bin()
+        .arg("test")
+        .args(scenarios)
+        .args(["--lockstep", "--controller", "reference", "--interface"])
+        .args([
+            "inprocess",
+            "--lockstep-timeout",
+            GENEROUS_LOCKSTEP_ARG,
+            "-o",
+        ])
+        .arg(out)
+        .output()
+        .unwrap()
 }
 
 fn text(o: &Output) -> String {
@@ -30,6 +56,88 @@ fn listing(dir: &Path) -> Vec<String> {
         .collect();
     v.sort();
     v
+}
+
+#[test]
+fn two_scenarios_with_one_stem_are_refused_before_anything_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (
+        tmp.path().join("a/check.toml"),
+        tmp.path().join("b/check.toml"),
+    );
+    write(&a, &scenario_text("\"52.5 mph\"", ""));
+    write(&b, &scenario_text("\"52.5 mph\"", ""));
+    let out = tmp.path().join("out");
+    let o = test_cmd(&[&a, &b], &out);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{t}");
+    let folder = out.join("check");
+    for p in [&a, &b, &folder] {
+        assert!(
+            t.contains(&p.display().to_string()),
+            "{} not named: {t}",
+            p.display()
+        );
+    }
+    assert!(!out.exists(), "something ran: {t}");
+}
+
+#[test]
+fn test_replaces_only_its_own_output_of_the_same_scenario() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = tmp.path().join("check.toml");
+    write(&sc, &scenario_text("\"52.5 mph\"", ""));
+    let out = tmp.path().join("out");
+    let dir = out.join("check");
+
+    // A `run --record` recording where the scenario's folder would go: refused, kept.
+    let rec = bin()
+        .args([
+            "run",
+            "--interface",
+            "inprocess",
+            "--ticks",
+            "50",
+            "--record",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(rec.status.success(), "{}", text(&rec));
+    let before = listing(&dir);
+    let manifest = std::fs::read(dir.join("manifest.json")).unwrap();
+    let o = test_cmd(&[&sc], &out);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{t}");
+    assert!(
+        t.contains(&dir.display().to_string()) && t.contains("`run`"),
+        "{t}"
+    );
+    assert_eq!(listing(&dir), before);
+    assert_eq!(std::fs::read(dir.join("manifest.json")).unwrap(), manifest);
+
+    // Its own earlier output is replaced, as documented.
+    std::fs::remove_dir_all(&dir).unwrap();
+    for _ in 0..2 {
+        let o = test_cmd(&[&sc], &out);
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    }
+
+    // Another scenario file with the same stem, in a later invocation: refused.
+    let other = tmp.path().join("elsewhere/check.toml");
+    write(&other, &scenario_text("\"52.5 mph\"", ""));
+    let o = test_cmd(&[&other], &out);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{t}");
+    assert!(t.contains("another scenario file"), "{t}");
+
+    // A file no test writes: refused, naming it.
+    std::fs::write(dir.join("README"), "keep").unwrap();
+    let o = test_cmd(&[&sc], &out);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{t}");
+    assert!(t.contains("README"), "{t}");
+    assert_eq!(std::fs::read_to_string(dir.join("README")).unwrap(), "keep");
 }
 
 #[test]
