@@ -416,6 +416,13 @@ impl Scenario {
         }
         let faults = crate::hil::fault::FaultTimeline::new(entries, config.hil.plant.rate_hz)
             .map_err(|e| fault_err(None, e))?;
+        faults_within_the_run(
+            &ctx,
+            &raw.fault,
+            &faults,
+            duration,
+            config.hil.plant.rate_hz,
+        )?;
 
         let mut criteria = Vec::new();
         for (i, t) in raw.criterion.iter().enumerate() {
@@ -453,6 +460,61 @@ impl Scenario {
     pub fn ticks(&self) -> u64 {
         (self.duration * self.config.hil.plant.rate_hz).round() as u64
     }
+}
+
+/// Refuse a `[[fault]]` that starts at or after the scenario's end (it would never
+/// happen, yet the summary would list it) or that runs past the end (its tail would be
+/// cut without a word): as a criterion window past the end is refused. A fault without
+/// `for`/`for_ticks` lasts until the end and is accepted.
+fn faults_within_the_run(
+    ctx: &Ctx<'_>,
+    tables: &[toml::Table],
+    faults: &crate::hil::fault::FaultTimeline,
+    duration: f64,
+    rate_hz: f64,
+) -> Result<(), ScenarioError> {
+    // The run's ticks are 0..end; a fault is active for its ticks start..stop.
+    let end = (duration * rate_hz).round() as u64;
+    let seconds = |tick: u64| criteria::fmt_num(tick as f64 / rate_hz);
+    for (i, t) in tables.iter().enumerate() {
+        let Some((start, stop)) = faults.ticks(i) else {
+            continue;
+        };
+        let written = |keys: [&str; 2]| {
+            keys.iter()
+                .find_map(|k| {
+                    t.get(*k)
+                        .map(|v| (format!("fault[{i}].{k}"), v.to_string()))
+                })
+                .unwrap_or_else(|| (format!("fault[{i}]"), String::new()))
+        };
+        if start >= end {
+            let (key, value) = written(["at", "at_tick"]);
+            return Err(ctx.err(
+                &key,
+                value,
+                format!(
+                    "starts at {} s, at or after the scenario's end ({} s): it would never happen",
+                    seconds(start),
+                    seconds(end)
+                ),
+            ));
+        }
+        if let Some(stop) = stop.filter(|s| *s > end) {
+            let (key, value) = written(["for", "for_ticks"]);
+            return Err(ctx.err(
+                &key,
+                value,
+                format!(
+                    "the fault would last until {} s, past the scenario's end ({} s); shorten \
+                     it, or leave out `for` for a fault that lasts until the end",
+                    seconds(stop),
+                    seconds(end)
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn show(v: &Option<toml::Value>) -> String {

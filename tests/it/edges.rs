@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use collector_hil::hil::live::Request;
 use collector_hil::hil::live::control;
+use collector_hil::scenario::Scenario;
 
 use super::live::{Running, bin};
 use super::scenarios::GENEROUS_LOCKSTEP_ARG;
@@ -273,4 +274,40 @@ fn a_stopped_plant_removes_only_the_socket_it_bound() {
     let _other = UnixListener::bind(&path).unwrap();
     assert!(stop(d));
     assert!(path.exists());
+}
+
+#[test]
+fn a_fault_at_or_after_the_end_or_running_past_it_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("faults.toml");
+    let parse = |fault: &str| {
+        let t = format!(
+            "config = \"closed-loop-demo\"\nspeed = \"52.5 mph\"\nduration = \"5 s\"\n\
+             [[fault]]\nkind = \"actuator-passive\"\n{fault}\n\
+             [[criterion]]\nquantity = \"collector_displacement_max\"\nlimit = \"100 mm\"\n"
+        );
+        Scenario::parse(&t, &path)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    };
+    let e = parse("at = \"6 s\"\nfor = \"2 s\"").unwrap_err();
+    assert!(
+        e.contains("fault[0].at") && e.contains("6 s") && e.contains("never happen"),
+        "{e}"
+    );
+    let e = parse("at = \"5 s\"").unwrap_err();
+    assert!(e.contains("fault[0].at"), "{e}");
+    let e = parse("at_tick = 5000").unwrap_err();
+    assert!(e.contains("fault[0].at_tick"), "{e}");
+    let e = parse("at = \"4 s\"\nfor = \"2 s\"").unwrap_err();
+    assert!(
+        e.contains("fault[0].for") && e.contains("6 s") && e.contains("past"),
+        "{e}"
+    );
+    let e = parse("at = \"4 s\"\nfor_ticks = 1001").unwrap_err();
+    assert!(e.contains("fault[0].for_ticks"), "{e}");
+    // Up to the last tick, or open-ended (until the end): accepted.
+    parse("at = \"4 s\"\nfor = \"1 s\"").unwrap();
+    parse("at = \"4 s\"").unwrap();
+    parse("at_tick = 4999\nfor_ticks = 1").unwrap();
 }
