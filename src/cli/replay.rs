@@ -220,6 +220,9 @@ fn rejudge(args: &ReplayArgs, scenario: &std::path::Path) -> Result<()> {
             0,
         ));
     }
+    if let Some(n) = m.counters["speed_commands"].as_u64() {
+        v.set_speed_commands(n);
+    }
     if let Some(why) = &m.incomplete_reason {
         v.set_evidence_incomplete(why.clone());
     }

@@ -17,9 +17,9 @@ use collector_hil::units::{Kind, MPH, parse_quantity};
 pub const TEST_EXIT_CODES: &str = "Exit status: 0 every scenario PASS; 1 a criterion FAILed; \
 2 usage or configuration error; 3 INCONCLUSIVE (the run was not real-time faithful: overruns \
 or skipped ticks above the scenario's realtime_tolerance, default 0.1 % of the ticks; or the \
-evidence is incomplete); 4 ABORTED (a signal ended the suite); 5 LOCK-STEP MISS (every \
-criterion passed, but ticks ran without their command). Across scenarios the strongest \
-decides: ABORTED > FAIL > LOCK-STEP MISS > INCONCLUSIVE > PASS (docs/scenarios.md).";
+evidence is incomplete; or speed = \"bus\" and no SpeedCommand arrived); 4 ABORTED (a signal \
+ended the suite); 5 LOCK-STEP MISS (every criterion passed, but ticks ran without their \
+command). Across scenarios the strongest decides: ABORTED > FAIL > LOCK-STEP MISS > INCONCLUSIVE > PASS (docs/scenarios.md).";
 
 /// The verdicts were not all PASS: the exit status and one line per scenario that was not
 /// (the tables are already printed).

@@ -213,6 +213,10 @@ pub struct Verdict {
     pub evidence_incomplete: Option<String>,
     /// The signal that ended the scenario, when one did.
     pub aborted: Option<String>,
+    /// The scenario's speed comes from `SpeedCommand` frames on the bus (`speed = "bus"`).
+    pub speed_from_bus: bool,
+    /// Why the speed from the bus never drove the plant, when it did not.
+    pub no_speed_input: Option<String>,
 }
 
 impl Verdict {
@@ -323,7 +327,18 @@ pub fn judge(scenario: &Scenario, samples: &[TickSample], rate_hz: f64) -> Verdi
         expected_ticks: expected,
         evidence_incomplete: None,
         aborted: None,
+        speed_from_bus: matches!(
+            scenario.config.hil.plant.speed,
+            crate::hil::rt::plant::SpeedSource::Bus
+        ),
+        no_speed_input: None,
     };
+    if v.speed_from_bus && n > 0 && samples.iter().all(|s| s.speed_m_per_s == 0.0) {
+        v.set_no_speed_input(format!(
+            "the speed comes from the bus (SpeedCommand) and stayed 0 m/s at all {n} ticks: \
+             the controller was tested at standstill only"
+        ));
+    }
     v.conclude();
     v
 }

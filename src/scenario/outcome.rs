@@ -115,6 +115,11 @@ pub enum Inconclusive {
         /// What failed.
         reason: String,
     },
+    /// The speed comes from the bus and no `SpeedCommand` drove it: the plant stood still.
+    NoSpeedInput {
+        /// What arrived (none, or only 0 m/s).
+        reason: String,
+    },
 }
 
 /// What one scenario's verdict concludes.
@@ -190,6 +195,10 @@ impl Outcome {
             Outcome::Inconclusive(Inconclusive::EvidenceIncomplete { reason }) => {
                 format!("the evidence is incomplete: {reason}")
             }
+            Outcome::Inconclusive(Inconclusive::NoSpeedInput { reason }) => format!(
+                "no speed input: {reason}; send SpeedCommand frames during the run, or give \
+                 the scenario a `speed`"
+            ),
             Outcome::Aborted {
                 signal,
                 ticks,
@@ -277,6 +286,30 @@ impl super::Verdict {
         self.conclude();
     }
 
+    /// The plant's `SpeedCommand` counter at the end: a scenario whose speed comes from
+    /// the bus and that got no valid one is INCONCLUSIVE (unless a criterion failed).
+    pub fn set_speed_commands(&mut self, valid: u64) {
+        if self.speed_from_bus && valid == 0 {
+            self.set_no_speed_input(format!(
+                "the speed comes from the bus, but no valid SpeedCommand arrived in {} ticks: \
+                 the plant stood at 0 m/s",
+                self.ticks
+            ));
+        }
+    }
+
+    /// The speed from the bus never drove the plant (`reason` says how): INCONCLUSIVE
+    /// unless a criterion failed, and a note either way. A later reason replaces an
+    /// earlier one (the counter's is the more exact).
+    pub fn set_no_speed_input(&mut self, reason: String) {
+        if let Some(old) = self.no_speed_input.take() {
+            self.notes.retain(|n| *n != old);
+        }
+        self.notes.push(reason.clone());
+        self.no_speed_input = Some(reason);
+        self.conclude();
+    }
+
     /// A signal (`"SIGTERM"`) ended the scenario: ABORTED.
     pub fn set_aborted(&mut self, signal: impl Into<String>) {
         self.aborted = Some(signal.into());
@@ -285,7 +318,8 @@ impl super::Verdict {
 
     /// Derive the outcome and the rows' timing notes from the rows and the run's facts.
     /// Precedence for one scenario: ABORTED, INCONCLUSIVE (evidence), INCONCLUSIVE (not
-    /// real-time faithful), FAIL, LOCK-STEP MISS, PASS.
+    /// real-time faithful), FAIL, INCONCLUSIVE (no speed input), LOCK-STEP MISS, PASS.
+    /// A failure at standstill is still the controller's; a pass there proves nothing.
     pub(crate) fn conclude(&mut self) {
         let unfaithful = self
             .timing
@@ -325,6 +359,10 @@ impl super::Verdict {
             })
         } else if !failed.is_empty() {
             Outcome::Fail { failed }
+        } else if let Some(reason) = &self.no_speed_input {
+            Outcome::Inconclusive(Inconclusive::NoSpeedInput {
+                reason: reason.clone(),
+            })
         } else if let Some(t) = misses {
             Outcome::LockstepMiss {
                 misses: t.lockstep_misses,

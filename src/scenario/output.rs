@@ -106,6 +106,7 @@ pub fn junit_xml(verdict: &Verdict, wall_seconds: f64) -> String {
                 match why {
                     Inconclusive::NotRealTime { .. } => "inconclusive_not_real_time",
                     Inconclusive::EvidenceIncomplete { .. } => "inconclusive_evidence_incomplete",
+                    Inconclusive::NoSpeedInput { .. } => "inconclusive_no_speed_input",
                 },
                 xml_escape(&body)
             )),

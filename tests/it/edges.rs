@@ -311,3 +311,36 @@ fn a_fault_at_or_after_the_end_or_running_past_it_is_refused() {
     parse("at = \"4 s\"").unwrap();
     parse("at_tick = 4999\nfor_ticks = 1").unwrap();
 }
+
+#[test]
+fn a_bus_speed_with_no_speed_command_is_inconclusive_with_a_note() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = tmp.path().join("bus-speed.toml");
+    write(&sc, &scenario_text("\"bus\"", ""));
+    let out = tmp.path().join("out");
+    let o = test_cmd(&[&sc], &out);
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{t}");
+    assert!(
+        t.contains("INCONCLUSIVE") && t.contains("no valid SpeedCommand arrived"),
+        "{t}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("bus-speed/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["outcome"], "inconclusive", "{s}");
+    assert!(
+        s["verdict"]["notes"]
+            .to_string()
+            .contains("no valid SpeedCommand arrived"),
+        "{s}"
+    );
+    let junit = std::fs::read_to_string(out.join("bus-speed/junit.xml")).unwrap();
+    assert!(junit.contains("inconclusive_no_speed_input"), "{junit}");
+
+    // The same plant at a constant speed passes: the rule is the bus's silence.
+    let sc = tmp.path().join("constant.toml");
+    write(&sc, &scenario_text("\"52.5 mph\"", ""));
+    let o = test_cmd(&[&sc], &out);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+}

@@ -116,6 +116,7 @@ pub(super) fn finish(
         &timing,
         controller_outages,
     );
+    verdict.set_speed_commands(plant.counters().speed_commands);
     if let Some(p) = &recording_problem {
         verdict.set_evidence_incomplete(p.clone());
     }
