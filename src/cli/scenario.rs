@@ -17,9 +17,9 @@ use collector_hil::units::{Kind, MPH, parse_quantity};
 pub const TEST_EXIT_CODES: &str = "Exit status: 0 every scenario PASS; 1 a criterion FAILed; \
 2 usage or configuration error; 3 INCONCLUSIVE (the run was not real-time faithful: overruns \
 or skipped ticks above the scenario's realtime_tolerance, default 0.1 % of the ticks; or the \
-evidence is incomplete); 4 ABORTED (a signal ended the suite); 5 LOCK-STEP MISS (every \
-criterion passed, but ticks ran without their command). Across scenarios the strongest \
-decides: ABORTED > FAIL > LOCK-STEP MISS > INCONCLUSIVE > PASS (docs/scenarios.md).";
+evidence is incomplete; or speed = \"bus\" and no SpeedCommand arrived); 4 ABORTED (a signal \
+ended the suite); 5 LOCK-STEP MISS (every criterion passed, but ticks ran without their \
+command). Across scenarios the strongest decides: ABORTED > FAIL > LOCK-STEP MISS > INCONCLUSIVE > PASS (docs/scenarios.md).";
 
 /// The verdicts were not all PASS: the exit status and one line per scenario that was not
 /// (the tables are already printed).
@@ -128,6 +128,9 @@ pub fn test(a: TestArgs) -> Result<()> {
         .iter()
         .map(|p| Scenario::load(p))
         .collect::<Result<_, _>>()?;
+    // Every folder before the first run: no scenario's evidence may replace another's,
+    // nor a recording `test` did not make.
+    let dirs = collector_hil::scenario::folders::output_folders(&a.output, &scenarios)?;
     let opts = TestOptions {
         interface: a.interface.clone(),
         controller,
@@ -141,7 +144,7 @@ pub fn test(a: TestArgs) -> Result<()> {
     let on_terminal = std::io::stderr().is_terminal();
     let mut summary = Vec::new();
     let mut outcomes: Vec<(String, Outcome)> = Vec::new();
-    for (k, sc) in scenarios.iter().enumerate() {
+    for (k, (sc, dir)) in scenarios.iter().zip(dirs).enumerate() {
         if k > 0 && !a.lockstep {
             settle_unless_stopped(Duration::from_secs_f64(settle.unwrap_or(sc.settle)));
         }
@@ -184,7 +187,6 @@ pub fn test(a: TestArgs) -> Result<()> {
                 let _ = writeln!(e, "{line}");
             }
         });
-        let dir = a.output.join(&sc.name);
         let live =
             (a.control_socket.is_some() || a.http.is_some() || a.metrics.is_some()).then(|| {
                 LiveServe {

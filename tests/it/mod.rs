@@ -6,6 +6,7 @@ mod contact;
 mod counters;
 mod dbc_contract;
 mod determinism;
+mod edges;
 mod evidence;
 mod fault_wiring;
 mod faults;
