@@ -366,7 +366,24 @@ pub fn reproduce_all(
         "Rail-sag sweep, rail damping ξ = 0.2 only",
         false,
     )?;
-    let summary = study::reproduction_summary(&a, &undamped, &damped, &rail_only, &cfg.model);
+    // Beside fig 9: the same undamped sweep with one-sided contact (a file of its own; the
+    // report's figures above are untouched).
+    let one_sided_cfg = with(&["collector.contact=unilateral"])?;
+    let one_sided = run_sweep(
+        &one_sided_cfg,
+        grid,
+        out,
+        "sweep-one-sided",
+        "Rail-sag sweep, undamped, one-sided contact (a brush leaves the rail instead of pulling)",
+        false,
+    )?;
+    let contact = collector_hil::offline::contact::ContactComparison::of(&undamped, &one_sided);
+    write_text(
+        &out.join("contact-fig9.svg"),
+        &super::sweep_out::contact_chart(&contact, &undamped, &one_sided).to_svg(),
+    )?;
+    let mut summary = study::reproduction_summary(&a, &undamped, &damped, &rail_only, &cfg.model);
+    summary.push_str(&contact.summary());
     let study_rows = if no_study {
         Vec::new()
     } else {

@@ -276,3 +276,45 @@ pub fn write(
     )?;
     Ok(())
 }
+
+/// Fig 9's collector amplitude with the report's linear contact and with one-sided
+/// contact, the speeds where the linear model's brush pulls shaded.
+pub fn contact_chart(
+    c: &collector_hil::offline::contact::ContactComparison,
+    linear: &[SweepPoint],
+    one_sided: &[SweepPoint],
+) -> plot::Chart {
+    let to_in = collector_hil::units::INCH;
+    // A band half a grid step either side, so a single speed still shows.
+    let half = linear
+        .windows(2)
+        .next()
+        .map_or(0.25, |w| 0.5 * (to_mph(w[1].speed) - to_mph(w[0].speed)));
+    let series = |name: &str, v: &[SweepPoint]| plot::Series {
+        name: name.into(),
+        points: v
+            .iter()
+            .map(|p| (to_mph(p.speed), p.collector_osc / to_in))
+            .collect(),
+        markers: false,
+    };
+    plot::Chart {
+        title: "Fig 9 with one-sided contact: collector amplitude, undamped".into(),
+        x_label: "speed (mph)".into(),
+        y_label: "collector amplitude, half peak-to-peak (in)".into(),
+        log_y: true,
+        series: vec![
+            series("linear contact (the report's: a brush can pull)", linear),
+            series("one-sided contact (a brush leaves the rail)", one_sided),
+        ],
+        bands: c
+            .tension_mph
+            .iter()
+            .map(|&(from, to)| plot::ShadedBand {
+                name: "linear model: a brush in tension".into(),
+                from: from - half,
+                to: to + half,
+            })
+            .collect(),
+    }
+}

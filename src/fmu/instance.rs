@@ -172,6 +172,7 @@ impl FmuPlant {
                 Output::RailMidspan(k) => f(o.rail_midspan[k]),
                 Output::BrushPressure(k) => f(o.brush_pressure[k]),
                 Output::ContactLost(k) => Value::Bool(o.contact_lost(k)),
+                Output::BrushGap(k) => Value::F64(o.brush_gap[k]),
                 Output::AppliedForce => f(self.plant.applied().damper_force),
                 Output::AppliedDamping => f(self.plant.applied().brush_damping.unwrap_or(0.0)),
                 Output::CommandStale => Value::Bool(self.plant.command_stale()),

@@ -82,6 +82,8 @@ pub enum Output {
     BrushPressure(usize),
     /// Contact lost at a brush (brush index).
     ContactLost(usize),
+    /// How far a brush is off its rail, m (one-sided contact; 0 while on).
+    BrushGap(usize),
     /// Damper force the actuator applied, N.
     AppliedForce,
     /// Brush damping coefficient the actuator applied, N·s/m (0 unless in damping mode).
@@ -323,7 +325,14 @@ pub fn variables(cfg: &Config, heave_inputs: bool) -> Vec<Variable> {
             Output::ContactLost(i),
             Boolean,
             "",
-            format!("The {s} brush lost contact"),
+            format!("The {s} brush lost contact (pressure at or below zero)"),
+        ));
+        outs.push((
+            format!("brush_{s}_gap"),
+            Output::BrushGap(i),
+            Float64,
+            "m",
+            format!("How far the {s} brush is off its rail (one-sided contact; 0 while on)"),
         ));
     }
     outs.push((

@@ -13,6 +13,7 @@
 pub use collector_hil_kernels::{batch, rail_case, rail_lanes, window};
 
 pub mod analysis;
+pub mod contact;
 pub mod converge;
 pub mod part;
 pub mod rail_setup;

@@ -28,6 +28,9 @@ pub enum Quantity {
     ContactLostPercent,
     /// Longest run of consecutive ticks with contact lost, s.
     LongestContactLoss,
+    /// Contact losses: runs of consecutive ticks with contact lost (one still under way at
+    /// the window's start counts), count.
+    ContactLosses,
     /// Time the plant ran passive because commands were stale (watchdog), s.
     StaleCommandTime,
     /// Watchdog fallbacks to passive, count.
@@ -58,7 +61,7 @@ pub enum Measure {
 
 impl Quantity {
     /// Every quantity, in documentation order.
-    pub const ALL: [Quantity; 13] = [
+    pub const ALL: [Quantity; 14] = [
         Quantity::CollectorDisplacementMax,
         Quantity::OscillationAmplitude,
         Quantity::BrushForceMean,
@@ -68,6 +71,7 @@ impl Quantity {
         Quantity::BrushForceMeanMinus3Sigma,
         Quantity::ContactLostPercent,
         Quantity::LongestContactLoss,
+        Quantity::ContactLosses,
         Quantity::StaleCommandTime,
         Quantity::WatchdogFallbacks,
         Quantity::RejectedCommands,
@@ -86,6 +90,7 @@ impl Quantity {
             Quantity::BrushForceMeanMinus3Sigma => "brush_force_mean_minus_3sigma",
             Quantity::ContactLostPercent => "contact_lost_percent",
             Quantity::LongestContactLoss => "longest_contact_loss",
+            Quantity::ContactLosses => "contact_losses",
             Quantity::StaleCommandTime => "stale_command_time",
             Quantity::WatchdogFallbacks => "watchdog_fallbacks",
             Quantity::RejectedCommands => "rejected_commands",
@@ -119,9 +124,10 @@ impl Quantity {
             | Quantity::BrushForceMeanMinus3Sigma => force,
             Quantity::ContactLostPercent => Measure::Percent,
             Quantity::LongestContactLoss | Quantity::StaleCommandTime => time,
-            Quantity::WatchdogFallbacks | Quantity::RejectedCommands | Quantity::Overruns => {
-                Measure::Count
-            }
+            Quantity::WatchdogFallbacks
+            | Quantity::RejectedCommands
+            | Quantity::Overruns
+            | Quantity::ContactLosses => Measure::Count,
         }
     }
 
@@ -133,7 +139,9 @@ impl Quantity {
             | Quantity::BrushForceMax
             | Quantity::BrushForceMin
             | Quantity::BrushForceMeanMinus3Sigma => BrushUse::PerBrush,
-            Quantity::ContactLostPercent | Quantity::LongestContactLoss => BrushUse::Optional,
+            Quantity::ContactLostPercent
+            | Quantity::LongestContactLoss
+            | Quantity::ContactLosses => BrushUse::Optional,
             _ => BrushUse::None,
         }
     }

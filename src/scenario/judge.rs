@@ -409,6 +409,17 @@ fn measure(c: &Criterion, samples: &[TickSample], dt: f64) -> CriterionResult {
                 }
                 best as f64 * dt
             }
+            Quantity::ContactLosses => {
+                let b = c.brush.unwrap_or(Brush::Either);
+                let mut lost_before = false;
+                let mut losses = 0u64;
+                for s in win {
+                    let lost = s.contact_lost(b);
+                    losses += (lost && !lost_before) as u64;
+                    lost_before = lost;
+                }
+                losses as f64
+            }
             Quantity::StaleCommandTime => {
                 win.iter().filter(|s| s.command_stale).count() as f64 * dt
             }

@@ -35,6 +35,8 @@ COLUMNS = [
     ("brush_lower_pressure_n", "brush_lower_pressure", "%.6f"),
     ("contact_lost_upper", "contact_lost_upper", "%d"),
     ("contact_lost_lower", "contact_lost_lower", "%d"),
+    ("brush_upper_gap_m", "brush_upper_gap", "%.9e"),
+    ("brush_lower_gap_m", "brush_lower_gap", "%.9e"),
 ]
 
 

@@ -206,8 +206,11 @@ fn python() -> String {
     std::env::var("COLLECTOR_HIL_PYTHON").unwrap_or_else(|_| "python3".into())
 }
 
-/// The reference's columns by name, and its events `(time, brush, lift_off)`.
-fn reference(args: &[&str]) -> (Vec<String>, Vec<Vec<f64>>, Vec<(f64, usize, bool)>) {
+/// A contact change: time, brush, lift-off (else re-contact).
+type Change = (f64, usize, bool);
+
+/// The reference's columns by name, and its events.
+fn reference(args: &[&str]) -> (Vec<String>, Vec<Vec<f64>>, Vec<Change>) {
     let dir = tempfile::tempdir().unwrap();
     let (csv, events) = (dir.path().join("ref.csv"), dir.path().join("events.csv"));
     let peer = format!(
@@ -257,13 +260,13 @@ fn run_with_changes(
     integration: IntegrationParameters,
     mph: f64,
     secs: f64,
-) -> (Vec<Outputs>, Vec<(f64, usize, bool)>) {
+) -> (Vec<Outputs>, Vec<Change>) {
     fn go<const N: usize>(
         params: &ModelParams,
         integration: IntegrationParameters,
         mph: f64,
         secs: f64,
-    ) -> (Vec<Outputs>, Vec<(f64, usize, bool)>) {
+    ) -> (Vec<Outputs>, Vec<Change>) {
         let mut m = Model::<N>::new(params.clone(), integration);
         let inputs = StepInputs::passive(mph * MPH);
         let mut out = vec![*m.outputs()];
