@@ -31,6 +31,7 @@ mod position;
 mod rail_cli;
 mod rail_config;
 mod rail_converge;
+mod rail_fidelity;
 mod rail_lanes;
 mod rail_plant;
 mod rail_shift;

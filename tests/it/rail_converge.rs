@@ -9,7 +9,7 @@ use collector_hil::model::rail::{
     CONTINUOUS_SPANS_AHEAD, CONTINUOUS_SPANS_BEHIND, CONVERGENCE_BOUND, REAR_MARGIN_SPANS,
     RailError, SupportKind, WindowModel, WindowParams,
 };
-use collector_hil::model::{IntegrationParameters, LOWER};
+use collector_hil::model::{IntegrationParameters, LOWER, ModelParams};
 use collector_hil::offline::converge::{check_compare, longer_window};
 use collector_hil::offline::rails::{RailCase, RailPoint, compare, run_point};
 use collector_hil::units::MPH;
@@ -58,20 +58,25 @@ fn default_window() -> WindowParams {
     cfg.rail_model.unwrap().window
 }
 
-fn worst_difference(w: &WindowParams, speeds_mph: &[f64]) -> (f64, String) {
-    let cfg = preset("tacrv-1972.toml", &[]);
-    let integ = cfg.integration;
+/// Relative difference from the reference of each output at each of `speeds_mph`:
+/// `(mph, output, window model, reference, relative)`.
+fn differences(
+    model: &ModelParams,
+    w: &WindowParams,
+    speeds_mph: &[f64],
+) -> Vec<(f64, &'static str, f64, f64, f64)> {
+    let integ = preset("tacrv-1972.toml", &[]).integration;
     let case = RailCase {
         name: "continuous".into(),
         window: w.clone(),
     };
-    let mut worst = (0.0f64, String::new());
+    let mut out = Vec::new();
     for r in reference() {
         if !speeds_mph.iter().any(|v| (v * MPH - r.speed).abs() < 1e-6) {
             continue;
         }
         let p: RailPoint = run_point(
-            &cfg.model,
+            model,
             &case,
             integ,
             r.speed,
@@ -85,13 +90,21 @@ fn worst_difference(w: &WindowParams, speeds_mph: &[f64]) -> (f64, String) {
             ("rail midspan osc", p.rail_midspan_osc, r.rail_midspan_osc),
             ("lower brush σ", p.brush[LOWER].std_n, r.lower_std),
         ] {
-            let rel = (got / want - 1.0).abs();
-            if rel > worst.0 {
-                worst = (
-                    rel,
-                    format!("{name} at {:.0} mph: {got:e} vs {want:e}", r.speed / MPH),
-                );
-            }
+            out.push((r.speed / MPH, name, got, want, got / want - 1.0));
+        }
+    }
+    out
+}
+
+fn worst_difference(w: &WindowParams, speeds_mph: &[f64]) -> (f64, String) {
+    let model = preset("tacrv-1972.toml", &[]).model;
+    let mut worst = (0.0f64, String::new());
+    for (mph, name, got, want, rel) in differences(&model, w, speeds_mph) {
+        if rel.abs() > worst.0 {
+            worst = (
+                rel.abs(),
+                format!("{name} at {mph:.0} mph: {got:e} vs {want:e}"),
+            );
         }
     }
     worst
@@ -280,3 +293,46 @@ fn a_shift_changes_the_kept_spans_by_a_stated_share_of_their_dynamic_deflection(
 /// Stated in docs/continuous-rail.md: a shift changes the kept spans by less than this
 /// share of their largest dynamic deflection (default window, Table 1).
 const SHIFT_BOUND_DYNAMIC: f64 = 0.06;
+
+#[test]
+fn three_modes_per_span_separate_the_modal_truncation_from_the_window_s_own() {
+    // The modal truncation beside the window's own: the same default window with one
+    // and with three modes per span against the reference at all its speeds. The
+    // reference keeps 432 modes of a 72-span beam (six pass bands).
+    let speeds = [100.0, 150.0, 200.0, 250.0, 275.0, 300.0];
+    let w = default_window();
+    // Worst |relative difference|: [all outputs, all speeds], [collector and brush,
+    // all speeds], [all outputs, 150–300 mph], and the rail midspan at 100 mph (signed).
+    let mut worst = [[0.0f64; 4]; 2];
+    for (k, modes) in [1usize, 3].into_iter().enumerate() {
+        let m = format!("rails.modes={modes}");
+        let model = preset("tacrv-1972.toml", &[&m]).model;
+        for (mph, name, got, want, rel) in differences(&model, &w, &speeds) {
+            println!(
+                "{modes} mode(s): {name} at {mph:.0} mph: {got:.5e} vs {want:.5e} ({:+.2} %)",
+                100.0 * rel
+            );
+            let rail = name == "rail midspan osc";
+            let wk = &mut worst[k];
+            wk[0] = wk[0].max(rel.abs());
+            if !rail {
+                wk[1] = wk[1].max(rel.abs());
+            }
+            if mph > 100.0 {
+                wk[2] = wk[2].max(rel.abs());
+            } else if rail {
+                wk[3] = rel;
+            }
+        }
+    }
+    println!("worst (all, collector and brush, 150–300 mph, rail at 100 mph): {worst:?}");
+    // One mode per span: the stated bound (measured 2.52 %, rail midspan at 275 mph).
+    assert!(worst[0][0] <= CONVERGENCE_BOUND, "{worst:?}");
+    // Three: the collector and the brush within 0.2 % at every speed (measured 0.05 %),
+    // every output within 1 % from 150 mph on (measured 0.82 %, rail at 150 mph) ...
+    assert!(worst[1][1] < 0.002 && worst[1][2] < 0.01, "{worst:?}");
+    // ... but the rail midspan at 100 mph is the window's own truncation, which more
+    // modes do not remove (measured −1.95 % with one mode, −3.31 % with three).
+    assert!((-0.045..-0.025).contains(&worst[1][3]), "{worst:?}");
+    assert!((-0.025..-0.015).contains(&worst[0][3]), "{worst:?}");
+}
