@@ -217,3 +217,67 @@ fn bad_rail_command_inputs_exit_2_and_say_why() {
     let e = run(&["compare-rails", "--duration", "1 s", "--window", "2 s"]);
     assert!(e.contains("--window"), "{e}");
 }
+
+/// `monte-carlo` on one speed, one seed, the report case: `(stderr, summary.txt)`.
+fn tiny_monte_carlo(set: &[&str], duration: &str, window: &str) -> (String, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cmd = bin();
+    cmd.args([
+        "monte-carlo",
+        "--from",
+        "150 mph",
+        "--to",
+        "150 mph",
+        "--seeds",
+        "1",
+        "--psd",
+        "fra-4",
+        "--cases",
+        "report",
+        "--duration",
+        duration,
+        "--window",
+        window,
+    ]);
+    for s in set {
+        cmd.args(["--set", s]);
+    }
+    let out = cmd.arg("-o").arg(dir.path()).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "{stderr}");
+    let summary = std::fs::read_to_string(dir.path().join("summary.txt")).unwrap();
+    assert!(String::from_utf8_lossy(&out.stdout).contains(&summary));
+    (stderr, summary)
+}
+
+#[test]
+fn monte_carlo_warns_when_its_runs_cannot_settle_or_are_too_short() {
+    // Table 1: ξc = 0 and no vehicle damper, so no run length converges.
+    let (stderr, summary) = tiny_monte_carlo(&[], "0.5 s", "0.25 s");
+    for text in [&stderr, &summary] {
+        assert!(
+            text.contains("WARNING: the collector mode has no damping"),
+            "{text}"
+        );
+    }
+    assert!(summary.contains("collector mode undamped"), "{summary}");
+    // ξc = 0.5: 1/(ξc ωc) = 2 M_c/(C_1 + C_2) = 36 ms, so a run needs the 0.25 s window
+    // plus 5 × 36 ms = 0.43 s.
+    let damped = ["collector.damping_ratio=0.5"];
+    let (stderr, summary) = tiny_monte_carlo(&damped, "0.5 s", "0.25 s");
+    assert!(
+        !stderr.contains("WARNING") && !summary.contains("WARNING"),
+        "{stderr}{summary}"
+    );
+    assert!(
+        summary.contains("collector mode 0.036 s") && summary.contains("a run needs ≥ 0.430 s"),
+        "{summary}"
+    );
+    let (stderr, summary) = tiny_monte_carlo(&damped, "0.3 s", "0.25 s");
+    for text in [&stderr, &summary] {
+        assert!(
+            text.contains("WARNING: --duration 0.3 s is shorter than the 0.430 s"),
+            "{text}"
+        );
+    }
+}

@@ -13,6 +13,7 @@ use collector_hil::model::rail::IrregularitySpec;
 use collector_hil::model::rail::irregularity::{Band, Psd};
 use collector_hil::offline::rail_setup;
 use collector_hil::offline::rails::{MonteCarloPoint, monte_carlo, write_monte_carlo_csv};
+use collector_hil::offline::settling::Settling;
 use collector_hil::report::plot::panels;
 use collector_hil::units::to_mph;
 
@@ -52,6 +53,17 @@ pub fn monte_carlo_cmd(mut args: MonteCarloArgs) -> Result<()> {
             )
         })?;
     check_out_dir(&output)?;
+    // Said before the long work, and again in the summary: an undamped collector or a
+    // short run gives statistics that depend on the duration.
+    let settling = Settling::new(
+        &cfg.model,
+        &cases,
+        args.grid.duration.si(),
+        args.grid.window.si(),
+    );
+    if let Some(w) = settling.warning() {
+        eprintln!("monte-carlo: {w}");
+    }
     // By whole lane blocks of speeds, every seed of a speed in one shard: the
     // percentiles over the seeds are the unsharded run's.
     let all_speeds = speeds;
@@ -111,6 +123,7 @@ pub fn monte_carlo_cmd(mut args: MonteCarloArgs) -> Result<()> {
         title,
         names,
         to: args.grid.to.si(),
+        settling: settling.summary(),
     };
     eprintln!(
         "monte-carlo: {} cases × {} speeds × {} seeds × {} s in {:.1} s wall",
@@ -143,6 +156,10 @@ pub struct McPlan {
     pub names: Vec<String>,
     /// Highest speed of the grid, m/s (the bands).
     pub to: f64,
+    /// The summary's settling lines (`Settling::summary`); empty in a part written
+    /// before they existed.
+    #[serde(default)]
+    pub settling: String,
 }
 
 /// Write `monte-carlo.csv`, `monte-carlo.svg` and `summary.txt` (and print the summary).
@@ -177,6 +194,9 @@ pub fn write_mc(cfg: &Config, out: &Path, plan: &McPlan, points: &[MonteCarloPoi
             "{:<15} {:>18.2} @{:>6.1} {:>18.2} @{:>6.1} {:>8.3} % @{:>5.1}\n",
             n, med.0, med.1, p90.0, p90.1, lost.0, lost.1
         );
+    }
+    if !plan.settling.is_empty() {
+        summary += &format!("\n{}", plan.settling);
     }
     write_text(&out.join("summary.txt"), &summary)?;
     print!("{summary}");
