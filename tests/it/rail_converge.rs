@@ -328,11 +328,11 @@ fn three_modes_per_span_separate_the_modal_truncation_from_the_window_s_own() {
     println!("worst (all, collector and brush, 150–300 mph, rail at 100 mph): {worst:?}");
     // One mode per span: the stated bound (measured 2.52 %, rail midspan at 275 mph).
     assert!(worst[0][0] <= CONVERGENCE_BOUND, "{worst:?}");
-    // Three: the collector and the brush within 0.2 % at every speed (measured 0.05 %),
+    // Three: the collector and the brush within 0.2 % at every speed (measured 0.053 %),
     // every output within 1 % from 150 mph on (measured 0.82 %, rail at 150 mph) ...
     assert!(worst[1][1] < 0.002 && worst[1][2] < 0.01, "{worst:?}");
-    // ... but the rail midspan at 100 mph is the window's own truncation, which more
-    // modes do not remove (measured −1.95 % with one mode, −3.31 % with three).
+    // ... but not the rail midspan at 100 mph, where the window's length moves it most:
+    // three modes do not reduce it (measured −1.95 % with one mode, −3.31 % with three).
     assert!((-0.045..-0.025).contains(&worst[1][3]), "{worst:?}");
     assert!((-0.025..-0.015).contains(&worst[0][3]), "{worst:?}");
 }
