@@ -10,6 +10,7 @@ use collector_hil::hil::ring::RecordSink;
 use collector_hil::hil::rt::record::Record;
 use collector_hil::hil::rt::{SimClock, TickHook, Timing};
 use collector_hil::hil::session::Session;
+use collector_hil::model::ContactModel;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -66,11 +67,20 @@ fn the_tick_allocates_nothing_with_the_recording_ring_attached() {
 }
 
 #[test]
+fn the_tick_allocates_nothing_through_lift_offs_and_re_contacts() {
+    // One-sided contact at the 52.5 mph resonance with the actuator held at zero force:
+    // the brushes leave the rails and come back, so the located contact changes run.
+    ticks_allocate_nothing(&["run.speed=\"52.5 mph\"", "hil.actuator.max_force=\"0 N\""]);
+}
+
+#[test]
 fn the_window_models_tick_allocates_nothing() {
     // Continuous rail over 11 spans, a second collector (4 spans clear of the window's
     // rear end), a random irregularity, heave from the bus: everything the window model
     // does in a tick.
     ticks_allocate_nothing(&[
+        // The window model has linear contact only; the preset's is one-sided.
+        "collector.contact=linear",
         "rail_model.kind=\"window\"",
         "rail_model.support=\"continuous\"",
         "rail_model.spans_behind=6",
@@ -96,7 +106,10 @@ fn ticks_allocate_nothing(overrides: &[&str]) {
         .ring_capacity(1 << 16)
         .sink(&mut count);
     let heave = session.plant().reads_vehicle_motion();
-    assert_eq!(heave, !overrides.is_empty());
+    assert_eq!(
+        heave,
+        overrides.iter().any(|o| o.contains("heave_from_bus"))
+    );
     let (mut plant_bus, bench_bus) = InProcessBus::pair(1 << 16);
     let mut bench = Bench {
         bus: bench_bus,
@@ -126,10 +139,19 @@ fn ticks_allocate_nothing(overrides: &[&str]) {
     assert!(plant.counters().commands_received >= ticks - 1);
     let c = plant.counters();
     assert_eq!(c.vehicle_motion, if heave { ticks - 1 } else { 0 }, "{c:?}");
+    // PlantContact every tick with one-sided contact.
+    let per_tick = if cfg.model.contact == ContactModel::Linear {
+        3
+    } else {
+        4
+    };
     assert_eq!(
         records,
-        ticks + 3 * ticks + ticks / 10 + c.commands_received + c.vehicle_motion
+        ticks + per_tick * ticks + ticks / 10 + c.commands_received + c.vehicle_motion
     );
+    if overrides.iter().any(|o| o.contains("max_force")) {
+        assert!(c.contact_lost_ticks > 100, "no contact lost: {c:?}");
+    }
     assert_eq!(
         allocations,
         0,

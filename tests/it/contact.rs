@@ -155,6 +155,8 @@ fn lift_off_and_re_contact_are_located_so_rk4_stays_fourth_order_through_them() 
     // With the finest run as the reference the ratios of successive errors stay near 16
     // (15 and 17 for an exact fourth-order error, the reference's own error included).
     let (r1, r2) = (e4 / e2, e2 / e1);
+    // The table in docs/contact.md ("Step-size convergence").
+    eprintln!("400 µs {e4:.3e} m, 200 µs {e2:.3e} m, 100 µs {e1:.3e} m; ratios {r1:.2} {r2:.2}");
     assert!(
         (10.0..25.0).contains(&r1) && (10.0..25.0).contains(&r2),
         "error ratios {r1} {r2} ({e4:e} {e2:e} {e1:e} m)"

@@ -16,6 +16,13 @@ fn the_loop_thread_makes_no_futex_call_with_the_built_in_controller_answering() 
     no_futex_from_the_loop(&["--controller", "reference", "--round-trip"]);
 }
 
+#[test]
+fn the_loop_thread_makes_no_futex_call_through_lift_offs_and_re_contacts() {
+    // One-sided contact (the bench preset) at the 52.5 mph resonance, passive: the brushes
+    // first leave the rails at about 1.3 s, so the located contact changes run in the tick.
+    no_futex_from_the_loop(&["-c", "closed-loop-demo", "--set", "run.speed=\"52.5 mph\""]);
+}
+
 fn no_futex_from_the_loop(extra: &[&str]) {
     let strace = Command::new("strace").arg("-V").output();
     assert!(
