@@ -8,7 +8,9 @@ use rayon::prelude::*;
 use super::batch;
 use super::window::{SweepPoint, SweepWindow, sweep_steps};
 use crate::model::rail::{LANES, RailError, RailSetup, WindowModel};
-use crate::model::{IntegrationParameters, Model, ModelParams, SpeedProfile, StepInputs};
+use crate::model::{
+    ContactModel, IntegrationParameters, Model, ModelParams, SpeedProfile, StepInputs,
+};
 
 /// Simulate `duration` s at constant `speed`, measuring over the last `window` s.
 pub fn sweep_point(
@@ -69,10 +71,23 @@ pub fn sweep(
             })
             .collect();
     }
+    let one_sided = params.contact != ContactModel::Linear;
     speeds
         .par_chunks(batch::LANES)
         .flat_map_iter(|chunk| {
             let points = batch::sweep_chunk(params, integration, chunk, duration, window);
+            let points: Vec<SweepPoint> = points
+                .into_iter()
+                .map(|(p, touched)| {
+                    // One-sided contact: the linear lane is the one-sided run where no
+                    // brush reached zero pressure; the others run the scalar model.
+                    if one_sided && touched {
+                        sweep_point(params, integration, p.speed, duration, window)
+                    } else {
+                        p
+                    }
+                })
+                .collect();
             chunk.iter().for_each(|_| progress());
             points
         })

@@ -376,3 +376,30 @@ fn lift_off_and_re_contact_agree_with_the_event_driven_solve_ivp_reference() {
         }
     }
 }
+
+#[test]
+fn a_one_sided_sweep_equals_the_one_sided_model_at_every_speed_bit_for_bit() {
+    // The sweep runs the batch kernel (linear contact) and re-runs on the scalar model only
+    // the speeds where a brush reached zero pressure: every point must still be the scalar
+    // one-sided model's, at speeds that lose contact (around 52.5 mph) and that do not.
+    use collector_hil::offline::sweep::{sweep, sweep_point};
+    let (p, integration) = table1("unilateral", &[]);
+    let speeds: Vec<f64> = [
+        20.0, 50.0, 51.0, 52.0, 52.5, 53.0, 54.0, 60.0, 105.0, 150.0, 275.0,
+    ]
+    .iter()
+    .map(|mph| mph * MPH)
+    .collect();
+    let (duration, window) = (4.0, 1.0);
+    let points = sweep(&p, integration, &speeds, duration, window, &|| {});
+    let mut lost = 0;
+    for (pt, &v) in points.iter().zip(&speeds) {
+        let scalar = sweep_point(&p, integration, v, duration, window);
+        assert_eq!(*pt, scalar, "{} mph", v / MPH);
+        lost += (pt.contact_lost_percent > 0.0) as usize;
+    }
+    assert!(
+        lost >= 2,
+        "the grid must hold speeds that lose contact: {lost}"
+    );
+}

@@ -12,12 +12,12 @@
 use nalgebra::{SVector, Vector2};
 
 use crate::isa;
-use crate::model::Lanes;
 use crate::model::{
     Coefficients, ContactModel, Drive, Evaluation, LOWER, ModelParams, Phase, State, UPPER,
     evaluate, half_step_advance, initial_collector_disp, midspan, rotate, span_entry_state,
 };
 use crate::model::{IntegrationParameters, Rates, Stage, rk4_step};
+use crate::model::{Lanes, Real};
 use crate::window::{SweepPoint, SweepWindow, sweep_steps};
 
 /// Speeds per batch.
@@ -25,31 +25,39 @@ pub const LANES: usize = 8;
 
 type L = Lanes<LANES>;
 
-/// Whether the batched kernel applies: the report's linear contact (one-sided contact
-/// splits steps per lane at lift-offs, which the scalar model does), a kernel for this
-/// CPU, every speed positive and below one span per substep.
+/// Whether the batched kernel applies: a kernel for this CPU, every speed positive and
+/// below one span per substep. It integrates the report's linear contact; for one-sided
+/// contact [`sweep_chunk`] says which lanes never reached zero pressure, whose points
+/// the one-sided model would give bit for bit.
 pub fn fits(params: &ModelParams, integration: IntegrationParameters, speeds: &[f64]) -> bool {
     let h = integration.h();
-    params.contact == ContactModel::Linear
-        && (1..=8).contains(&params.modes)
+    (1..=8).contains(&params.modes)
         && isa().is_some()
         && speeds.iter().all(|&v| v > 0.0 && v * h < params.span)
 }
 
 /// Sweep points for up to `LANES` speeds (a short chunk is padded by repeating its last
-/// speed). Call only where [`fits`] holds.
+/// speed) with the report's linear contact, and for each whether its linear pressure
+/// (`P0 ∓ f`, no brush inertia) was at or below zero at any point where the one-sided
+/// model checks it (the start, every substep's end, every span entry). Where it never
+/// was, a one-sided run never leaves the rail and does these operations: the point is
+/// its point too. Call only where [`fits`] holds.
 pub fn sweep_chunk(
     params: &ModelParams,
     integration: IntegrationParameters,
     speeds: &[f64],
     duration: f64,
     window: f64,
-) -> Vec<SweepPoint> {
+) -> Vec<(SweepPoint, bool)> {
     assert!(!speeds.is_empty() && speeds.len() <= LANES);
     let lanes: [f64; LANES] = std::array::from_fn(|i| speeds[i.min(speeds.len() - 1)]);
     let isa = isa().expect("sweep_chunk is called only where batch::fits holds");
-    let points = per_mode_count::run(isa, params, integration, lanes, duration, window);
-    points[..speeds.len()].to_vec()
+    let linear = ModelParams {
+        contact: ContactModel::Linear,
+        ..params.clone()
+    };
+    let (points, touched) = per_mode_count::run(isa, &linear, integration, lanes, duration, window);
+    (0..speeds.len()).map(|l| (points[l], touched[l])).collect()
 }
 
 /// One module per mode count, each with its kernels compiled for each instruction set: the
@@ -72,7 +80,7 @@ macro_rules! per_mode_count {
                     speeds: [f64; LANES],
                     duration: f64,
                     window: f64,
-                ) -> [SweepPoint; LANES] {
+                ) -> ([SweepPoint; LANES], [bool; LANES]) {
                     super::super::kernel::<$n>(params, integration, speeds, duration, window)
                 }
 
@@ -84,7 +92,7 @@ macro_rules! per_mode_count {
                     speeds: [f64; LANES],
                     duration: f64,
                     window: f64,
-                ) -> [SweepPoint; LANES] {
+                ) -> ([SweepPoint; LANES], [bool; LANES]) {
                     super::super::kernel::<$n>(params, integration, speeds, duration, window)
                 }
 
@@ -95,7 +103,7 @@ macro_rules! per_mode_count {
                     speeds: [f64; LANES],
                     duration: f64,
                     window: f64,
-                ) -> [SweepPoint; LANES] {
+                ) -> ([SweepPoint; LANES], [bool; LANES]) {
                     super::super::kernel::<$n>(params, integration, speeds, duration, window)
                 }
             }
@@ -109,7 +117,7 @@ macro_rules! per_mode_count {
                 speeds: [f64; LANES],
                 duration: f64,
                 window: f64,
-            ) -> [SweepPoint; LANES] {
+            ) -> ([SweepPoint; LANES], [bool; LANES]) {
                 let a = (params, integration, speeds, duration, window);
                 match (params.modes, isa) {
                     $(
@@ -170,6 +178,9 @@ struct Batch<const N: usize> {
     pos: L,
     phase: Phase<L>,
     here: Evaluation<N, L>,
+    /// The smallest linear brush pressure `P0 ∓ f` over every `here` so far.
+    lowest: [L; 2],
+    p0: L,
 }
 
 impl<const N: usize> Batch<N> {
@@ -187,6 +198,18 @@ impl<const N: usize> Batch<N> {
         self.state = rk4_step(&self.state, &k1, h, rates);
         self.phase = full;
         self.here = evaluate(&self.coef, &self.state, self.phase, &self.drive);
+        self.note_pressure();
+    }
+
+    /// Keep the smallest linear pressure of `here` (after every step and span entry, where
+    /// the one-sided model looks at it).
+    #[inline(always)]
+    fn note_pressure(&mut self) {
+        let f = &self.here.spring_force;
+        let p = [self.p0 - f[UPPER], self.p0 + f[LOWER]];
+        for i in 0..2 {
+            self.lowest[i] = self.lowest[i].zip_with(p[i], f64::min);
+        }
     }
 
     /// Reset the rails of the lanes in `mask` to the span-entry state, at span position 0.
@@ -206,6 +229,7 @@ impl<const N: usize> Batch<N> {
         self.pos = Lanes::select(mask, L::splat(0.0), self.pos);
         self.phase = select_phase(mask, zero_phase(), self.phase);
         self.here = evaluate(&self.coef, &self.state, self.phase, &self.drive);
+        self.note_pressure();
     }
 }
 
@@ -216,7 +240,7 @@ fn kernel<const N: usize>(
     speeds: [f64; LANES],
     duration: f64,
     window: f64,
-) -> [SweepPoint; LANES] {
+) -> ([SweepPoint; LANES], [bool; LANES]) {
     let coef = Coefficients::<N, L>::new(params);
     let w1 = Coefficients::<N, f64>::new(params).wavenumber1();
     let initial = span_entry_state::<N>(params);
@@ -241,6 +265,7 @@ fn kernel<const N: usize>(
     };
     let phase = zero_phase();
     let here = evaluate(&coef, &state, phase, &drive);
+    let p0 = L::splat(params.preload);
     let mut b = Batch {
         coef,
         drive,
@@ -249,7 +274,10 @@ fn kernel<const N: usize>(
         pos: L::splat(0.0),
         phase,
         here,
+        lowest: [L::splat(f64::INFINITY); 2],
+        p0,
     };
+    b.note_pressure();
 
     let span = params.span;
     let h = integration.h();
@@ -322,7 +350,12 @@ fn kernel<const N: usize>(
             );
         }
     }
-    std::array::from_fn(|l| window_stats.lane(l).point(speeds[l]))
+    let touched =
+        std::array::from_fn(|l| b.lowest[UPPER].0[l] <= 0.0 || b.lowest[LOWER].0[l] <= 0.0);
+    (
+        std::array::from_fn(|l| window_stats.lane(l).point(speeds[l])),
+        touched,
+    )
 }
 
 /// Phase 0 in every lane: `(sin, cos) = (0, 1)`, also the advance of a zero-length step.

@@ -100,8 +100,10 @@ pub const MAX_CONTACT_EVENTS_PER_SUBSTEP: u32 = 8;
 const MAX_LOCATE_ITERATIONS: u32 = 60;
 
 /// Width of the bracket, as a share of the substep, at which a contact change is taken
-/// as located: 1e-12 of 0.1 ms is 1e-16 s, far below the step's own error.
-const LOCATE_TOLERANCE: f64 = 1e-12;
+/// as located: 1e-9 of 0.1 ms is 1e-13 s, where the pressure moves by about 1e-8 N on
+/// Table 1, far below the step's own error. Much tighter and the bracket's ends differ
+/// by less than the pressure's rounding, and the iterations stall on noise.
+const LOCATE_TOLERANCE: f64 = 1e-9;
 
 /// A brush leaving its rail or coming back, located inside a step.
 #[derive(Clone, Copy, Debug, PartialEq)]
