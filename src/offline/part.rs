@@ -16,8 +16,9 @@ use sha2::{Digest, Sha256};
 use super::shard::Shard;
 use crate::report::output::write_atomically;
 
-/// The format tag of a part; other formats are refused.
-pub const FORMAT: &str = "collector-hil-part/1";
+/// The format tag of a part; other formats are refused. 2: the contact-loss figures per
+/// brush and for either brush (1 had one figure whose meaning differed by command).
+pub const FORMAT: &str = "collector-hil-part/2";
 
 /// The largest part file read (bytes): a 10 000-speed study part is far below it.
 pub const MAX_PART_BYTES: u64 = 256 << 20;

@@ -14,7 +14,9 @@ pub use super::rail_case::{RailCase, RailPoint, standard_cases};
 use super::rail_lanes::{self, Profiles};
 pub use crate::model::rail::IrregularitySpec;
 use crate::model::rail::{LANES, RailError, RailProfile, VehicleHeave, WindowModel};
-use crate::model::{IntegrationParameters, LOWER, ModelParams, Running, StepInputs, UPPER};
+use crate::model::{
+    EitherLost, IntegrationParameters, LOWER, ModelParams, Running, StepInputs, UPPER,
+};
 use crate::units::to_mph;
 
 /// Run one case at one speed for `duration` s, statistics over the last `window` s.
@@ -48,6 +50,7 @@ pub fn run_model(
     let mut under_max = 0.0f64;
     let mut brush = [Running::default(); 2];
     let mut trailing = [Running::default(); 2];
+    let (mut either, mut trailing_either) = (EitherLost::default(), EitherLost::default());
     for k in 0..steps {
         m.step(&inputs, VehicleHeave::default());
         if k < from {
@@ -57,13 +60,18 @@ pub fn run_model(
         yc.push(o.lead.collector_disp);
         mid.push(o.lead.rail_midspan[LOWER]);
         under_max = under_max.max(o.lead.rail_under[LOWER].abs());
+        either.push(o.lead.brush_pressure);
         for i in 0..2 {
             brush[i].push(o.lead.brush_pressure[i]);
             if let Some(t) = &o.trailing {
                 trailing[i].push(t.brush_pressure[i]);
             }
         }
+        if let Some(t) = &o.trailing {
+            trailing_either.push(t.brush_pressure);
+        }
     }
+    let two = case.window.second_collector.is_some();
     RailPoint {
         case: case.name.clone(),
         speed,
@@ -71,10 +79,9 @@ pub fn run_model(
         rail_midspan_osc: mid.half_range(),
         rail_under_max: under_max,
         brush: [brush[0].contact_summary(), brush[1].contact_summary()],
-        trailing_brush: case
-            .window
-            .second_collector
-            .map(|_| [trailing[0].contact_summary(), trailing[1].contact_summary()]),
+        contact_lost_either_percent: either.percent(),
+        trailing_brush: two.then(|| [trailing[0].contact_summary(), trailing[1].contact_summary()]),
+        trailing_contact_lost_either_percent: two.then(|| trailing_either.percent()),
     }
 }
 
@@ -155,27 +162,27 @@ pub fn write_compare_csv(w: &mut dyn Write, points: &[RailPoint]) -> std::io::Re
     writeln!(
         w,
         "case,speed_mph,collector_osc_m,rail_midspan_osc_m,rail_under_max_m,\
-upper_mean_n,upper_std_n,upper_min_n,lower_mean_n,lower_std_n,lower_min_n,contact_lost_percent,\
-trailing_lower_std_n,trailing_lower_min_n,trailing_contact_lost_percent"
+upper_mean_n,upper_std_n,upper_min_n,lower_mean_n,lower_std_n,lower_min_n,\
+contact_lost_upper_percent,contact_lost_lower_percent,contact_lost_either_percent,\
+trailing_lower_std_n,trailing_lower_min_n,trailing_contact_lost_upper_percent,\
+trailing_contact_lost_lower_percent,trailing_contact_lost_either_percent"
     )?;
     for p in points {
-        let (ts, tm, tl) = match &p.trailing_brush {
-            Some(t) => (
+        let (ts, tm, tl) = match (&p.trailing_brush, p.trailing_contact_lost_either_percent) {
+            (Some(t), Some(either)) => (
                 format!("{:.4}", t[LOWER].std_n),
                 format!("{:.4}", t[LOWER].min_n.min(t[UPPER].min_n)),
                 format!(
-                    "{:.3}",
-                    t[LOWER]
-                        .contact_lost_percent
-                        .max(t[UPPER].contact_lost_percent)
+                    "{:.3},{:.3},{either:.3}",
+                    t[UPPER].contact_lost_percent, t[LOWER].contact_lost_percent
                 ),
             ),
-            None => (String::new(), String::new(), String::new()),
+            _ => (String::new(), String::new(), ",,".to_string()),
         };
         let b = &p.brush;
         writeln!(
             w,
-            "{},{:.2},{:.6e},{:.6e},{:.6e},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{ts},{tm},{tl}",
+            "{},{:.2},{:.6e},{:.6e},{:.6e},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{ts},{tm},{tl}",
             p.case,
             to_mph(p.speed),
             p.collector_osc,
@@ -187,9 +194,9 @@ trailing_lower_std_n,trailing_lower_min_n,trailing_contact_lost_percent"
             b[LOWER].mean_n,
             b[LOWER].std_n,
             b[LOWER].min_n,
-            b[LOWER]
-                .contact_lost_percent
-                .max(b[UPPER].contact_lost_percent),
+            b[UPPER].contact_lost_percent,
+            b[LOWER].contact_lost_percent,
+            p.contact_lost_either_percent,
         )?;
     }
     Ok(())
@@ -323,8 +330,12 @@ pub struct MonteCarloPoint {
     pub std_n: Bands,
     /// Smallest pressure of either brush, N.
     pub min_n: Bands,
-    /// Contact lost, % of the window's steps.
-    pub contact_lost_percent: Bands,
+    /// Contact lost at the upper brush, % of the window's steps.
+    pub contact_lost_upper_percent: Bands,
+    /// Contact lost at the lower brush, % of the window's steps.
+    pub contact_lost_lower_percent: Bands,
+    /// Contact lost at either brush (one or both), % of the window's steps.
+    pub contact_lost_either_percent: Bands,
 }
 
 /// One Monte Carlo run (a case, a speed, a seed): the statistics its bands are taken over.
@@ -340,8 +351,12 @@ pub struct MonteCarloSample {
     pub std_n: f64,
     /// Smallest pressure of either brush, N.
     pub min_n: f64,
-    /// Contact lost by either brush (the larger), % of the window's steps.
-    pub contact_lost_percent: f64,
+    /// Contact lost at the upper brush, % of the window's steps.
+    pub contact_lost_upper_percent: f64,
+    /// Contact lost at the lower brush, % of the window's steps.
+    pub contact_lost_lower_percent: f64,
+    /// Contact lost at either brush (one or both), % of the window's steps.
+    pub contact_lost_either_percent: f64,
 }
 
 impl MonteCarloSample {
@@ -352,9 +367,9 @@ impl MonteCarloSample {
             seed,
             std_n: p.worst_brush().std_n,
             min_n: p.brush[UPPER].min_n.min(p.brush[LOWER].min_n),
-            contact_lost_percent: p.brush[UPPER]
-                .contact_lost_percent
-                .max(p.brush[LOWER].contact_lost_percent),
+            contact_lost_upper_percent: p.brush[UPPER].contact_lost_percent,
+            contact_lost_lower_percent: p.brush[LOWER].contact_lost_percent,
+            contact_lost_either_percent: p.contact_lost_either_percent,
         }
     }
 }
@@ -485,7 +500,9 @@ fn bands_of(runs: &[MonteCarloSample]) -> MonteCarloPoint {
         seeds: runs.len(),
         std_n: Bands::of(&mut pick(|r| r.std_n)),
         min_n: Bands::of(&mut pick(|r| r.min_n)),
-        contact_lost_percent: Bands::of(&mut pick(|r| r.contact_lost_percent)),
+        contact_lost_upper_percent: Bands::of(&mut pick(|r| r.contact_lost_upper_percent)),
+        contact_lost_lower_percent: Bands::of(&mut pick(|r| r.contact_lost_lower_percent)),
+        contact_lost_either_percent: Bands::of(&mut pick(|r| r.contact_lost_either_percent)),
     }
 }
 
@@ -498,10 +515,12 @@ pub fn write_monte_carlo_csv(w: &mut dyn Write, points: &[MonteCarloPoint]) -> s
     };
     writeln!(
         w,
-        "case,speed_mph,seeds,{},{},{}",
+        "case,speed_mph,seeds,{},{},{},{},{}",
         cols("std_n"),
         cols("min_n"),
-        cols("contact_lost_percent")
+        cols("contact_lost_upper_percent"),
+        cols("contact_lost_lower_percent"),
+        cols("contact_lost_either_percent")
     )?;
     for p in points {
         let b = |b: &Bands| {
@@ -512,13 +531,15 @@ pub fn write_monte_carlo_csv(w: &mut dyn Write, points: &[MonteCarloPoint]) -> s
         };
         writeln!(
             w,
-            "{},{:.2},{},{},{},{}",
+            "{},{:.2},{},{},{},{},{},{}",
             p.case,
             to_mph(p.speed),
             p.seeds,
             b(&p.std_n),
             b(&p.min_n),
-            b(&p.contact_lost_percent)
+            b(&p.contact_lost_upper_percent),
+            b(&p.contact_lost_lower_percent),
+            b(&p.contact_lost_either_percent)
         )?;
     }
     Ok(())

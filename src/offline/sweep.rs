@@ -173,12 +173,14 @@ pub fn sweep_window(
 /// Column names of a sweep CSV in the report's units.
 pub const SWEEP_HEADER_REPORT: &str = "speed_mph,collector_osc_in,collector_dc_in,collector_acc_osc_g,\
 rail_upper_midspan_osc_in,rail_lower_midspan_osc_in,rail_upper_midspan_dc_in,rail_lower_midspan_dc_in,\
-brush_upper_min_lbf,brush_lower_min_lbf,contact_lost_pct";
+brush_upper_min_lbf,brush_lower_min_lbf,\
+contact_lost_upper_percent,contact_lost_lower_percent,contact_lost_either_percent";
 
 /// Column names of a sweep CSV in SI.
 pub const SWEEP_HEADER_SI: &str = "speed_m_per_s,collector_osc_m,collector_dc_m,collector_acc_osc_m_per_s2,\
 rail_upper_midspan_osc_m,rail_lower_midspan_osc_m,rail_upper_midspan_dc_m,rail_lower_midspan_dc_m,\
-brush_upper_min_n,brush_lower_min_n,contact_lost_pct";
+brush_upper_min_n,brush_lower_min_n,\
+contact_lost_upper_percent,contact_lost_lower_percent,contact_lost_either_percent";
 
 /// Write sweep points as CSV, in report units (`si = false`) or SI.
 pub fn write_sweep_csv(w: &mut dyn Write, points: &[SweepPoint], si: bool) -> std::io::Result<()> {
@@ -200,7 +202,7 @@ pub fn write_sweep_csv(w: &mut dyn Write, points: &[SweepPoint], si: bool) -> st
     for p in points {
         writeln!(
             w,
-            "{:.4},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.4},{:.4},{:.3}",
+            "{:.4},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.4},{:.4},{:.3},{:.3},{:.3}",
             p.speed / lv,
             p.collector_osc / ll,
             p.collector_dc / ll,
@@ -211,7 +213,9 @@ pub fn write_sweep_csv(w: &mut dyn Write, points: &[SweepPoint], si: bool) -> st
             p.rail_midspan_dc[1] / ll,
             p.brush_min[0] / lf,
             p.brush_min[1] / lf,
-            p.contact_lost_percent
+            p.contact_lost_upper_percent,
+            p.contact_lost_lower_percent,
+            p.contact_lost_either_percent
         )?;
     }
     Ok(())

@@ -3,6 +3,7 @@ mod bad_config;
 mod bus_outage;
 mod cli;
 mod contact;
+mod contact_loss;
 mod counters;
 mod dbc_contract;
 mod determinism;

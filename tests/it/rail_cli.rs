@@ -56,9 +56,11 @@ fn compare_rails_writes_csv_plot_and_summary() {
     assert_eq!(rows.len(), 1 + 3 * 3, "three cases × three speeds");
     let cases: Vec<&str> = rows[1..].iter().map(|r| r[0].as_str()).collect();
     assert_eq!(cases.iter().filter(|c| **c == "continuous-2c").count(), 3);
+    let col = |name: &str| rows[0].iter().position(|c| c == name).unwrap();
+    let trailing = col("trailing_lower_std_n");
     // Only the two-collector case fills the trailing columns.
     for r in &rows[1..] {
-        assert_eq!(r[0] == "continuous-2c", !r[12].is_empty(), "{r:?}");
+        assert_eq!(r[0] == "continuous-2c", !r[trailing].is_empty(), "{r:?}");
     }
     // One collector on simply supported spans equals the report model (spans ahead are
     // not excited before the collector reaches them): same CSV numbers.
@@ -66,7 +68,7 @@ fn compare_rails_writes_csv_plot_and_summary() {
         rows[1..]
             .iter()
             .filter(|r| r[0] == case)
-            .map(|r| r[1..12].to_vec())
+            .map(|r| r[1..trailing].to_vec())
             .collect()
     };
     assert_eq!(of("report"), of("simple"));

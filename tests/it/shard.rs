@@ -370,8 +370,7 @@ fn reseal(path: &Path, edit: impl Fn(&mut serde_json::Value)) {
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect();
-    let env =
-        serde_json::json!({"format": "collector-hil-part/1", "bytes": body.len(), "sha256": sha});
+    let env = serde_json::json!({"format": collector_hil::offline::part::FORMAT, "bytes": body.len(), "sha256": sha});
     std::fs::write(path, format!("{env}\n{body}\n")).unwrap();
 }
 

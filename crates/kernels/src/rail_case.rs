@@ -75,10 +75,14 @@ pub struct RailPoint {
     pub rail_midspan_osc: f64,
     /// Largest lower-rail displacement under the first collector, m.
     pub rail_under_max: f64,
-    /// First collector, upper and lower brush pressure.
+    /// First collector, upper and lower brush pressure (each with its own contact lost %).
     pub brush: [ContactSummary; 2],
+    /// First collector: steps with contact lost at either brush (one or both), %.
+    pub contact_lost_either_percent: f64,
     /// Second collector, upper and lower brush pressure.
     pub trailing_brush: Option<[ContactSummary; 2]>,
+    /// Second collector: steps with contact lost at either brush, %.
+    pub trailing_contact_lost_either_percent: Option<f64>,
 }
 
 impl RailPoint {

@@ -15,7 +15,9 @@ use std::sync::Arc;
 use crate::model::rail::{
     LANES, RailError, RailProfile, RailSetup, VehicleHeave, WindowLanes, WindowParams,
 };
-use crate::model::{IntegrationParameters, LOWER, Lanes, ModelParams, Running, StepInputs};
+use crate::model::{
+    EitherLost, IntegrationParameters, LOWER, Lanes, ModelParams, Running, StepInputs,
+};
 use crate::rail_case::{RailCase, RailPoint};
 use crate::window::{SweepPoint, SweepWindow, sweep_steps};
 use crate::{Isa, isa};
@@ -119,6 +121,8 @@ struct LaneStats {
     under_max: f64,
     brush: [Running; 2],
     trailing: [Running; 2],
+    either: EitherLost,
+    trailing_either: EitherLost,
 }
 
 impl LaneStats {
@@ -133,12 +137,16 @@ impl LaneStats {
                 self.brush[0].contact_summary(),
                 self.brush[1].contact_summary(),
             ],
+            contact_lost_either_percent: self.either.percent(),
             trailing_brush: w.second_collector.map(|_| {
                 [
                     self.trailing[0].contact_summary(),
                     self.trailing[1].contact_summary(),
                 ]
             }),
+            trailing_contact_lost_either_percent: w
+                .second_collector
+                .map(|_| self.trailing_either.percent()),
         }
     }
 }
@@ -164,11 +172,16 @@ fn run_stats(
             s.yc.push(o.disp[0].0[l]);
             s.mid.push(o.rail_midspan[LOWER].0[l]);
             s.under_max = s.under_max.max(o.rail_under[0][LOWER].0[l].abs());
+            let lane = |c: usize| [0, 1].map(|i| o.brush_pressure[c][i].0[l]);
+            s.either.push(lane(0));
             for i in 0..2 {
                 s.brush[i].push(o.brush_pressure[0][i].0[l]);
                 if two {
                     s.trailing[i].push(o.brush_pressure[1][i].0[l]);
                 }
+            }
+            if two {
+                s.trailing_either.push(lane(1));
             }
         }
     }

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::{IntegrationParameters, LOWER, Lanes, Real, UPPER};
+use crate::model::{IntegrationParameters, LOWER, Lanes, Real, UPPER, contact_lost};
 
 /// Result of one constant-speed run of a sweep: amplitudes over the final window.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
@@ -22,8 +22,12 @@ pub struct SweepPoint {
     pub rail_midspan_dc: [f64; 2],
     /// Smallest brush pressure in the window, N (upper, lower).
     pub brush_min: [f64; 2],
-    /// Share of the window with contact lost at either brush, %.
-    pub contact_lost_percent: f64,
+    /// Share of the window with contact lost at the upper brush, %.
+    pub contact_lost_upper_percent: f64,
+    /// Share of the window with contact lost at the lower brush, %.
+    pub contact_lost_lower_percent: f64,
+    /// Share of the window with contact lost at either brush (one or both), %.
+    pub contact_lost_either_percent: f64,
 }
 
 /// Min, max and sum of one quantity over a sweep's final window.
@@ -77,8 +81,10 @@ pub struct SweepWindow<T: Real = f64> {
     acc: MinMaxSum<T>,
     midspan: [MinMaxSum<T>; 2],
     brush_min: [T; 2],
-    /// Steps with contact lost at either brush (a count; exact in f64 to 2⁵³).
-    lost: T,
+    /// Steps with contact lost at each brush (counts; exact in f64 to 2⁵³).
+    lost: [T; 2],
+    /// Steps with contact lost at either brush (not the sum: a step may lose both).
+    lost_either: T,
 }
 
 impl<T: Real> Default for SweepWindow<T> {
@@ -89,7 +95,8 @@ impl<T: Real> Default for SweepWindow<T> {
             acc: MinMaxSum::empty(),
             midspan: [MinMaxSum::empty(); 2],
             brush_min: [T::from(f64::INFINITY); 2],
-            lost: T::zero(),
+            lost: [T::zero(); 2],
+            lost_either: T::zero(),
         }
     }
 }
@@ -104,9 +111,12 @@ impl<T: Real> SweepWindow<T> {
         for i in 0..2 {
             self.midspan[i].push(midspan[i]);
             self.brush_min[i] = self.brush_min[i].zip_with(pressure[i], f64::min);
+            // `Real` maps only pairs: the zero is not used.
+            self.lost[i] +=
+                pressure[i].zip_with(T::zero(), |p, _| f64::from(u8::from(contact_lost(p))));
         }
-        self.lost += pressure[UPPER].zip_with(pressure[LOWER], |upper, lower| {
-            f64::from(u8::from(upper <= 0.0 || lower <= 0.0))
+        self.lost_either += pressure[UPPER].zip_with(pressure[LOWER], |upper, lower| {
+            f64::from(u8::from(contact_lost(upper) || contact_lost(lower)))
         });
     }
 }
@@ -120,7 +130,8 @@ impl<const L: usize> SweepWindow<Lanes<L>> {
             acc: self.acc.lane(l),
             midspan: [self.midspan[0].lane(l), self.midspan[1].lane(l)],
             brush_min: [self.brush_min[0].0[l], self.brush_min[1].0[l]],
-            lost: self.lost.0[l],
+            lost: [self.lost[0].0[l], self.lost[1].0[l]],
+            lost_either: self.lost_either.0[l],
         }
     }
 }
@@ -137,7 +148,9 @@ impl SweepWindow {
             rail_midspan_osc: [self.midspan[0].half_range(), self.midspan[1].half_range()],
             rail_midspan_dc: [self.midspan[0].sum / n, self.midspan[1].sum / n],
             brush_min: self.brush_min,
-            contact_lost_percent: 100.0 * self.lost / n,
+            contact_lost_upper_percent: 100.0 * self.lost[UPPER] / n,
+            contact_lost_lower_percent: 100.0 * self.lost[LOWER] / n,
+            contact_lost_either_percent: 100.0 * self.lost_either / n,
         }
     }
 }

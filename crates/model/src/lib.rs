@@ -36,8 +36,8 @@ pub use params::{
     RailParams, StepInputs, UPPER,
 };
 pub use profile::SpeedProfile;
-pub use state::{Outputs, State};
-pub use stats::{ContactSummary, Running};
+pub use state::{Outputs, State, contact_lost};
+pub use stats::{ContactSummary, EitherLost, Running};
 pub use stepper::{
     ContactChange, MAX_CONTACT_EVENTS_PER_SUBSTEP, MAX_CROSSINGS_PER_SUBSTEP, MAX_MODES, Model,
     half_step_advance,

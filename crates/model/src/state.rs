@@ -103,10 +103,18 @@ pub struct Outputs {
     pub span_entered: bool,
 }
 
+/// Contact lost at a brush with contact pressure `pressure` (N): at or below zero. The one
+/// definition, for either contact model (a brush off its rail has pressure exactly zero);
+/// [`Outputs::contact_lost`] and the offline statistics' counts, scalar and over lanes,
+/// all call it.
+#[inline(always)]
+pub fn contact_lost(pressure: f64) -> bool {
+    pressure <= 0.0
+}
+
 impl Outputs {
-    /// Contact lost at brush `i`: pressure at or below zero. The one definition, for either
-    /// contact model: a brush off its rail has pressure exactly zero.
+    /// Contact lost at brush `i`: [`contact_lost`] of its pressure.
     pub fn contact_lost(&self, i: usize) -> bool {
-        self.brush_pressure[i] <= 0.0
+        contact_lost(self.brush_pressure[i])
     }
 }

@@ -93,11 +93,7 @@ impl Running {
 
     /// Percentage of samples at or below zero.
     pub fn percent_non_positive(&self) -> f64 {
-        if self.n == 0 {
-            0.0
-        } else {
-            100.0 * self.non_positive as f64 / self.n as f64
-        }
+        percent(self.non_positive, self.n)
     }
 
     /// The contact-force summary of these samples (N).
@@ -114,6 +110,40 @@ impl Running {
             losses: self.losses,
             longest_loss_samples: self.longest,
         }
+    }
+}
+
+/// `count` of `n` samples, % (0 if empty): one formula for the per-brush and the
+/// either-brush figures, so equal counts give equal bits.
+fn percent(count: u64, n: u64) -> f64 {
+    if n == 0 {
+        0.0
+    } else {
+        100.0 * count as f64 / n as f64
+    }
+}
+
+/// Steps with contact lost at either brush of one collector: the count kept beside the
+/// two per-brush [`Running`]s, whose counts cannot give it (a step with both brushes off
+/// is in both).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct EitherLost {
+    steps: u64,
+    lost: u64,
+}
+
+impl EitherLost {
+    /// Add one step's brush pressures (upper, lower), N.
+    #[inline]
+    pub fn push(&mut self, pressure: [f64; 2]) {
+        use crate::state::contact_lost;
+        self.steps += 1;
+        self.lost += u64::from(contact_lost(pressure[0]) || contact_lost(pressure[1]));
+    }
+
+    /// Steps with contact lost at either brush, % of the steps pushed (0 if none).
+    pub fn percent(&self) -> f64 {
+        percent(self.lost, self.steps)
     }
 }
 
@@ -189,5 +219,16 @@ mod tests {
             .for_each(|&x| r.push(x));
         // A loss at the first sample, one of three samples, one at the end.
         assert_eq!((r.losses(), r.longest_loss()), (3, 3));
+    }
+
+    #[test]
+    fn either_counts_a_step_with_both_brushes_off_once() {
+        let mut e = EitherLost::default();
+        for p in [[1.0, 1.0], [0.0, 1.0], [1.0, -2.0], [-1.0, -1.0]] {
+            e.push(p);
+        }
+        // Three of four steps, not the per-brush 2 + 2.
+        assert_eq!(e.percent(), 75.0);
+        assert_eq!(EitherLost::default().percent(), 0.0);
     }
 }

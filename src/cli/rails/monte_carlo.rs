@@ -157,8 +157,11 @@ pub fn write_mc(cfg: &Config, out: &Path, plan: &McPlan, points: &[MonteCarloPoi
         &panels(title, &mc_charts(points, names, &shade), 1),
     )?;
     let mut summary = format!(
-        "{title}\n\n{:<15} {:>28} {:>28} {:>16}\n",
-        "case", "largest median σ (N) @ mph", "largest p90 σ (N) @ mph", "max contact lost"
+        "{title}\n\n{:<15} {:>28} {:>28} {:>30}\n",
+        "case",
+        "largest median σ (N) @ mph",
+        "largest p90 σ (N) @ mph",
+        "max contact lost, either brush"
     );
     for n in names {
         let of: Vec<&MonteCarloPoint> = points.iter().filter(|p| &p.case == n).collect();
@@ -172,9 +175,9 @@ pub fn write_mc(cfg: &Config, out: &Path, plan: &McPlan, points: &[MonteCarloPoi
         };
         let med = peak(&|p| p.std_n.median);
         let p90 = peak(&|p| p.std_n.p90);
-        let lost = peak(&|p| p.contact_lost_percent.max);
+        let lost = peak(&|p| p.contact_lost_either_percent.max);
         summary += &format!(
-            "{:<15} {:>18.2} @{:>6.1} {:>18.2} @{:>6.1} {:>8.3} % @{:>5.1}\n",
+            "{:<15} {:>18.2} @{:>6.1} {:>18.2} @{:>6.1} {:>21.3} % @{:>5.1}\n",
             n, med.0, med.1, p90.0, p90.1, lost.0, lost.1
         );
     }
