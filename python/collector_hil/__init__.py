@@ -120,7 +120,6 @@ _SI_NAMES = {
     "rail_midspan_dc_lower": "rail_lower_midspan_dc_m",
     "brush_min_upper": "brush_upper_min_n",
     "brush_min_lower": "brush_lower_min_n",
-    "contact_lost_percent": "contact_lost_pct",
     "rail_midspan_osc": "rail_midspan_osc_m",
     "rail_under_max": "rail_under_max_m",
 }

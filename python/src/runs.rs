@@ -533,7 +533,9 @@ fn monte_carlo_bands(samples: Vec<Bound<'_, PyDict>>) -> PyResult<(String, Strin
                 seed: get("seed")?.extract().map_err(|_| bad("seed"))?,
                 std_n: num("std_n")?,
                 min_n: num("min_n")?,
-                contact_lost_percent: num("contact_lost_percent")?,
+                contact_lost_upper_percent: num("contact_lost_upper_percent")?,
+                contact_lost_lower_percent: num("contact_lost_lower_percent")?,
+                contact_lost_either_percent: num("contact_lost_either_percent")?,
             })
         })
         .collect::<PyResult<Vec<_>>>()?;

@@ -40,7 +40,8 @@ REPORT_COLUMNS = [
     ("collector_acc_osc_m_per_s2", G, ".6e"), ("rail_upper_midspan_osc_m", INCH, ".6e"),
     ("rail_lower_midspan_osc_m", INCH, ".6e"), ("rail_upper_midspan_dc_m", INCH, ".6e"),
     ("rail_lower_midspan_dc_m", INCH, ".6e"), ("brush_upper_min_n", LBF, ".4f"),
-    ("brush_lower_min_n", LBF, ".4f"), ("contact_lost_pct", 1.0, ".3f"),
+    ("brush_lower_min_n", LBF, ".4f"), ("contact_lost_upper_percent", 1.0, ".3f"),
+    ("contact_lost_lower_percent", 1.0, ".3f"), ("contact_lost_either_percent", 1.0, ".3f"),
 ]
 
 
