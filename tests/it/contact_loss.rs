@@ -275,3 +275,29 @@ fn compare_rails_gives_the_trailing_collector_its_own_three_figures() {
     let r = rows(std::str::from_utf8(&csv).unwrap());
     assert_eq!(cells(&r[0], "trailing_"), printed(x));
 }
+
+#[test]
+fn replay_statistics_give_both_brushes_and_either() {
+    use collector_hil::hil::replay::{RunStats, TracePoint};
+    let tick = |upper: f64, lower: f64| TracePoint {
+        time_s: 0.0,
+        speed_m_per_s: 0.0,
+        collector_disp_m: 0.0,
+        brush_n: [upper, lower],
+        applied_force_n: 0.0,
+    };
+    let trace = [
+        tick(10.0, 10.0),
+        tick(0.0, 10.0),
+        tick(-1.0, -1.0),
+        tick(10.0, -2.0),
+    ];
+    let s = RunStats::of(&trace);
+    let x = [
+        s.contact[UPPER].contact_lost_percent,
+        s.contact[LOWER].contact_lost_percent,
+        s.contact_lost_either_percent,
+    ];
+    // A tick with both brushes off counts once for either.
+    assert_eq!(x, [50.0, 50.0, 75.0]);
+}

@@ -104,6 +104,9 @@ pub fn write_comparison(
             &|s| format!("{:.3}", s.contact[i].contact_lost_percent),
         ));
     }
+    md.push_str(&row("either brush contact lost (% of ticks)", &|s| {
+        format!("{:.3}", s.contact_lost_either_percent)
+    }));
     md.push_str(&row("largest applied damper force (N)", &|s| {
         format!("{:.1}", s.max_abs_applied_force_n)
     }));

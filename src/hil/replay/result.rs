@@ -3,7 +3,7 @@
 use super::RowDifference;
 use crate::hil::recording::TickRow;
 use crate::hil::rt::plant::Counters;
-use crate::model::stats::{ContactSummary, Running};
+use crate::model::stats::{ContactSummary, EitherLost, Running};
 
 /// Where a replay first differs from the recording.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -74,8 +74,10 @@ pub struct RunStats {
     pub max_abs_collector_disp_m: f64,
     /// Half peak-to-peak of the collector displacement, m.
     pub collector_osc_m: f64,
-    /// Contact-force statistics (upper, lower).
+    /// Contact-force statistics (upper, lower), each with its share of ticks with contact lost.
     pub contact: [ContactSummary; 2],
+    /// Ticks with contact lost at either brush (one or both), %.
+    pub contact_lost_either_percent: f64,
     /// Largest |applied damper force|, N.
     pub max_abs_applied_force_n: f64,
 }
@@ -85,11 +87,13 @@ impl RunStats {
     pub fn of(trace: &[TracePoint]) -> RunStats {
         let mut disp = Running::default();
         let mut brush = [Running::default(); 2];
+        let mut either = EitherLost::default();
         let mut force = 0.0f64;
         for p in trace {
             disp.push(p.collector_disp_m);
             brush[0].push(p.brush_n[0]);
             brush[1].push(p.brush_n[1]);
+            either.push(p.brush_n);
             force = force.max(p.applied_force_n.abs());
         }
         RunStats {
@@ -105,6 +109,7 @@ impl RunStats {
                 disp.half_range()
             },
             contact: [brush[0].contact_summary(), brush[1].contact_summary()],
+            contact_lost_either_percent: either.percent(),
             max_abs_applied_force_n: force,
         }
     }
