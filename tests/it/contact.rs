@@ -206,8 +206,11 @@ fn python() -> String {
     std::env::var("COLLECTOR_HIL_PYTHON").unwrap_or_else(|_| "python3".into())
 }
 
+/// A reference event: time, brush, lift-off (or re-contact).
+type Event = (f64, usize, bool);
+
 /// The reference's columns by name, and its events `(time, brush, lift_off)`.
-fn reference(args: &[&str]) -> (Vec<String>, Vec<Vec<f64>>, Vec<(f64, usize, bool)>) {
+fn reference(args: &[&str]) -> (Vec<String>, Vec<Vec<f64>>, Vec<Event>) {
     let dir = tempfile::tempdir().unwrap();
     let (csv, events) = (dir.path().join("ref.csv"), dir.path().join("events.csv"));
     let peer = format!(
