@@ -63,7 +63,7 @@ impl ContactComparison {
             linear_min_n: lowest,
             linear_peak_in: peak(linear, &|p| p.collector_osc / INCH),
             one_sided_peak_in: peak(one_sided, &|p| p.collector_osc / INCH),
-            one_sided_lost: peak(one_sided, &|p| p.contact_lost_percent),
+            one_sided_lost: peak(one_sided, &|p| p.contact_lost_either_percent),
         }
     }
 

@@ -396,7 +396,7 @@ fn a_one_sided_sweep_equals_the_one_sided_model_at_every_speed_bit_for_bit() {
     for (pt, &v) in points.iter().zip(&speeds) {
         let scalar = sweep_point(&p, integration, v, duration, window);
         assert_eq!(*pt, scalar, "{} mph", v / MPH);
-        lost += (pt.contact_lost_percent > 0.0) as usize;
+        lost += (pt.contact_lost_either_percent > 0.0) as usize;
     }
     assert!(
         lost >= 2,
