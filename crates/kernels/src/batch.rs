@@ -207,8 +207,8 @@ impl<const N: usize> Batch<N> {
     fn note_pressure(&mut self) {
         let f = &self.here.spring_force;
         let p = [self.p0 - f[UPPER], self.p0 + f[LOWER]];
-        for i in 0..2 {
-            self.lowest[i] = self.lowest[i].zip_with(p[i], f64::min);
+        for (lowest, p) in self.lowest.iter_mut().zip(p) {
+            *lowest = lowest.zip_with(p, f64::min);
         }
     }
 
