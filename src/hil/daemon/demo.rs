@@ -92,10 +92,25 @@ pub fn demo(cfg: &Setup, out: &std::path::Path, seconds: f64) -> Result<()> {
             Ok((Box::new(a), Box::new(b)))
         }
     };
-    // The passive run keeps the controller's end open but silent.
+    // The passive run keeps the controller's end open but silent: it reads and discards
+    // what the plant sends, as a silent controller's socket would, so the in-process queue
+    // (65,536 frames) does not fill in a long run and count the plant's frames as dropped.
     let (p, silent) = buses()?;
-    let passive_run = demo_run(cfg, p, None, ticks)?;
-    drop(silent);
+    let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let reader = {
+        let done = done.clone();
+        let mut silent = silent;
+        std::thread::spawn(move || {
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                while let Ok(Some(_)) = silent.try_recv() {}
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+        })
+    };
+    let passive_run = demo_run(cfg, p, None, ticks);
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
+    let _ = reader.join();
+    let passive_run = passive_run?;
     let (p, c) = buses()?;
     let active_run = demo_run(cfg, p, Some(c), ticks)?;
     let (passive, active) = (&passive_run.trace, &active_run.trace);
