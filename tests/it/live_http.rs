@@ -299,3 +299,43 @@ fn events_readers_and_connections_beyond_the_caps_are_refused() {
     }
     assert!(terminate(&mut run).success());
 }
+
+#[test]
+fn a_host_without_a_port_names_port_80_and_case_does_not_matter() {
+    use collector_hil::hil::live::http::Hosts;
+    let on = |addr: &str, extra: &[&str]| {
+        let extra: Vec<String> = extra.iter().map(|e| e.to_string()).collect();
+        Hosts::new(addr.parse().unwrap(), &extra).unwrap()
+    };
+    // Port 80: what a browser sends for `http://127.0.0.1/` (the default port omitted).
+    let web = on("127.0.0.1:80", &["plant.lab"]);
+    for host in [
+        "127.0.0.1",
+        "127.0.0.1:80",
+        "localhost",
+        "LocalHost",
+        "[::1]",
+        "plant.lab",
+        "PLANT.LAB:80",
+    ] {
+        assert!(web.allows(host), "port 80, Host `{host}` refused");
+    }
+    for host in [
+        "127.0.0.1:8080",
+        "evil.example",
+        "evil.example:80",
+        "plant.lab:1",
+    ] {
+        assert!(!web.allows(host), "port 80, Host `{host}` accepted");
+    }
+    let web = on("[::1]:80", &[]);
+    assert!(web.allows("[::1]") && web.allows("[::1]:80"));
+    // Any other port must be named: a Host without one means port 80, not this server.
+    let web = on("127.0.0.1:8080", &["plant.lab"]);
+    for host in ["127.0.0.1:8080", "LOCALHOST:8080", "Plant.Lab:8080"] {
+        assert!(web.allows(host), "port 8080, Host `{host}` refused");
+    }
+    for host in ["127.0.0.1", "localhost", "plant.lab", "[::1]"] {
+        assert!(!web.allows(host), "port 8080, Host `{host}` accepted");
+    }
+}

@@ -125,6 +125,16 @@ pub enum WebError {
 #[derive(Clone, Debug)]
 pub struct Hosts {
     names: Vec<String>,
+    port: u16,
+}
+
+/// Whether a Host value (`name`, `name:port`, `[v6]`, `[v6]:port`) names a port.
+fn has_port(host: &str) -> bool {
+    host.rsplit_once(':').is_some_and(|(h, p)| {
+        !p.is_empty()
+            && p.bytes().all(|b| b.is_ascii_digit())
+            && (!h.contains(':') || h.ends_with(']'))
+    })
 }
 
 impl Hosts {
@@ -147,20 +157,25 @@ impl Hosts {
             if bad {
                 return Err(WebError::BadHost(e));
             }
-            let has_port = e.rsplit_once(':').is_some_and(|(h, p)| {
-                !p.is_empty()
-                    && p.bytes().all(|b| b.is_ascii_digit())
-                    && (!h.contains(':') || h.ends_with(']'))
+            names.push(if has_port(&e) {
+                e
+            } else {
+                format!("{e}:{port}")
             });
-            names.push(if has_port { e } else { format!("{e}:{port}") });
         }
         names.dedup();
-        Ok(Hosts { names })
+        Ok(Hosts { names, port })
     }
 
-    /// Whether a request naming `host` is for this server.
+    /// Whether a request naming `host` is for this server. Names are compared without
+    /// regard to case, and on port 80 a Host without a port names port 80: browsers omit
+    /// the scheme's default port (RFC 9110 §7.2), so `http://127.0.0.1/` sends
+    /// `Host: 127.0.0.1`.
     pub fn allows(&self, host: &str) -> bool {
         let host = host.to_ascii_lowercase();
+        if self.port == 80 && !has_port(&host) {
+            return self.names.contains(&format!("{host}:80"));
+        }
         self.names.contains(&host)
     }
 
