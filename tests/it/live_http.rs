@@ -339,3 +339,42 @@ fn a_host_without_a_port_names_port_80_and_case_does_not_matter() {
         assert!(!web.allows(host), "port 8080, Host `{host}` accepted");
     }
 }
+
+#[test]
+fn a_request_with_two_host_headers_gets_400() {
+    let mut run = Running::start(&["--http", "127.0.0.1:0", "--metrics", "127.0.0.1:0"]);
+    let web = host_of(run.dashboard.as_ref().unwrap());
+    let metrics = host_of(run.metrics.as_ref().unwrap());
+    for (host, path) in [(&web, "/api/status"), (&web, "/"), (&metrics, "/metrics")] {
+        // The same name twice, and this server then another (the first alone was checked).
+        for second in [host.as_str(), "evil.example"] {
+            let (_, resp) = send(
+                host,
+                format!(
+                    "GET {path} HTTP/1.1\r\nHost: {host}\r\nHost: {second}\r\nConnection: close\r\n\r\n"
+                )
+                .as_bytes(),
+            );
+            assert!(
+                resp.starts_with("HTTP/1.1 400") && resp.contains("exactly one Host header"),
+                "{path} with Hosts {host} and {second}: {resp}"
+            );
+        }
+    }
+    // A control POST with a second Host changes nothing.
+    let before = run.json(&Request::Status);
+    let body = r#"{"cmd":"set-speed","speed":"300 km/h"}"#;
+    let (_, resp) = send(
+        &web,
+        format!(
+            "POST /api/control HTTP/1.1\r\nHost: {web}\r\nHost: evil.example\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+            body.len()
+        )
+        .as_bytes(),
+    );
+    assert!(resp.starts_with("HTTP/1.1 400"), "{resp}");
+    let after = run.json(&Request::Status);
+    assert_eq!(after["speed_source"], before["speed_source"], "{after}");
+    still_serving(&mut run, &web, "two Host headers");
+    assert!(terminate(&mut run).success());
+}

@@ -379,6 +379,17 @@ async fn route(
     handler: &Handler,
     stop: watch::Receiver<bool>,
 ) -> Reply {
+    // Two Host headers could name two servers, and a proxy in front may route by the
+    // other one: RFC 9112 §3.2 requires 400.
+    if req.headers().get_all(HOST).iter().nth(1).is_some() {
+        let mut r = text(
+            StatusCode::BAD_REQUEST,
+            "a request must have exactly one Host header\n".into(),
+        );
+        r.headers_mut()
+            .insert(CONNECTION, HeaderValue::from_static("close"));
+        return r;
+    }
     let host = req.headers().get(HOST).map(|h| h.to_str().unwrap_or("?"));
     let named = match (host, req.uri().authority()) {
         (None, None) => {
