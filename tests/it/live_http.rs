@@ -378,3 +378,59 @@ fn a_request_with_two_host_headers_gets_400() {
     still_serving(&mut run, &web, "two Host headers");
     assert!(terminate(&mut run).success());
 }
+
+#[test]
+fn the_page_cannot_be_framed_and_no_answer_is_sniffed() {
+    let mut run = Running::start(&["--http", "127.0.0.1:0", "--metrics", "127.0.0.1:0"]);
+    let web = host_of(run.dashboard.as_ref().unwrap());
+    let metrics = host_of(run.metrics.as_ref().unwrap());
+    let get = |host: &str, path: &str| {
+        let (_, resp) = send(
+            host,
+            format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n").as_bytes(),
+        );
+        // Header names are case-insensitive; hyper sends them in lower case.
+        let head = resp.split("\r\n\r\n").next().unwrap().to_ascii_lowercase();
+        assert!(head.starts_with("http/1.1 200"), "{path}: {resp}");
+        head
+    };
+    let page = get(&web, "/");
+    for h in [
+        "x-frame-options: deny",
+        "content-security-policy: frame-ancestors 'none'",
+        "x-content-type-options: nosniff",
+    ] {
+        assert!(page.contains(h), "`/` lacks `{h}`: {page}");
+    }
+    // The page's script and style are inline: a policy naming script or style sources
+    // (or a default) would stop them.
+    let csp = page
+        .lines()
+        .find_map(|l| l.strip_prefix("content-security-policy: "))
+        .unwrap();
+    for d in ["default-src", "script-src", "style-src"] {
+        assert!(
+            !csp.contains(d),
+            "the CSP `{csp}` would block the inline page"
+        );
+    }
+    for path in ["/api/status", "/uPlot.min.js", "/no-such-page"] {
+        let (_, resp) = send(
+            &web,
+            format!("GET {path} HTTP/1.1\r\nHost: {web}\r\nConnection: close\r\n\r\n").as_bytes(),
+        );
+        assert!(
+            resp.to_ascii_lowercase()
+                .contains("x-content-type-options: nosniff"),
+            "{path}: {resp}"
+        );
+    }
+    let (_, resp) = open_events(&web);
+    assert!(
+        resp.to_ascii_lowercase()
+            .contains("x-content-type-options: nosniff"),
+        "/events: {resp}"
+    );
+    assert!(get(&metrics, "/metrics").contains("x-content-type-options: nosniff"));
+    assert!(terminate(&mut run).success());
+}

@@ -10,7 +10,10 @@ use std::task::{Context, Poll};
 use std::time::Duration;
 
 use hyper::body::{Bytes, Frame, Incoming};
-use hyper::header::{CONTENT_TYPE, ORIGIN};
+use hyper::header::{
+    CONTENT_SECURITY_POLICY, CONTENT_TYPE, HeaderValue, ORIGIN, X_CONTENT_TYPE_OPTIONS,
+    X_FRAME_OPTIONS,
+};
 use hyper::{Method, Request, StatusCode};
 use serde_json::json;
 use tokio::sync::{OwnedSemaphorePermit, watch};
@@ -109,7 +112,7 @@ pub fn serve(
         Box::pin(async move {
             let text = |ctype, body: &'static str| reply(StatusCode::OK, ctype, body);
             match (req.method(), req.uri().path()) {
-                (&Method::GET, "/") => text("text/html; charset=utf-8", PAGE),
+                (&Method::GET, "/") => page(),
                 (&Method::GET, "/uPlot.min.js") => text("text/javascript; charset=utf-8", UPLOT_JS),
                 (&Method::GET, "/uPlot.min.css") => text("text/css; charset=utf-8", UPLOT_CSS),
                 (&Method::GET, "/uPlot.LICENSE") => {
@@ -139,6 +142,21 @@ pub fn serve(
     HttpServer::start(addr, allow_remote, "dashboard", limits, handler)
 }
 
+/// The page, never inside another site's frame: its buttons act on the plant, and a
+/// framing page could overlay them (clickjacking). The CSP says only that (and forbids
+/// `<base>` and plugins): the page's own script and style are inline, so a script-src or
+/// style-src would have to list them.
+fn page() -> Reply {
+    let mut r = reply(StatusCode::OK, "text/html; charset=utf-8", PAGE);
+    let h = r.headers_mut();
+    h.insert(X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
+    h.insert(CONTENT_SECURITY_POLICY, HeaderValue::from_static(CSP));
+    r
+}
+
+/// The page's Content-Security-Policy.
+const CSP: &str = "frame-ancestors 'none'; base-uri 'none'; object-src 'none'";
+
 fn events(live: Arc<Live>, stop: watch::Receiver<bool>, permit: OwnedSemaphorePermit) -> Reply {
     let mut tick = tokio::time::interval(SSE_INTERVAL);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
@@ -159,6 +177,7 @@ fn events(live: Arc<Live>, stop: watch::Receiver<bool>, permit: OwnedSemaphorePe
         hyper::header::CACHE_CONTROL,
         hyper::header::HeaderValue::from_static("no-store"),
     );
+    h.insert(X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
     r
 }
 
