@@ -299,3 +299,138 @@ fn events_readers_and_connections_beyond_the_caps_are_refused() {
     }
     assert!(terminate(&mut run).success());
 }
+
+#[test]
+fn a_host_without_a_port_names_port_80_and_case_does_not_matter() {
+    use collector_hil::hil::live::http::Hosts;
+    let on = |addr: &str, extra: &[&str]| {
+        let extra: Vec<String> = extra.iter().map(|e| e.to_string()).collect();
+        Hosts::new(addr.parse().unwrap(), &extra).unwrap()
+    };
+    // Port 80: what a browser sends for `http://127.0.0.1/` (the default port omitted).
+    let web = on("127.0.0.1:80", &["plant.lab"]);
+    for host in [
+        "127.0.0.1",
+        "127.0.0.1:80",
+        "localhost",
+        "LocalHost",
+        "[::1]",
+        "plant.lab",
+        "PLANT.LAB:80",
+    ] {
+        assert!(web.allows(host), "port 80, Host `{host}` refused");
+    }
+    for host in [
+        "127.0.0.1:8080",
+        "evil.example",
+        "evil.example:80",
+        "plant.lab:1",
+    ] {
+        assert!(!web.allows(host), "port 80, Host `{host}` accepted");
+    }
+    let web = on("[::1]:80", &[]);
+    assert!(web.allows("[::1]") && web.allows("[::1]:80"));
+    // Any other port must be named: a Host without one means port 80, not this server.
+    let web = on("127.0.0.1:8080", &["plant.lab"]);
+    for host in ["127.0.0.1:8080", "LOCALHOST:8080", "Plant.Lab:8080"] {
+        assert!(web.allows(host), "port 8080, Host `{host}` refused");
+    }
+    for host in ["127.0.0.1", "localhost", "plant.lab", "[::1]"] {
+        assert!(!web.allows(host), "port 8080, Host `{host}` accepted");
+    }
+}
+
+#[test]
+fn a_request_with_two_host_headers_gets_400() {
+    let mut run = Running::start(&["--http", "127.0.0.1:0", "--metrics", "127.0.0.1:0"]);
+    let web = host_of(run.dashboard.as_ref().unwrap());
+    let metrics = host_of(run.metrics.as_ref().unwrap());
+    for (host, path) in [(&web, "/api/status"), (&web, "/"), (&metrics, "/metrics")] {
+        // The same name twice, and this server then another (the first alone was checked).
+        for second in [host.as_str(), "evil.example"] {
+            let (_, resp) = send(
+                host,
+                format!(
+                    "GET {path} HTTP/1.1\r\nHost: {host}\r\nHost: {second}\r\nConnection: close\r\n\r\n"
+                )
+                .as_bytes(),
+            );
+            assert!(
+                resp.starts_with("HTTP/1.1 400") && resp.contains("exactly one Host header"),
+                "{path} with Hosts {host} and {second}: {resp}"
+            );
+        }
+    }
+    // A control POST with a second Host changes nothing.
+    let before = run.json(&Request::Status);
+    let body = r#"{"cmd":"set-speed","speed":"300 km/h"}"#;
+    let (_, resp) = send(
+        &web,
+        format!(
+            "POST /api/control HTTP/1.1\r\nHost: {web}\r\nHost: evil.example\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+            body.len()
+        )
+        .as_bytes(),
+    );
+    assert!(resp.starts_with("HTTP/1.1 400"), "{resp}");
+    let after = run.json(&Request::Status);
+    assert_eq!(after["speed_source"], before["speed_source"], "{after}");
+    still_serving(&mut run, &web, "two Host headers");
+    assert!(terminate(&mut run).success());
+}
+
+#[test]
+fn the_page_cannot_be_framed_and_no_answer_is_sniffed() {
+    let mut run = Running::start(&["--http", "127.0.0.1:0", "--metrics", "127.0.0.1:0"]);
+    let web = host_of(run.dashboard.as_ref().unwrap());
+    let metrics = host_of(run.metrics.as_ref().unwrap());
+    let get = |host: &str, path: &str| {
+        let (_, resp) = send(
+            host,
+            format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n").as_bytes(),
+        );
+        // Header names are case-insensitive; hyper sends them in lower case.
+        let head = resp.split("\r\n\r\n").next().unwrap().to_ascii_lowercase();
+        assert!(head.starts_with("http/1.1 200"), "{path}: {resp}");
+        head
+    };
+    let page = get(&web, "/");
+    for h in [
+        "x-frame-options: deny",
+        "content-security-policy: frame-ancestors 'none'",
+        "x-content-type-options: nosniff",
+    ] {
+        assert!(page.contains(h), "`/` lacks `{h}`: {page}");
+    }
+    // The page's script and style are inline: a policy naming script or style sources
+    // (or a default) would stop them.
+    let csp = page
+        .lines()
+        .find_map(|l| l.strip_prefix("content-security-policy: "))
+        .unwrap();
+    for d in ["default-src", "script-src", "style-src"] {
+        assert!(
+            !csp.contains(d),
+            "the CSP `{csp}` would block the inline page"
+        );
+    }
+    for path in ["/api/status", "/uPlot.min.js", "/no-such-page"] {
+        let (_, resp) = send(
+            &web,
+            format!("GET {path} HTTP/1.1\r\nHost: {web}\r\nConnection: close\r\n\r\n").as_bytes(),
+        );
+        assert!(
+            resp.to_ascii_lowercase()
+                .contains("x-content-type-options: nosniff"),
+            "{path}: {resp}"
+        );
+    }
+    let (_, resp) = open_events(&web);
+    assert!(
+        resp.to_ascii_lowercase()
+            .contains("x-content-type-options: nosniff"),
+        "/events: {resp}"
+    );
+    assert!(get(&metrics, "/metrics").contains("x-content-type-options: nosniff"));
+    assert!(terminate(&mut run).success());
+}

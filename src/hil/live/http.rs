@@ -15,7 +15,9 @@ use std::time::Duration;
 use http_body_util::combinators::UnsyncBoxBody;
 use http_body_util::{BodyExt, Full, Limited};
 use hyper::body::{Body as _, Bytes, Incoming};
-use hyper::header::{CACHE_CONTROL, CONNECTION, CONTENT_TYPE, HOST, HeaderValue};
+use hyper::header::{
+    CACHE_CONTROL, CONNECTION, CONTENT_TYPE, HOST, HeaderValue, X_CONTENT_TYPE_OPTIONS,
+};
 use hyper::{Request, Response, StatusCode};
 use hyper_util::rt::{TokioIo, TokioTimer};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -125,6 +127,16 @@ pub enum WebError {
 #[derive(Clone, Debug)]
 pub struct Hosts {
     names: Vec<String>,
+    port: u16,
+}
+
+/// Whether a Host value (`name`, `name:port`, `[v6]`, `[v6]:port`) names a port.
+fn has_port(host: &str) -> bool {
+    host.rsplit_once(':').is_some_and(|(h, p)| {
+        !p.is_empty()
+            && p.bytes().all(|b| b.is_ascii_digit())
+            && (!h.contains(':') || h.ends_with(']'))
+    })
 }
 
 impl Hosts {
@@ -147,20 +159,25 @@ impl Hosts {
             if bad {
                 return Err(WebError::BadHost(e));
             }
-            let has_port = e.rsplit_once(':').is_some_and(|(h, p)| {
-                !p.is_empty()
-                    && p.bytes().all(|b| b.is_ascii_digit())
-                    && (!h.contains(':') || h.ends_with(']'))
+            names.push(if has_port(&e) {
+                e
+            } else {
+                format!("{e}:{port}")
             });
-            names.push(if has_port { e } else { format!("{e}:{port}") });
         }
         names.dedup();
-        Ok(Hosts { names })
+        Ok(Hosts { names, port })
     }
 
-    /// Whether a request naming `host` is for this server.
+    /// Whether a request naming `host` is for this server. Names are compared without
+    /// regard to case, and on port 80 a Host without a port names port 80: browsers omit
+    /// the scheme's default port (RFC 9110 §7.2), so `http://127.0.0.1/` sends
+    /// `Host: 127.0.0.1`.
     pub fn allows(&self, host: &str) -> bool {
         let host = host.to_ascii_lowercase();
+        if self.port == 80 && !has_port(&host) {
+            return self.names.contains(&format!("{host}:80"));
+        }
         self.names.contains(&host)
     }
 
@@ -364,6 +381,17 @@ async fn route(
     handler: &Handler,
     stop: watch::Receiver<bool>,
 ) -> Reply {
+    // Two Host headers could name two servers, and a proxy in front may route by the
+    // other one: RFC 9112 §3.2 requires 400.
+    if req.headers().get_all(HOST).iter().nth(1).is_some() {
+        let mut r = text(
+            StatusCode::BAD_REQUEST,
+            "a request must have exactly one Host header\n".into(),
+        );
+        r.headers_mut()
+            .insert(CONNECTION, HeaderValue::from_static("close"));
+        return r;
+    }
     let host = req.headers().get(HOST).map(|h| h.to_str().unwrap_or("?"));
     let named = match (host, req.uri().authority()) {
         (None, None) => {
@@ -395,6 +423,9 @@ pub fn reply(status: StatusCode, ctype: &'static str, body: impl Into<Bytes>) ->
     let h = r.headers_mut();
     h.insert(CONTENT_TYPE, HeaderValue::from_static(ctype));
     h.insert(CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    // Every type sent is the true one: a browser must not guess another (a JSON answer
+    // run as a script, a text one as a page).
+    h.insert(X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
     r
 }
 
