@@ -468,10 +468,20 @@ impl<const N: usize> Model<N> {
             }
             let start = self.span_pos;
             let at = |tau: f64| start + (end - start) * (tau / h);
+            // Here, for this piece's inputs and rail height (the cached evaluation may be
+            // for the last tick's inputs): which side of each zero the piece starts on.
+            let here = if self.here_inputs == *inputs
+                && self.here_height == step.rail_height
+                && self.here_off == self.brush_off
+            {
+                self.here
+            } else {
+                self.eval_at(&self.state, self.phase, inputs, step.rail_height)
+            };
             // The earliest change among the brushes that change over the piece.
             let mut first_change: Option<(f64, Substep<N>)> = None;
             for i in (0..2).filter(|&i| switching[i]) {
-                let (tau, sub) = self.locate(i, h, &step, &at, inputs);
+                let (tau, sub) = self.locate(i, h, &here, &step, &at, inputs);
                 if first_change.as_ref().is_none_or(|(t, _)| tau < *t) {
                     first_change = Some((tau, sub));
                 }
@@ -481,11 +491,13 @@ impl<const N: usize> Model<N> {
             };
             let rest = h - tau;
             let last = rest <= 0.0;
-            if tau > 0.0 {
+            let now = if tau > 0.0 {
                 self.commit(sub, tau, if last { end } else { at(tau) }, inputs);
-            }
+                self.switching(&self.here)
+            } else {
+                self.switching(&here)
+            };
             // Every brush whose pressure has crossed here changes (both, at a shared zero).
-            let now = self.switching(&self.here);
             for i in (0..2).filter(|&i| now[i]) {
                 self.brush_off[i] = !self.brush_off[i];
                 self.contact_events[i] += 1;
@@ -508,12 +520,14 @@ impl<const N: usize> Model<N> {
         self.commit(step, h, end, inputs);
     }
 
-    /// Where in the piece of `h` s brush `i`'s pressure crosses zero: the shortest step
-    /// found on the far side of the zero, within [`LOCATE_TOLERANCE`], and that step.
+    /// Where in the piece of `h` s brush `i`'s pressure crosses zero (from `here`, the
+    /// piece's start, to `whole`, its end): the shortest step found on the far side of the
+    /// zero, within [`LOCATE_TOLERANCE`], and that step.
     fn locate(
         &self,
         i: usize,
         h: f64,
+        here: &Evaluation<N>,
         whole: &Substep<N>,
         at: &impl Fn(f64) -> f64,
         inputs: &StepInputs,
@@ -528,7 +542,7 @@ impl<const N: usize> Model<N> {
                 (p <= 0.0, p)
             }
         };
-        let (past, g0) = side(&self.here);
+        let (past, g0) = side(here);
         if past {
             // Already past it here (a reset or new parameters put it there): change now.
             return (0.0, *whole);
