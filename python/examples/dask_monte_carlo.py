@@ -7,7 +7,7 @@ do not depend on which runs share its job (the lane model equals the scalar run 
 bit; tests/it/monte_carlo_parts.rs), so the CSV equals `collector-hil monte-carlo` with
 the same flags byte for byte.
 
-    python3 examples/dask_monte_carlo.py --workers 2 --from "100 mph" --to "200 mph" \
+    python3 python/examples/dask_monte_carlo.py --workers 2 --from "100 mph" --to "200 mph" \
         --seeds 4 --duration "1 s" --window "0.5 s" -o mc.csv
 
 With --scheduler ADDRESS it uses a running cluster instead of starting a LocalCluster.
