@@ -256,22 +256,7 @@ fn plant_contact_decoded_with_the_dbc_says_what_ticks_csv_says_of_each_brush() {
         0..3000,
     );
     assert!(c.contact_lost_ticks > 0, "{c:?}");
-    let root = env!("CARGO_MANIFEST_DIR");
-    let out = Command::new(python())
-        .arg(format!("{root}/scripts/check-recording.py"))
-        .arg(dir.path())
-        .arg("--dbc")
-        .arg(format!("{root}/hil-config/collector-hil.dbc"))
-        .arg("--no-mdf")
-        .output()
-        .expect("python3 (pip install python-can cantools; .ci/run installs them)");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "scripts/check-recording.py: {}\n{stdout}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let v = check_recording(dir.path(), &["--no-mdf"]);
     assert_eq!(v["contact_ticks_checked"], 3000, "{v}");
     // Brush-ticks off the rail: both brushes' ticks, as the plant counted either's.
     let off = v["brush_ticks_off"].as_u64().unwrap();
@@ -285,16 +270,15 @@ fn python() -> String {
     std::env::var("COLLECTOR_HIL_PYTHON").unwrap_or_else(|_| "python3".into())
 }
 
-#[test]
-fn the_candump_log_and_the_mdf_read_back_with_python_can_cantools_and_asammdf() {
-    let dir = tempfile::tempdir().unwrap();
-    record_closed_loop("closed-loop-demo.toml", &[], 1000, dir.path());
+/// `scripts/check-recording.py` on the recording in `dir` with the shipped DBC: its JSON.
+fn check_recording(dir: &Path, extra: &[&str]) -> serde_json::Value {
     let root = env!("CARGO_MANIFEST_DIR");
     let out = Command::new(python())
         .arg(format!("{root}/scripts/check-recording.py"))
-        .arg(dir.path())
+        .arg(dir)
         .arg("--dbc")
         .arg(format!("{root}/hil-config/collector-hil.dbc"))
+        .args(extra)
         .output()
         .expect("python3 (pip install python-can cantools asammdf; .ci/run installs them)");
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -303,7 +287,14 @@ fn the_candump_log_and_the_mdf_read_back_with_python_can_cantools_and_asammdf() 
         "scripts/check-recording.py: {}\n{stdout}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    serde_json::from_str(stdout.trim()).unwrap()
+}
+
+#[test]
+fn the_candump_log_and_the_mdf_read_back_with_python_can_cantools_and_asammdf() {
+    let dir = tempfile::tempdir().unwrap();
+    record_closed_loop("closed-loop-demo.toml", &[], 1000, dir.path());
+    let v = check_recording(dir.path(), &[]);
     // 1000 ticks × 4 frames (PlantContact: the demo's contact is one-sided) + 100 status
     // frames, all decoded with the DBC; ~999 commands beside them.
     assert_eq!(v["plant_frames_decoded"], 4100, "{v}");

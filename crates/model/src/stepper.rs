@@ -285,9 +285,14 @@ impl<const N: usize> Model<N> {
 
     /// Whether the model evaluates with its cached evaluation for these inputs here.
     fn cached(&self, inputs: &StepInputs) -> bool {
-        self.here_inputs == *inputs
-            && self.here_height == self.rail_height
-            && self.here_off == self.brush_off
+        self.cached_for(inputs, self.rail_height)
+    }
+
+    /// Whether the cached evaluation is for these inputs, this rail height and the brushes
+    /// on and off as they are now.
+    #[inline(always)]
+    fn cached_for(&self, inputs: &StepInputs, height: Option<RailHeight>) -> bool {
+        self.here_inputs == *inputs && self.here_height == height && self.here_off == self.brush_off
     }
 
     /// Advance one plant step `dt` with inputs held constant.
@@ -369,10 +374,7 @@ impl<const N: usize> Model<N> {
             }
             None => None,
         };
-        let k1 = if self.here_inputs == *inputs
-            && self.here_height == rail_height
-            && self.here_off == self.brush_off
-        {
+        let k1 = if self.cached_for(inputs, rail_height) {
             self.here.rate
         } else {
             self.eval_at(&self.state, self.phase, inputs, rail_height)
@@ -470,10 +472,7 @@ impl<const N: usize> Model<N> {
             let at = |tau: f64| start + (end - start) * (tau / h);
             // Here, for this piece's inputs and rail height (the cached evaluation may be
             // for the last tick's inputs): which side of each zero the piece starts on.
-            let here = if self.here_inputs == *inputs
-                && self.here_height == step.rail_height
-                && self.here_off == self.brush_off
-            {
+            let here = if self.cached_for(inputs, step.rail_height) {
                 self.here
             } else {
                 self.eval_at(&self.state, self.phase, inputs, step.rail_height)

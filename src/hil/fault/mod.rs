@@ -171,7 +171,10 @@ pub enum PlantMessage {
     Contact = 4,
 }
 
-const OUTPUT: [(PlantMessage, Message); 5] = [
+/// The plant's output messages: the most frames one tick sends.
+pub const PLANT_MESSAGES: usize = 5;
+
+const OUTPUT: [(PlantMessage, Message); PLANT_MESSAGES] = [
     (PlantMessage::Forces, PLANT_FORCES),
     (PlantMessage::Motion, PLANT_MOTION),
     (PlantMessage::Rails, PLANT_RAILS),

@@ -23,6 +23,7 @@
 //! old saying `running`, without hashes: [`verify`] refuses it).
 
 pub mod candump;
+mod folder;
 mod lines;
 pub mod load;
 pub mod manifest;
@@ -34,12 +35,13 @@ pub mod verify;
 use std::path::PathBuf;
 use std::time::Duration;
 
+pub use folder::is_recording_file;
 pub use load::{LoadError, Recording, load_unverified};
 pub use manifest::{
     ConfigInfo, FileEntry, InputInfo, Manifest, Program, RecordCounts, ScenarioInfo, TimingInfo,
     WriteFailure,
 };
-pub use recorder::{Recorder, is_recording_file, spawn};
+pub use recorder::{Recorder, spawn};
 pub use table::{FRAME_COLUMNS, FrameRow, TICK_COLUMNS, TickRow};
 pub use verify::{VerifyError, load_recording, verify};
 

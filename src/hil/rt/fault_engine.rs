@@ -7,8 +7,8 @@
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{RngCore, SeedableRng};
 
-use super::plant::TICK_FRAMES;
 use crate::can::{self, Frame, Ids};
+use crate::hil::fault::PLANT_MESSAGES as TICK_FRAMES;
 use crate::hil::fault::{
     Category, FaultKind, FaultSpec, FaultTimeline, MAX_DELAY_TICKS, MAX_FAULTS, MAX_TIMELINE,
     PlantMessage, SignalRef, SpeedFault,

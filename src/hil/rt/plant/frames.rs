@@ -5,15 +5,15 @@ use crate::can::{
     self, Frame, PLANT_CONTACT, PLANT_FORCES, PLANT_MOTION, PLANT_RAILS, PLANT_STATUS,
     encode_message,
 };
-use crate::hil::fault::status_bits;
+use crate::hil::fault::{PlantMessage, status_bits};
 use crate::model::{LOWER, Outputs, UPPER};
 use crate::units::{KMH_PER_M_PER_S, MM_PER_M};
 
 /// Plant messages one tick may send: forces, motion, rails, status, contact.
-pub const TICK_FRAMES: usize = 5;
+pub const TICK_FRAMES: usize = crate::hil::fault::PLANT_MESSAGES;
 
 /// Where `PlantStatus` sits in [`TickFrames`]: the one frame a diverged plant still sends.
-pub(super) const STATUS_SLOT: usize = 3;
+pub(super) const STATUS_SLOT: usize = PlantMessage::Status as usize;
 
 /// Frames one tick sends, at most [`TICK_FRAMES`]; a fixed array so the tick does not
 /// allocate.
